@@ -1,0 +1,131 @@
+// Learning a smooth surface by probing: Chew's Delaunay refinement with the segment oracle replaced by a
+// probe device that walks free Voronoi edges.
+//   J.-D. Boissonnat, L. J. Guibas, S. Oudot, "Learning Smooth Shapes by Probing", CGTA 2007.
+// Sections 3.1-3.2 (algorithm), 5 (costs), 6 (several components).
+//
+// One free function: Probe(device, options) -> ProbeResult. The core sees the world only through the
+// ProbeDevice; it never intersects anything with the surface itself.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "core/geometry.h"
+#include "core/mesh.h"
+#include "core/probe_device.h"
+
+namespace shapeprobe {
+
+/// How the run ended. Expected outcomes are values, never exceptions.
+enum class RunStatus { kConverged, kBudgetExhausted, kDeviceFault, kInvalidInput };
+const char* ToString(RunStatus status);
+
+/// Which bad ball is refined next (issue 9). kLargestFirst is the paper's (Section 3.2).
+enum class RefineOrder { kLargestFirst, kNearestWithinFactor };
+/// How the device travels between stored free paths. kPaper: up the prev chain, along the shell, down.
+enum class Planner { kPaper, kShortestKnownFree };
+
+/// Limits of one run; 0 means unlimited.
+struct Budgets {
+  int64_t max_samples = 0;
+  int64_t max_probes = 0;
+  double max_displacement = 0.0;  ///< [m]
+  double max_wall_time_s = 0.0;   ///< [s]
+};
+
+/// A named point of assumption A1, interior to one component of the object.
+struct InteriorPoint {
+  std::string name;
+  Vec3 point = Vec3::Zero();
+};
+
+struct ProbeOptions {
+  double epsilon = 0.1;     ///< refinement radius bound [m], > 0
+  double epsilon_s = 0.4;   ///< known lower bound on the reach (A3) [m], > 0
+  Omega omega;              ///< A2
+  double standoff = 0.1;    ///< margin of the travel shell outside Omega [m], > 0
+  std::vector<InteriorPoint> interior_points;  ///< A1, one per component, at least one
+  uint64_t seed = 1;        ///< picks the first probe position on the boundary of Omega
+  Budgets budgets;
+  RefineOrder order = RefineOrder::kLargestFirst;
+  Planner planner = Planner::kPaper;
+  double order_factor = 2.0;  ///< kNearestWithinFactor: take the nearest bad ball of radius >= max/factor
+  bool record_trajectory = true;
+  bool check_invariants = false;  ///< expensive O(n) checks after every insertion (tests)
+  /// Called now and then with the state of the run (never from another thread).
+  std::function<void(const struct ProbeProgress&)> progress;
+
+  /// @throws std::invalid_argument naming the field and its allowed range.
+  void Validate() const;
+};
+
+struct ProbeProgress {
+  int64_t samples = 0;
+  int64_t probes = 0;
+  int64_t bad_balls = 0;
+  double largest_bad_radius = 0.0;  ///< [m]
+  double displacement = 0.0;        ///< [m]
+  int component_run = 0;            ///< Section 6: which run of the algorithm (0-based)
+};
+
+/// The three costs of Section 5 under the stable names of shared/DESIGN.md.
+struct Costs {
+  int64_t samples = 0;
+  int64_t facets = 0;
+  int64_t probes = 0;          ///< physical rays cast
+  int64_t probe_requests = 0;  ///< PROBE calls of Figure 2 before caching
+  double displacement_total = 0.0;        ///< [m]
+  double displacement_detection = 0.0;    ///< [m], inside DETECT_ACCESS
+  double displacement_positioning = 0.0;  ///< [m], everything else (positioning and initialization)
+  int64_t voronoi_vertices_created = 0;
+  int64_t roadmap_nodes = 0;   ///< Voronoi vertices kept in memory (current and former)
+  double time_core_s = 0.0;
+  double time_device_s = 0.0;
+};
+
+/// One executed action, in order. A move's path is the polyline actually sent to the device.
+struct TrajectoryEvent {
+  enum class Kind { kMove, kProbe, kSample };
+  enum class Motion { kInitialization, kPositioning, kDetection };
+  Kind kind = Kind::kMove;
+  Motion motion = Motion::kPositioning;  ///< kMove only
+  Polyline path;                         ///< kMove: executed polyline
+  Vec3 origin = Vec3::Zero();            ///< kProbe: ray origin; kSample: the inserted point
+  Vec3 dir = Vec3::Zero();               ///< kProbe: unit direction
+  RayHit result;                         ///< kProbe
+  double radius = 0.0;                   ///< kSample: radius of the refined ball [m]
+};
+
+/// Section 6: what became of one component (one interior point).
+struct ComponentReport {
+  std::string name;
+  bool meshed = false;
+  bool c1 = false;  ///< dist(o_i, E) < epsilon_s
+  bool c2 = false;  ///< o_i inside the region bounded by Del^v
+  int run = -1;     ///< run of the algorithm in which it was meshed
+  int64_t samples = 0;
+  int64_t facets = 0;
+  int genus = -1;
+};
+
+struct ProbeResult {
+  RunStatus status = RunStatus::kConverged;
+  std::string message;       ///< why, when not converged
+  bool certified = false;    ///< epsilon < 0.091 epsilon_s (Section 3.2); otherwise no theorem applies
+  std::vector<Vec3> samples; ///< E, in insertion order
+  TriMesh mesh;              ///< Del^v_|S(E), outward; vertices are the referenced samples
+  std::vector<int> mesh_sample_index;  ///< mesh vertex -> index in samples
+  Costs costs;
+  std::vector<TrajectoryEvent> trajectory;
+  std::vector<ComponentReport> components;
+  int runs = 0;              ///< runs of the algorithm (Section 6), at most the number of components
+};
+
+/// Runs the probing algorithm. Never throws for expected outcomes; device faults and budgets end the run
+/// with the matching status and whatever was computed so far.
+/// @throws std::invalid_argument when options are invalid (before any probing).
+ProbeResult Probe(ProbeDevice& device, const ProbeOptions& options);
+
+}  // namespace shapeprobe
