@@ -1,0 +1,8 @@
+file(GLOB APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+if(APP_SOURCES)
+  add_executable(shapeprobe ${APP_SOURCES})
+  target_link_libraries(shapeprobe PRIVATE shapeprobe_sim CLI11::CLI11 nlohmann_json::nlohmann_json yaml-cpp)
+  if(TARGET shapeprobe_mujoco)
+    target_link_libraries(shapeprobe PRIVATE shapeprobe_mujoco)
+  endif()
+endif()

@@ -1,0 +1,8 @@
+file(GLOB BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+if(BENCH_SOURCES)
+  add_executable(shapeprobe_bench ${BENCH_SOURCES})
+  target_link_libraries(shapeprobe_bench PRIVATE shapeprobe_sim CGAL::CGAL nlohmann_json::nlohmann_json)
+  if(TARGET shapeprobe_mujoco)
+    target_link_libraries(shapeprobe_bench PRIVATE shapeprobe_mujoco)
+  endif()
+endif()

@@ -1,0 +1,11 @@
+# controllers: paths -> time-parameterised joint trajectories, tracking. Knows joints and time only.
+file(GLOB CONTROLLER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+if(CONTROLLER_SOURCES)
+  add_library(shapeprobe_controllers STATIC ${CONTROLLER_SOURCES})
+else()
+  add_library(shapeprobe_controllers INTERFACE)
+endif()
+if(CONTROLLER_SOURCES)
+  target_include_directories(shapeprobe_controllers PUBLIC ${PROJECT_SOURCE_DIR})
+  target_link_libraries(shapeprobe_controllers PUBLIC Eigen3::Eigen)
+endif()

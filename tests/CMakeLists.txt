@@ -1,0 +1,35 @@
+include(GoogleTest)
+
+# Shared test helpers (surface sampling, Hausdorff, brute-force checks).
+file(GLOB TEST_SUPPORT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/support/*.cc)
+if(TEST_SUPPORT_SOURCES)
+  add_library(shapeprobe_test_support STATIC ${TEST_SUPPORT_SOURCES})
+  target_link_libraries(shapeprobe_test_support PUBLIC shapeprobe_sim GTest::gtest)
+else()
+  add_library(shapeprobe_test_support INTERFACE)
+  target_link_libraries(shapeprobe_test_support INTERFACE shapeprobe_sim GTest::gtest)
+endif()
+
+# One test executable per area: tests/<area>/*_test.cc -> test_<area>.
+function(shapeprobe_test_area area)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/*_test.cc)
+  if(NOT sources)
+    return()
+  endif()
+  add_executable(test_${area} ${sources})
+  target_link_libraries(test_${area} PRIVATE shapeprobe_test_support GTest::gtest_main ${ARGN})
+  target_compile_definitions(test_${area} PRIVATE SHAPEPROBE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             SHAPEPROBE_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  gtest_discover_tests(test_${area} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+shapeprobe_test_area(core CGAL::CGAL)
+shapeprobe_test_area(sim yaml-cpp)
+shapeprobe_test_area(apps nlohmann_json::nlohmann_json)
+if(TARGET shapeprobe_mujoco)
+  shapeprobe_test_area(mujoco shapeprobe_mujoco)
+endif()
+
+# core must not know MuJoCo or yaml-cpp (shared/DESIGN.md): enforced on every test run.
+add_test(NAME core_includes_no_mujoco_or_yaml
+         COMMAND ${CMAKE_COMMAND} -DDIR=${PROJECT_SOURCE_DIR}/core -P ${CMAKE_CURRENT_SOURCE_DIR}/check_core_includes.cmake)

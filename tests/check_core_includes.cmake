@@ -1,0 +1,13 @@
+# Fails when any file under core/ includes MuJoCo, yaml-cpp, muparser or GLFW headers.
+file(GLOB_RECURSE files ${DIR}/*.h ${DIR}/*.cc ${DIR}/*.in)
+set(bad "")
+foreach(f ${files})
+  file(STRINGS ${f} lines REGEX "^[ \t]*#[ \t]*include[ \t]*[<\"](mujoco|yaml-cpp|muParser|GLFW)")
+  if(lines)
+    list(APPEND bad "${f}: ${lines}")
+  endif()
+endforeach()
+if(bad)
+  message(FATAL_ERROR "core/ must not include MuJoCo, yaml-cpp, muparser or GLFW:\n${bad}")
+endif()
+message(STATUS "core/ includes checked: ${CMAKE_MATCH_COUNT}ok")
