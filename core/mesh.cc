@@ -1,0 +1,250 @@
+// Topology of indexed triangle meshes, measured combinatorially (no geometry except SignedVolume).
+//
+// Conventions (shared by AnalyzeTopology and SplitComponents):
+//  - A face's edges are its distinct unordered vertex pairs, so a degenerate face (a repeated index) has one
+//    edge or none. Degenerate faces count in `faces`, `edges` and connectivity, but not in the incidence
+//    measures (boundary, non-manifold, orientation, umbrellas), which they would only confuse.
+//  - Components are connected through shared edges. Two closed surfaces touching at one vertex are two
+//    components (and that vertex is non-manifold).
+#include "core/mesh.h"
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cstdint>
+#include <numeric>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <unordered_map>
+#include <utility>
+
+namespace shapeprobe {
+namespace {
+
+/// Union-find over [0, n) with path halving.
+class DisjointSets {
+ public:
+  explicit DisjointSets(int n) : parent_(n) { std::iota(parent_.begin(), parent_.end(), 0); }
+  int Find(int x) {
+    while (parent_[x] != x) {
+      parent_[x] = parent_[parent_[x]];
+      x = parent_[x];
+    }
+    return x;
+  }
+  void Union(int a, int b) {
+    a = Find(a);
+    b = Find(b);
+    if (a != b) parent_[std::max(a, b)] = std::min(a, b);
+  }
+
+ private:
+  std::vector<int> parent_;
+};
+
+uint64_t EdgeKey(int a, int b) {
+  if (a > b) std::swap(a, b);
+  return (static_cast<uint64_t>(static_cast<uint32_t>(a)) << 32) | static_cast<uint32_t>(b);
+}
+
+bool IsDegenerate(const std::array<int, 3>& t) { return t[0] == t[1] || t[1] == t[2] || t[0] == t[2]; }
+
+/// One directed use of an undirected edge by a face: the face traverses it from `from` to the other end.
+struct EdgeUse {
+  int face;
+  int from;
+};
+
+/// Per undirected edge: the non-degenerate faces using it, and every face (degenerate included) touching it.
+struct EdgeTable {
+  std::unordered_map<uint64_t, std::vector<EdgeUse>> uses;  ///< non-degenerate faces only
+  std::unordered_map<uint64_t, std::vector<int>> faces;     ///< all faces, for connectivity
+};
+
+EdgeTable BuildEdges(const TriMesh& mesh) {
+  EdgeTable table;
+  for (int f = 0; f < static_cast<int>(mesh.triangles.size()); ++f) {
+    const auto& t = mesh.triangles[f];
+    const bool degenerate = IsDegenerate(t);
+    for (int k = 0; k < 3; ++k) {
+      const int a = t[k];
+      const int b = t[(k + 1) % 3];
+      if (a == b) continue;
+      const uint64_t key = EdgeKey(a, b);
+      auto& fs = table.faces[key];
+      if (fs.empty() || fs.back() != f) fs.push_back(f);
+      if (!degenerate) table.uses[key].push_back({f, a});
+    }
+  }
+  return table;
+}
+
+/// Component id (0-based, in order of first face) of every face, through shared edges.
+std::vector<int> FaceComponents(const TriMesh& mesh, const EdgeTable& edges, int* count) {
+  const int nf = static_cast<int>(mesh.triangles.size());
+  DisjointSets sets(nf);
+  for (const auto& [key, fs] : edges.faces) {
+    for (size_t i = 1; i < fs.size(); ++i) sets.Union(fs[0], fs[i]);
+  }
+  std::vector<int> comp(nf, -1);
+  std::unordered_map<int, int> root_to_id;
+  for (int f = 0; f < nf; ++f) {
+    const int root = sets.Find(f);
+    auto [it, inserted] = root_to_id.emplace(root, static_cast<int>(root_to_id.size()));
+    comp[f] = it->second;
+  }
+  *count = static_cast<int>(root_to_id.size());
+  return comp;
+}
+
+void CheckIndices(const TriMesh& mesh) {
+  const int nv = static_cast<int>(mesh.vertices.size());
+  for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+    for (int v : mesh.triangles[f]) {
+      if (v < 0 || v >= nv) {
+        throw std::invalid_argument("TriMesh: triangle " + std::to_string(f) + " has vertex index " +
+                                    std::to_string(v) + " (allowed 0.." + std::to_string(nv - 1) + ")");
+      }
+    }
+  }
+}
+
+}  // namespace
+
+std::string MeshTopology::Describe() const {
+  std::ostringstream out;
+  out << "V=" << vertices << " E=" << edges << " F=" << faces << " components=" << components << " genus=[";
+  for (size_t i = 0; i < genus.size(); ++i) out << (i ? "," : "") << genus[i];
+  out << "] boundary_edges=" << boundary_edges << " nonmanifold_edges=" << nonmanifold_edges
+      << " nonmanifold_vertices=" << nonmanifold_vertices << " inconsistent_edges=" << inconsistent_edges
+      << " degenerate_faces=" << degenerate_faces << (closed_manifold() ? " closed_manifold" : " not_closed_manifold")
+      << (consistently_oriented() ? " oriented" : " not_oriented");
+  return out.str();
+}
+
+MeshTopology AnalyzeTopology(const TriMesh& mesh) {
+  CheckIndices(mesh);
+  MeshTopology topo;
+  const int nf = static_cast<int>(mesh.triangles.size());
+  const int nv = static_cast<int>(mesh.vertices.size());
+  topo.faces = nf;
+
+  std::vector<char> referenced(nv, 0);
+  for (const auto& t : mesh.triangles) {
+    for (int v : t) referenced[v] = 1;
+    if (IsDegenerate(t)) ++topo.degenerate_faces;
+  }
+  topo.vertices = static_cast<int>(std::count(referenced.begin(), referenced.end(), 1));
+
+  const EdgeTable edges = BuildEdges(mesh);
+  topo.edges = static_cast<int>(edges.faces.size());
+  for (const auto& [key, uses] : edges.uses) {
+    if (uses.size() == 1) ++topo.boundary_edges;
+    if (uses.size() > 2) ++topo.nonmanifold_edges;
+    if (uses.size() == 2 && uses[0].from == uses[1].from) ++topo.inconsistent_edges;
+  }
+
+  // Umbrellas: at each vertex v, group the non-degenerate faces around v that share an edge (v, w).
+  // A manifold vertex (interior or on the boundary) has exactly one group; more means the surface pinches.
+  std::vector<std::vector<int>> vertex_faces(nv);
+  for (int f = 0; f < nf; ++f) {
+    if (IsDegenerate(mesh.triangles[f])) continue;
+    for (int v : mesh.triangles[f]) vertex_faces[v].push_back(f);
+  }
+  for (int v = 0; v < nv; ++v) {
+    const auto& fs = vertex_faces[v];
+    if (fs.size() < 2) continue;
+    // Local union-find over the faces at v, joined through the other endpoint w of their edges at v.
+    std::unordered_map<int, int> first_face_at_w;
+    DisjointSets sets(static_cast<int>(fs.size()));
+    for (int i = 0; i < static_cast<int>(fs.size()); ++i) {
+      for (int w : mesh.triangles[fs[i]]) {
+        if (w == v) continue;
+        auto [it, inserted] = first_face_at_w.emplace(w, i);
+        if (!inserted) sets.Union(it->second, i);
+      }
+    }
+    int groups = 0;
+    for (int i = 0; i < static_cast<int>(fs.size()); ++i) groups += sets.Find(i) == i;
+    if (groups > 1) ++topo.nonmanifold_vertices;
+  }
+
+  // Genus per component from chi = V - E + F = 2 - 2g - b, b the number of boundary loops (connected
+  // pieces of the boundary-edge graph). Meaningful for orientable manifold components; -1 when chi
+  // does not give a non-negative integer.
+  std::vector<int> comp = FaceComponents(mesh, edges, &topo.components);
+  std::vector<int64_t> comp_v(topo.components, 0), comp_e(topo.components, 0), comp_f(topo.components, 0);
+  for (int f = 0; f < nf; ++f) ++comp_f[comp[f]];
+  for (const auto& [key, fs] : edges.faces) ++comp_e[comp[fs[0]]];
+  std::vector<std::vector<int>> vertex_comps(nv);
+  for (int f = 0; f < nf; ++f) {
+    for (int v : mesh.triangles[f]) vertex_comps[v].push_back(comp[f]);
+  }
+  for (auto& cs : vertex_comps) {
+    std::sort(cs.begin(), cs.end());
+    cs.erase(std::unique(cs.begin(), cs.end()), cs.end());
+    for (int c : cs) ++comp_v[c];
+  }
+  // Boundary loops: union the endpoints of boundary edges, count sets per component.
+  DisjointSets boundary(nv);
+  for (const auto& [key, uses] : edges.uses) {
+    if (uses.size() != 1) continue;
+    const int a = static_cast<int>(key >> 32);
+    const int b = static_cast<int>(key & 0xffffffffu);
+    boundary.Union(a, b);
+  }
+  std::vector<int64_t> comp_loops(topo.components, 0);
+  std::unordered_map<int, int> loop_root_to_comp;
+  for (const auto& [key, uses] : edges.uses) {
+    if (uses.size() != 1) continue;
+    const int root = boundary.Find(static_cast<int>(key >> 32));
+    if (loop_root_to_comp.emplace(root, comp[uses[0].face]).second) ++comp_loops[comp[uses[0].face]];
+  }
+  topo.genus.resize(topo.components);
+  for (int c = 0; c < topo.components; ++c) {
+    const int64_t twice_genus = 2 - (comp_v[c] - comp_e[c] + comp_f[c]) - comp_loops[c];
+    topo.genus[c] = (twice_genus >= 0 && twice_genus % 2 == 0) ? static_cast<int>(twice_genus / 2) : -1;
+  }
+  return topo;
+}
+
+double SignedVolume(const TriMesh& mesh) {
+  CheckIndices(mesh);
+  if (mesh.triangles.empty()) return 0.0;
+  // Divergence theorem with the apex at a vertex of the mesh: same value for a closed mesh, smaller
+  // cancellation error than the origin when the mesh is far from it.
+  const Vec3 apex = mesh.vertices[mesh.triangles[0][0]];
+  double six_volume = 0.0;
+  for (const auto& t : mesh.triangles) {
+    const Vec3 a = mesh.vertices[t[0]] - apex;
+    const Vec3 b = mesh.vertices[t[1]] - apex;
+    const Vec3 c = mesh.vertices[t[2]] - apex;
+    six_volume += a.dot(b.cross(c));
+  }
+  return six_volume / 6.0;
+}
+
+std::vector<TriMesh> SplitComponents(const TriMesh& mesh) {
+  CheckIndices(mesh);
+  const EdgeTable edges = BuildEdges(mesh);
+  int count = 0;
+  const std::vector<int> comp = FaceComponents(mesh, edges, &count);
+  std::vector<TriMesh> parts(count);
+  std::vector<std::unordered_map<int, int>> remap(count);
+  for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+    TriMesh& part = parts[comp[f]];
+    auto& map = remap[comp[f]];
+    std::array<int, 3> t;
+    for (int k = 0; k < 3; ++k) {
+      const int v = mesh.triangles[f][k];
+      auto [it, inserted] = map.emplace(v, static_cast<int>(part.vertices.size()));
+      if (inserted) part.vertices.push_back(mesh.vertices[v]);
+      t[k] = it->second;
+    }
+    part.triangles.push_back(t);
+  }
+  return parts;
+}
+
+}  // namespace shapeprobe
