@@ -1,0 +1,1140 @@
+// Implementation of the probing algorithm (Boissonnat, Guibas, Oudot, Sections 3.1, 3.2, 5, 6).
+//
+// Data: CGAL's 3D Delaunay triangulation of E. Every Delaunay cell is a Voronoi vertex; we give each cell
+// a node id (cell info) into `nodes_`, where the node keeps its position, its status (prev), the stored
+// free path link, and for each of its four facets what a ray cast from this node along the facet's dual
+// line found. Nodes of cells destroyed by an insertion stay in `nodes_` (former Voronoi vertices), so every
+// active vertex keeps its path to outside Omega (P1). CGAL recycles cell memory: nothing is ever keyed by a
+// Cell_handle across insertions; surviving cells keep their info and vertex order, which makes the facet
+// records (node, index) stable while the facet exists.
+#include <CGAL/Delaunay_triangulation_3.h>
+#include <CGAL/Delaunay_triangulation_cell_base_3.h>
+#include <CGAL/Exact_predicates_exact_constructions_kernel.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Triangulation_cell_base_with_info_3.h>
+#include <CGAL/Triangulation_vertex_base_with_info_3.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <queue>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+#include <unordered_map>
+
+#include "core/prober.h"
+#include "core/prober_state.h"
+
+namespace shapeprobe {
+
+const char* ToString(RunStatus status) {
+  switch (status) {
+    case RunStatus::kConverged: return "converged";
+    case RunStatus::kBudgetExhausted: return "budget_exhausted";
+    case RunStatus::kDeviceFault: return "device_fault";
+    case RunStatus::kInvalidInput: return "invalid_input";
+  }
+  return "unknown";
+}
+
+void ProbeOptions::Validate() const {
+  auto fail = [](const std::string& what) { throw std::invalid_argument(what); };
+  auto finite = [](double v) { return std::isfinite(v); };
+  if (!(epsilon > 0.0) || !finite(epsilon)) fail("epsilon must be > 0 and finite (got " + std::to_string(epsilon) + ")");
+  if (!(epsilon_s > 0.0) || !finite(epsilon_s))
+    fail("epsilon_s must be > 0 and finite (got " + std::to_string(epsilon_s) + ")");
+  if (!(standoff > 0.0) || !finite(standoff)) fail("standoff must be > 0 (got " + std::to_string(standoff) + ")");
+  if (omega.kind == Omega::Kind::kBall && !(omega.radius > 0.0))
+    fail("omega.ball.radius must be > 0 (got " + std::to_string(omega.radius) + ")");
+  if (omega.kind == Omega::Kind::kBox && !(omega.half_extent.minCoeff() > 0.0))
+    fail("omega.box must have max > min on every axis");
+  if (interior_points.empty()) fail("interior_points: at least one interior point is required (assumption A1)");
+  for (const InteriorPoint& ip : interior_points) {
+    if (!omega.Contains(ip.point) || omega.SignedDistance(ip.point) >= 0.0) {
+      std::ostringstream msg;
+      msg << "interior_points." << ip.name << ": (" << ip.point.transpose() << ") is not inside Omega "
+          << omega.Describe();
+      fail(msg.str());
+    }
+  }
+  if (budgets.max_samples < 0 || budgets.max_probes < 0 || budgets.max_displacement < 0 ||
+      budgets.max_wall_time_s < 0)
+    fail("budgets must be >= 0 (0 = unlimited)");
+  if (!(order_factor >= 1.0)) fail("strategy.order_factor must be >= 1 (got " + std::to_string(order_factor) + ")");
+}
+
+namespace {
+
+using K = CGAL::Exact_predicates_inexact_constructions_kernel;
+using EK = CGAL::Exact_predicates_exact_constructions_kernel;
+
+struct VertexInfo {
+  int sample = -1;
+};
+struct CellInfo {
+  int node = -1;  // -1: a cell CGAL just created
+};
+using Vb = CGAL::Triangulation_vertex_base_with_info_3<VertexInfo, K>;
+using Cb = CGAL::Triangulation_cell_base_with_info_3<CellInfo, K, CGAL::Delaunay_triangulation_cell_base_3<K>>;
+using Tds = CGAL::Triangulation_data_structure_3<Vb, Cb>;
+using Dt = CGAL::Delaunay_triangulation_3<K, Tds>;
+using Cell = Dt::Cell_handle;
+using Vertex = Dt::Vertex_handle;
+using Point = K::Point_3;
+
+Vec3 ToVec(const Point& p) { return Vec3(p.x(), p.y(), p.z()); }
+Point ToPoint(const Vec3& v) { return Point(v.x(), v.y(), v.z()); }
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// What is known of the ray cast from a node along one facet's dual line (toward the neighbour).
+// A physical ray answers every question asked along it from the same origin: when the facet's dual edge
+// shrinks (its far vertex is replaced), the same record answers for the shorter edge.
+struct SideRecord {
+  bool cast = false;  // a ray's answer is known
+  Vec3 origin = Vec3::Zero();
+  Vec3 dir = Vec3::Zero();
+  bool hit = false;
+  double t_hit = 0.0;    // [m] from origin, when hit
+  double free_to = 0.0;  // [m] known free from origin (t_hit when hit)
+  Vec3 point = Vec3::Zero();
+  uint32_t version = 0;  // bumped whenever the record changes (lazy queue invalidation)
+};
+
+struct Node {
+  Vec3 pos = Vec3::Zero();  // circumcentre; unused for infinite nodes
+  bool infinite = false;
+  bool outside = false;     // outside Omega (infinite nodes too): a root, reachable by definition
+  int prev = -1;            // -1: inactive; self for roots; else the previous vertex on the stored path
+  Vec3 anchor = Vec3::Zero();  // when prev is a root: where the path leaves Omega's boundary
+  bool alive = true;
+  Cell cell;                // valid while alive
+  std::array<SideRecord, 4> side;
+};
+
+// The dual edge of facet (node's cell, i) seen from the node, clipped to Omega.
+struct SideGeometry {
+  bool finite_facet = false;  // false for facets through the infinite vertex (no Voronoi edge)
+  bool meets_omega = false;   // false: the edge lies outside Omega, free without a probe
+  Vec3 origin = Vec3::Zero(); // where the ray starts: the node itself, or where the edge enters Omega
+  Vec3 dir = Vec3::Zero();    // unit, toward the neighbour
+  double length = 0.0;        // of the part inside Omega [m]
+  int neighbor = -1;          // node id across the facet
+  std::array<Vec3, 3> facet{};
+};
+
+struct BallEntry {
+  double radius;
+  int node;
+  int side;
+  uint32_t version;
+  uint64_t seq;
+  bool operator<(const BallEntry& o) const {  // priority_queue: top = largest radius, then oldest
+    if (radius != o.radius) return radius < o.radius;
+    return seq > o.seq;
+  }
+};
+
+// Internal control flow: a run stops (budget, device fault, invalid input) from deep inside a traversal.
+struct RunStopped {
+  RunStatus status;
+  std::string message;
+};
+
+using Clock = std::chrono::steady_clock;
+
+}  // namespace
+
+struct Prober::Impl {
+  ProbeDevice& device;
+  ProbeOptions opt;
+  Dt dt;
+  std::vector<Node> nodes;
+  std::vector<Vec3> samples;
+  std::priority_queue<BallEntry> queue;
+  uint64_t ball_seq = 0;
+  Costs costs;
+  std::vector<TrajectoryEvent> trajectory;
+  RunStatus status = RunStatus::kConverged;
+  std::string message;
+  bool finished = false;
+  bool initialized = false;
+  int device_node = -1;  // node whose position the device occupies, -1: at a point outside Omega's interior
+  bool pending_positioning = false;
+  int component_run = 0;
+  std::vector<ComponentReport> components;  // names and the run in which each was first meshed
+  std::vector<bool> attempted;               // Section 6: a persistent facet was tried on it
+  Clock::time_point start_time = Clock::now();
+  double device_seconds = 0.0;
+  Clock::time_point last_progress = Clock::now();
+  double max_range = 0.0;
+  Vertex last_vertex;
+
+  Impl(ProbeDevice& d, const ProbeOptions& o) : device(d), opt(o) {
+    opt.Validate();
+    max_range = device.max_range();
+    const double needed = 2.0 * opt.omega.Inflated(opt.standoff).CircumRadius();
+    if (!(max_range >= needed)) {
+      std::ostringstream msg;
+      msg << "device max_range " << max_range << " m is shorter than the standoff shell's diameter " << needed
+          << " m: rays across Omega could not be answered";
+      throw std::invalid_argument(msg.str());
+    }
+    components.resize(opt.interior_points.size());
+    attempted.assign(components.size(), false);
+    for (size_t k = 0; k < components.size(); ++k) components[k].name = opt.interior_points[k].name;
+  }
+
+  // ---------------------------------------------------------------- device access and accounting
+  double Elapsed() const { return std::chrono::duration<double>(Clock::now() - start_time).count(); }
+
+  void CheckBudgets() {
+    const Budgets& b = opt.budgets;
+    if (b.max_probes > 0 && costs.probes >= b.max_probes)
+      throw RunStopped{RunStatus::kBudgetExhausted, "probe budget of " + std::to_string(b.max_probes) + " reached"};
+    if (b.max_displacement > 0 && costs.displacement_total >= b.max_displacement)
+      throw RunStopped{RunStatus::kBudgetExhausted,
+                       "displacement budget of " + std::to_string(b.max_displacement) + " m reached"};
+    if (b.max_wall_time_s > 0 && Elapsed() >= b.max_wall_time_s)
+      throw RunStopped{RunStatus::kBudgetExhausted,
+                       "wall-time budget of " + std::to_string(b.max_wall_time_s) + " s reached"};
+  }
+
+  void MoveAlong(Polyline path, TrajectoryEvent::Motion motion) {
+    // Drop repeated points; nothing to do for a path that goes nowhere.
+    Polyline clean;
+    clean.reserve(path.size());
+    for (const Vec3& p : path)
+      if (clean.empty() || (p - clean.back()).norm() > 0.0) clean.push_back(p);
+    if (clean.size() < 2) return;
+    if (pending_positioning) {
+      motion = TrajectoryEvent::Motion::kPositioning;
+      pending_positioning = false;
+    }
+    const double length = PathLength(clean);
+    const auto t0 = Clock::now();
+    const MoveReport report = device.Move(clean);
+    device_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
+    costs.displacement_total += length;
+    if (motion == TrajectoryEvent::Motion::kDetection) costs.displacement_detection += length;
+    else costs.displacement_positioning += length;
+    if (opt.record_trajectory) {
+      TrajectoryEvent e;
+      e.kind = TrajectoryEvent::Kind::kMove;
+      e.motion = motion;
+      e.path = std::move(clean);
+      trajectory.push_back(std::move(e));
+    }
+    if (!report.ok) throw RunStopped{RunStatus::kDeviceFault, "move failed: " + report.message};
+    CheckBudgets();
+  }
+
+  RayHit Cast(const Vec3& dir) {
+    CheckBudgets();
+    const auto t0 = Clock::now();
+    const RayHit hit = device.Cast(dir);
+    device_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
+    ++costs.probes;
+    if (opt.record_trajectory) {
+      TrajectoryEvent e;
+      e.kind = TrajectoryEvent::Kind::kProbe;
+      e.origin = device.position();
+      e.dir = dir;
+      e.result = hit;
+      trajectory.push_back(std::move(e));
+    }
+    if (hit.hit && !(hit.distance > 0.0)) {
+      std::ostringstream msg;
+      msg << "ray cast from inside or on the object at (" << device.position().transpose() << ")";
+      throw RunStopped{RunStatus::kDeviceFault, msg.str()};
+    }
+    return hit;
+  }
+
+  // ---------------------------------------------------------------- nodes and Voronoi geometry
+  Vec3 Circumcenter(Cell c) const {
+    const Point& p0 = c->vertex(0)->point();
+    const Point& p1 = c->vertex(1)->point();
+    const Point& p2 = c->vertex(2)->point();
+    const Point& p3 = c->vertex(3)->point();
+    const Vec3 a = ToVec(p0), b = ToVec(p1), cc = ToVec(p2), d = ToVec(p3);
+    const double vol6 = (b - a).dot((cc - a).cross(d - a));
+    double scale = 0.0;
+    for (const Vec3& e : {b - a, cc - a, d - a, cc - b, d - b, d - cc}) scale = std::max(scale, e.norm());
+    // Near-flat cells put the circumcentre far away where the inexact construction is noise and can land on
+    // the wrong side of the cell's plane: construct those exactly (shared/DESIGN.md).
+    constexpr double kFlatRelativeVolume = 1e-7;
+    if (std::abs(vol6) > kFlatRelativeVolume * scale * scale * scale) return ToVec(CGAL::circumcenter(p0, p1, p2, p3));
+    const auto to_exact = [](const Point& p) { return EK::Point_3(p.x(), p.y(), p.z()); };
+    const EK::Point_3 e = CGAL::circumcenter(to_exact(p0), to_exact(p1), to_exact(p2), to_exact(p3));
+    return Vec3(CGAL::to_double(CGAL::exact(e.x())), CGAL::to_double(CGAL::exact(e.y())),
+                CGAL::to_double(CGAL::exact(e.z())));
+  }
+
+  int CreateNode(Cell c) {
+    Node n;
+    n.cell = c;
+    n.infinite = dt.is_infinite(c);
+    if (n.infinite) {
+      n.outside = true;
+    } else {
+      n.pos = Circumcenter(c);
+      n.outside = !opt.omega.Contains(n.pos);
+    }
+    const int id = static_cast<int>(nodes.size());
+    if (n.outside) n.prev = id;
+    nodes.push_back(n);
+    c->info().node = id;
+    ++costs.voronoi_vertices_created;
+    return id;
+  }
+
+  SideGeometry Side(int id, int i) const {
+    SideGeometry g;
+    const Node& n = nodes[id];
+    const Cell c = n.cell;
+    if (n.infinite && c->vertex(i) != dt.infinite_vertex()) return g;  // facet through infinity
+    g.finite_facet = true;
+    const Cell nb = c->neighbor(i);
+    g.neighbor = nb->info().node;
+    int idx[3], k = 0;
+    for (int j = 0; j < 4; ++j)
+      if (j != i) idx[k++] = j;
+    const Point& pj = c->vertex(idx[0])->point();
+    const Point& pk = c->vertex(idx[1])->point();
+    const Point& pl = c->vertex(idx[2])->point();
+    g.facet = {ToVec(pj), ToVec(pk), ToVec(pl)};
+    Vec3 u = (g.facet[1] - g.facet[0]).cross(g.facet[2] - g.facet[0]).normalized();
+    // Orient u exactly: away from this cell's opposite vertex, or, from an infinite cell, toward the finite
+    // neighbour's opposite vertex. Only the sign is decided by the predicate, so u is bitwise stable.
+    if (!n.infinite) {
+      if (CGAL::orientation(pj, pk, pl, c->vertex(i)->point()) == CGAL::POSITIVE) u = -u;
+    } else {
+      const Point& q = nb->vertex(nb->index(c))->point();
+      if (CGAL::orientation(pj, pk, pl, q) != CGAL::POSITIVE) u = -u;
+    }
+    g.dir = u;
+    Vec3 base;
+    double s_lo, s_hi;
+    if (!n.infinite) {
+      base = n.pos;
+      s_lo = 0.0;
+      s_hi = nodes[g.neighbor].infinite ? kInf : std::max(0.0, (nodes[g.neighbor].pos - base).dot(u));
+    } else {
+      // The infinite vertex is clipped on the facet's own dual line (shared/DESIGN.md): it survives while
+      // its finite neighbour is replaced.
+      base = ToVec(CGAL::circumcenter(pj, pk, pl));
+      s_lo = -kInf;
+      s_hi = (nodes[g.neighbor].pos - base).dot(u);
+    }
+    double s_in = 0, s_out = 0;
+    if (!opt.omega.ClipLine(base, u, &s_in, &s_out)) return g;
+    const double lo = std::max(s_lo, s_in);
+    const double hi = std::min(s_hi, s_out);
+    if (!(hi > lo)) return g;
+    g.meets_omega = true;
+    g.origin = lo == 0.0 ? base : Vec3(base + lo * u);
+    g.length = hi - lo;
+    return g;
+  }
+
+  // What a record says of the current edge: +1 hit within, 0 free, -1 unknown.
+  static int Answer(const SideRecord& r, const SideGeometry& g) {
+    if (!r.cast || r.origin != g.origin || r.dir != g.dir) return -1;
+    if (r.hit && r.t_hit <= g.length) return 1;
+    if (r.free_to >= g.length) return 0;
+    return -1;
+  }
+
+  double BallRadius(const SideGeometry& g, const Vec3& center) const { return (center - g.facet[0]).norm(); }
+
+  // ---------------------------------------------------------------- motion planning (paper's strategy)
+  // Node ids from `id` up its prev chain to the last vertex inside Omega.
+  std::vector<int> Chain(int id) const {
+    std::vector<int> chain;
+    int x = id;
+    while (true) {
+      chain.push_back(x);
+      const int p = nodes[x].prev;
+      if (p < 0) throw std::logic_error("Chain: inactive vertex on a stored path");
+      if (nodes[p].outside) break;
+      x = p;
+    }
+    return chain;
+  }
+
+  // A free path from the device's current location to `target_node` (inside Omega, active) or, when
+  // target_node < 0, to the point `target` outside Omega's interior. Up the prev chain, around the shell,
+  // down; when the two chains meet, through their common vertex instead.
+  Polyline PlanPath(int target_node, const Vec3& target) const {
+    Polyline path{device.position()};
+    std::vector<int> up = device_node >= 0 ? Chain(device_node) : std::vector<int>{};
+    std::vector<int> down = target_node >= 0 ? Chain(target_node) : std::vector<int>{};
+    std::unordered_map<int, int> in_up;
+    for (size_t k = 0; k < up.size(); ++k) in_up.emplace(up[k], static_cast<int>(k));
+    int meet_up = -1, meet_down = -1;
+    for (size_t k = 0; k < down.size(); ++k) {
+      auto it = in_up.find(down[k]);
+      if (it != in_up.end()) {
+        meet_up = it->second;
+        meet_down = static_cast<int>(k);
+        break;
+      }
+    }
+    const double step = 0.1 * opt.omega.CircumRadius();
+    if (meet_up >= 0) {
+      for (int k = 1; k <= meet_up; ++k) path.push_back(nodes[up[k]].pos);
+      for (int k = meet_down - 1; k >= 0; --k) path.push_back(nodes[down[k]].pos);
+      return path;
+    }
+    for (size_t k = 1; k < up.size(); ++k) path.push_back(nodes[up[k]].pos);
+    if (!up.empty()) path.push_back(nodes[up.back()].anchor);
+    const Vec3 exit = path.back();
+    const Vec3 entry = down.empty() ? target : nodes[down.back()].anchor;
+    const Polyline shell = ShellPath(opt.omega, opt.standoff, exit, entry, step);
+    path.insert(path.end(), shell.begin() + 1, shell.end());
+    for (int k = static_cast<int>(down.size()) - 1; k >= 0; --k) path.push_back(nodes[down[k]].pos);
+    return path;
+  }
+
+  void GoToNode(int id, TrajectoryEvent::Motion motion) {
+    if (device_node == id) return;
+    MoveAlong(PlanPath(id, Vec3::Zero()), motion);
+    device_node = id;
+  }
+  void GoToOutsidePoint(const Vec3& p, TrajectoryEvent::Motion motion) {
+    if (device_node < 0 && device.position() == p) return;
+    MoveAlong(PlanPath(-1, p), motion);
+    device_node = -1;
+  }
+
+  // ---------------------------------------------------------------- PROBE and DETECT_ACCESS (Figure 2)
+  // Answers PROBE for the edge dual to facet (id, i) from node id, casting only when no record answers.
+  // @pre the device is at node id when id is inside Omega.
+  int Resolve(int id, int i, const SideGeometry& g) {
+    SideRecord& r = nodes[id].side[i];
+    const int known = Answer(r, g);
+    if (known >= 0) return known;
+    if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
+    const RayHit hit = Cast(g.dir);
+    r.cast = true;
+    r.origin = g.origin;
+    r.dir = g.dir;
+    r.hit = hit.hit;
+    r.t_hit = hit.hit ? hit.distance : 0.0;
+    r.free_to = hit.hit ? hit.distance : max_range;
+    r.point = hit.point;
+    ++r.version;
+    if (r.hit && r.t_hit <= g.length) {
+      const double radius = BallRadius(g, r.point);
+      if (radius > opt.epsilon) queue.push(BallEntry{radius, id, i, r.version, ball_seq++});
+      return 1;
+    }
+    return 0;
+  }
+
+  // DETECT_ACCESS(v_start) of Figure 2, without recursion.
+  // @pre v_start is active; the device is at v_start when it is inside Omega.
+  void DetectAccess(int start) {
+    struct Frame {
+      int node;
+      int next;
+    };
+    std::vector<Frame> stack{{start, 0}};
+    while (!stack.empty()) {
+      if (stack.back().next == 4) {
+        const int child = stack.back().node;
+        stack.pop_back();
+        if (!stack.empty()) {  // MOVE the probing device from v back to v_start
+          const int parent = stack.back().node;
+          if (nodes[parent].outside) {
+            MoveAlong({nodes[child].pos, nodes[child].anchor}, TrajectoryEvent::Motion::kDetection);
+            device_node = -1;
+          } else {
+            MoveAlong({nodes[child].pos, nodes[parent].pos}, TrajectoryEvent::Motion::kDetection);
+            device_node = parent;
+          }
+        }
+        continue;
+      }
+      const int id = stack.back().node;
+      const int i = stack.back().next++;
+      const SideGeometry g = Side(id, i);
+      if (!g.finite_facet) continue;
+      ++costs.probe_requests;
+      if (!g.meets_omega) continue;  // outside Omega: free, and the neighbour is outside too (a root)
+      if (Resolve(id, i, g) == 1) continue;  // the dual facet is in Del^v
+      const int nb = g.neighbor;
+      if (nodes[nb].prev >= 0) continue;
+      // v becomes active: it is inside Omega (else it would be a root) and the free edge reaches it.
+      nodes[nb].prev = id;
+      if (nodes[id].outside) {
+        nodes[nb].anchor = g.origin;
+        GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
+      }
+      MoveAlong({device.position(), nodes[nb].pos}, TrajectoryEvent::Motion::kDetection);
+      device_node = nb;
+      stack.push_back({nb, 0});
+    }
+  }
+
+  // ---------------------------------------------------------------- insertion and update (Section 3.1)
+  std::vector<int> Insert(const Vec3& p, Cell hint) {
+    Dt::Locate_type lt;
+    int li = 0, lj = 0;
+    const Point pt = ToPoint(p);
+    const Cell located = dt.locate(pt, lt, li, lj, hint);
+    if (lt == Dt::VERTEX) throw std::logic_error("Insert: the refined ball's centre coincides with a sample");
+    std::vector<Cell> conflicts;
+    std::vector<Dt::Facet> boundary;
+    dt.find_conflicts(pt, located, std::back_inserter(boundary), std::back_inserter(conflicts));
+    for (Cell c : conflicts) {
+      Node& n = nodes[c->info().node];
+      n.alive = false;
+      n.cell = Cell();
+    }
+    const Vertex v = last_vertex = dt.insert_in_hole(pt, conflicts.begin(), conflicts.end(), boundary.front().first,
+                                       boundary.front().second);
+    v->info().sample = static_cast<int>(samples.size());
+    samples.push_back(p);
+    std::vector<Cell> created;
+    dt.incident_cells(v, std::back_inserter(created));
+    std::vector<int> ids;
+    ids.reserve(created.size());
+    for (Cell c : created) {
+      if (c->info().node >= 0 && nodes[c->info().node].alive && nodes[c->info().node].cell == c)
+        throw std::logic_error("Insert: a cell incident to the new vertex already has a live node");
+      ids.push_back(CreateNode(c));
+    }
+    return ids;
+  }
+
+  // Section 3.1, "Update": make the new vertices reachable through free edges.
+  void Update(const std::vector<int>& created, Vertex new_vertex) {
+    for (int v : created) {
+      if (nodes[v].prev >= 0 && !nodes[v].outside) continue;  // reached already during this update
+      if (nodes[v].outside) {
+        if (AllSidesKnown(v)) continue;
+        pending_positioning = true;
+        DetectAccess(v);
+        pending_positioning = false;
+        continue;
+      }
+      const Cell c = nodes[v].cell;
+      const int j = c->index(new_vertex);
+      const Cell nb = c->neighbor(j);
+      const int w = nb->info().node;
+      if (nodes[w].prev < 0) continue;
+      const int mirror = nb->index(c);
+      const SideGeometry g = Side(w, mirror);
+      if (g.finite_facet && g.meets_omega && Answer(nodes[w].side[mirror], g) == 1) continue;  // not free
+      if (!nodes[w].outside) GoToNode(w, TrajectoryEvent::Motion::kPositioning);
+      else pending_positioning = true;
+      DetectAccess(w);
+      pending_positioning = false;
+    }
+  }
+
+  // A root all of whose edges are already answered needs no visit.
+  bool AllSidesKnown(int id) const {
+    for (int i = 0; i < 4; ++i) {
+      const SideGeometry g = Side(id, i);
+      if (!g.finite_facet || !g.meets_omega) continue;
+      const int a = Answer(nodes[id].side[i], g);
+      if (a < 0) return false;
+      if (a == 0 && nodes[g.neighbor].prev < 0) return false;
+    }
+    return true;
+  }
+
+  // ---------------------------------------------------------------- initialization (Section 3.2)
+  static Vec3 AnyOrthogonal(const Vec3& u) {
+    const Vec3 axis = std::abs(u.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitY();
+    return u.cross(axis).normalized();
+  }
+  static double Circumradius(const Vec3& a, const Vec3& b, const Vec3& c) {
+    const double ab = (b - a).norm(), bc = (c - b).norm(), ca = (a - c).norm();
+    const double area2 = (b - a).cross(c - a).norm();
+    return area2 > 0.0 ? ab * bc * ca / (2.0 * area2) : kInf;
+  }
+
+  // Steps 1-3 of Section 3.2 from the device's current (free) position toward `target`: finds a facet
+  // (a, b, c) on S of circumradius <= epsilon/3 with probes only (the device returns points, not normals),
+  // and brings the device back to where it started.
+  std::array<Vec3, 3> PersistentFacet(const Vec3& target, const std::string& name) {
+    const TrajectoryEvent::Motion kInit = TrajectoryEvent::Motion::kInitialization;
+    const Vec3 from = device.position();
+    const int from_node = device_node;
+    const double eps = opt.epsilon;
+    const Vec3 d0 = (target - from).normalized();
+    const double to_target = (target - from).norm();
+    // Step 1: probe toward the interior point.
+    const RayHit a = Cast(d0);
+    ++costs.probe_requests;
+    if (!a.hit || a.distance > to_target) {
+      std::ostringstream msg;
+      msg << "interior point '" << name << "' at (" << target.transpose() << ") is not inside the object: the ray from ("
+          << from.transpose() << ") toward it " << (a.hit ? "first hit the surface beyond it" : "hit nothing");
+      throw RunStopped{RunStatus::kInvalidInput, msg.str()};
+    }
+    // Step 3: a second hit a'' close to a; the bisector plane P of [a, a''] nearly contains n(a).
+    const Vec3 w = AnyOrthogonal(d0);
+    Vec3 a2 = a.point;
+    bool have_a2 = false;
+    double theta = 0.1 * eps / a.distance;
+    for (int attempt = 0; attempt < 6 && !have_a2; ++attempt, theta *= 0.25) {
+      const RayHit h = Cast((std::cos(theta) * d0 + std::sin(theta) * w).normalized());
+      ++costs.probe_requests;
+      if (h.hit && (h.point - a.point).norm() <= eps && (h.point - a.point).norm() > 0.0) {
+        a2 = h.point;
+        have_a2 = true;
+      }
+    }
+    if (!have_a2) {
+      throw RunStopped{RunStatus::kDeviceFault, "initialization: no second hit within epsilon of the first one near (" +
+                                                    VecStr(a.point) + ")"};
+    }
+    const Vec3 m = (a2 - a.point).normalized();
+    const Vec3 e1 = AnyOrthogonal(m);
+    const Vec3 e2 = m.cross(e1);
+    // Back off from a along the free ray, then probe an O(eps)-net of directions in the plane through that
+    // point parallel to P; the selected ones (hitting S right there) span about half the circle, and the
+    // direction farthest from them estimates the normal.
+    const double eta = std::min(0.5 * a.distance, std::max(opt.epsilon / 20.0, 3.0 * device.head_radius()));
+    const Vec3 ab = a.point - eta * d0;
+    MoveAlong({from, ab}, kInit);
+    constexpr int kDirections = 64;
+    std::array<bool, kDirections> selected{};
+    int n_selected = 0;
+    for (int k = 0; k < kDirections; ++k) {
+      const double t = 2.0 * M_PI * k / kDirections;
+      const RayHit h = Cast((std::cos(t) * e1 + std::sin(t) * e2).normalized());
+      ++costs.probe_requests;
+      selected[k] = h.hit && h.distance <= 4.0 * eta;
+      n_selected += selected[k];
+    }
+    if (n_selected == 0 || n_selected == kDirections) {
+      throw RunStopped{RunStatus::kDeviceFault,
+                       "initialization: normal estimation failed near (" + VecStr(a.point) + ")"};
+    }
+    int best_start = 0, best_len = 0;
+    for (int k = 0; k < kDirections; ++k) {
+      if (selected[k] || !selected[(k + kDirections - 1) % kDirections]) continue;  // gap starts at k
+      int len = 0;
+      while (!selected[(k + len) % kDirections]) ++len;
+      if (len > best_len) best_len = len, best_start = k;
+    }
+    const double t_mid = 2.0 * M_PI * (best_start + 0.5 * (best_len - 1)) / kDirections;
+    const Vec3 n = (std::cos(t_mid) * e1 + std::sin(t_mid) * e2).normalized();
+    // Step 2: up the free ray along n, then an equilateral triangle in the plane orthogonal to n.
+    const RayHit up = Cast(n);
+    ++costs.probe_requests;
+    const double free_up = up.hit ? up.distance : max_range;
+    const double h = std::min(0.5 * free_up, eps);
+    const Vec3 a1 = ab + h * n;
+    MoveAlong({ab, a1}, kInit);
+    const Vec3 t1 = AnyOrthogonal(n);
+    const Vec3 t2 = n.cross(t1);
+    const Vec3 to_c = (0.5 * t1 + 0.5 * std::sqrt(3.0) * t2).normalized();
+    double side = 0.4 * eps;  // circumradius side/sqrt(3) < eps/3
+    for (int attempt = 0; attempt < 8; ++attempt, side *= 0.5) {
+      const RayHit toward_b = Cast(t1);
+      const RayHit toward_c = Cast(to_c);
+      costs.probe_requests += 2;
+      const double margin = side + 2.0 * device.head_radius();
+      if ((toward_b.hit && toward_b.distance <= margin) || (toward_c.hit && toward_c.distance <= margin)) continue;
+      const Vec3 b1 = a1 + side * t1, c1 = a1 + side * to_c;
+      const RayHit ha = Cast(-n);
+      MoveAlong({a1, b1}, kInit);
+      const RayHit hb = Cast(-n);
+      MoveAlong({b1, a1, c1}, kInit);
+      const RayHit hc = Cast(-n);
+      MoveAlong({c1, a1}, kInit);
+      costs.probe_requests += 3;
+      if (!ha.hit || !hb.hit || !hc.hit) continue;
+      if (Circumradius(ha.point, hb.point, hc.point) > eps / 3.0) continue;
+      MoveAlong({a1, ab, from}, kInit);
+      device_node = from_node;
+      return {ha.point, hb.point, hc.point};
+    }
+    throw RunStopped{RunStatus::kDeviceFault,
+                     "initialization: no facet of circumradius <= epsilon/3 found near (" + VecStr(a.point) + ")"};
+  }
+
+  static std::string VecStr(const Vec3& v) {
+    std::ostringstream out;
+    out << v.x() << ", " << v.y() << ", " << v.z();
+    return out.str();
+  }
+
+  Vertex InsertFirst(const Vec3& p) {
+    const Vertex v = dt.insert(ToPoint(p));
+    v->info().sample = static_cast<int>(samples.size());
+    samples.push_back(p);
+    RecordSample(p, 0.0);
+    return v;
+  }
+
+  void RecordSample(const Vec3& p, double radius) {
+    if (!opt.record_trajectory) return;
+    TrajectoryEvent e;
+    e.kind = TrajectoryEvent::Kind::kSample;
+    e.origin = p;
+    e.radius = radius;
+    trajectory.push_back(std::move(e));
+  }
+
+  // Three samples make the triangulation 2-dimensional: no tetrahedra to hang data on. Probe the facet's
+  // dual line from both of its clip points on the boundary of Omega; insert the far hit (shared/DESIGN.md).
+  void LeaveDimensionTwo(const std::array<Vec3, 3>& f) {
+    const Vec3 fc = ToVec(CGAL::circumcenter(ToPoint(f[0]), ToPoint(f[1]), ToPoint(f[2])));
+    const Vec3 nrm = (f[1] - f[0]).cross(f[2] - f[0]).normalized();
+    double t_in = 0, t_out = 0;
+    if (!opt.omega.ClipLine(fc, nrm, &t_in, &t_out)) throw std::logic_error("initial facet outside Omega");
+    Vec3 best = Vec3::Zero();
+    double best_radius = -1.0;
+    for (int side = 0; side < 2; ++side) {
+      const Vec3 start = side == 0 ? Vec3(fc + t_in * nrm) : Vec3(fc + t_out * nrm);
+      GoToOutsidePoint(start, TrajectoryEvent::Motion::kPositioning);
+      const RayHit h = Cast(side == 0 ? nrm : Vec3(-nrm));
+      ++costs.probe_requests;
+      if (!h.hit) continue;
+      const double r = (h.point - f[0]).norm();
+      if (r > best_radius) best_radius = r, best = h.point;
+    }
+    if (best_radius < 0.0)
+      throw RunStopped{RunStatus::kDeviceFault, "initialization: the initial facet's dual line hit nothing"};
+    InsertFirst(best);
+    if (dt.dimension() != 3)
+      throw RunStopped{RunStatus::kDeviceFault, "initialization: the first four samples are coplanar"};
+  }
+
+  // Section 3.1, "Initial construction": every vertex outside Omega is a root; DETECT_ACCESS from each.
+  void InitialConstruction() {
+    std::vector<Cell> cells;
+    for (auto c = dt.all_cells_begin(); c != dt.all_cells_end(); ++c) cells.push_back(c);
+    for (Cell c : cells) CreateNode(c);
+    const int count = static_cast<int>(nodes.size());
+    for (int id = 0; id < count; ++id) {
+      if (!nodes[id].outside || !nodes[id].alive || AllSidesKnown(id)) continue;
+      pending_positioning = true;
+      DetectAccess(id);
+      pending_positioning = false;
+    }
+  }
+
+  bool Initialize() {
+    if (initialized) return !finished;
+    initialized = true;
+    try {
+      std::mt19937_64 gen(opt.seed);
+      const auto uniform = [&gen]() { return static_cast<double>(gen() >> 11) * 0x1.0p-53; };
+      const double z = 2.0 * uniform() - 1.0, phi = 2.0 * M_PI * uniform();
+      const double rxy = std::sqrt(std::max(0.0, 1.0 - z * z));
+      const Vec3 dir(rxy * std::cos(phi), rxy * std::sin(phi), z);
+      const Vec3 start = opt.omega.Inflated(opt.standoff).BoundaryPoint(dir);
+      device.Reset(start);
+      device_node = -1;
+      MoveAlong({start, opt.omega.BoundaryPoint(dir)}, TrajectoryEvent::Motion::kInitialization);
+      const std::array<Vec3, 3> f = PersistentFacet(opt.interior_points[0].point, opt.interior_points[0].name);
+      for (const Vec3& p : f) InsertFirst(p);
+      LeaveDimensionTwo(f);
+      InitialConstruction();
+      if (opt.check_invariants) CheckInvariants();
+      return true;
+    } catch (const RunStopped& s) {
+      Stop(s);
+      return false;
+    }
+  }
+
+  void Stop(const RunStopped& s) {
+    finished = true;
+    status = s.status;
+    message = s.message;
+  }
+
+  // ---------------------------------------------------------------- refinement (Section 3.2)
+  bool ValidBall(const BallEntry& e) const {
+    const Node& n = nodes[e.node];
+    if (!n.alive || n.side[e.side].version != e.version) return false;
+    return Answer(n.side[e.side], Side(e.node, e.side)) == 1;
+  }
+
+  bool PopBall(BallEntry* out) {
+    while (!queue.empty()) {
+      const BallEntry e = queue.top();
+      queue.pop();
+      if (ValidBall(e)) {
+        *out = e;
+        return true;
+      }
+    }
+    return false;
+  }
+
+  bool Step() {
+    if (!initialized && !Initialize()) return false;
+    if (finished) return false;
+    try {
+      BallEntry e;
+      if (!PopBall(&e)) return false;
+      if (opt.budgets.max_samples > 0 && static_cast<int64_t>(samples.size()) >= opt.budgets.max_samples) {
+        queue.push(e);
+        throw RunStopped{RunStatus::kBudgetExhausted,
+                         "sample budget of " + std::to_string(opt.budgets.max_samples) + " reached"};
+      }
+      const Vec3 p = nodes[e.node].side[e.side].point;
+      const std::vector<int> created = Insert(p, nodes[e.node].cell);
+      RecordSample(p, e.radius);
+      Update(created, last_vertex);
+      Progress(e.radius);
+      if (opt.check_invariants) CheckInvariants();
+      return true;
+    } catch (const RunStopped& s) {
+      Stop(s);
+      return false;
+    }
+  }
+
+  void Progress(double radius) {
+    if (!opt.progress) return;
+    const auto now = Clock::now();
+    if (std::chrono::duration<double>(now - last_progress).count() < 0.2) return;
+    last_progress = now;
+    ProbeProgress p;
+    p.samples = static_cast<int64_t>(samples.size());
+    p.probes = costs.probes;
+    p.bad_balls = static_cast<int64_t>(queue.size());
+    p.largest_bad_radius = radius;
+    p.displacement = costs.displacement_total;
+    p.component_run = component_run;
+    opt.progress(p);
+  }
+
+  // ---------------------------------------------------------------- output
+  // A side answers "the dual facet is in Del^v" when its record hits within the current edge.
+  bool SideInDelV(Cell c, int i, SideGeometry* g_out) const {
+    const int id = c->info().node;
+    const SideGeometry g = Side(id, i);
+    if (!g.finite_facet || !g.meets_omega) return false;
+    if (Answer(nodes[id].side[i], g) != 1) return false;
+    if (g_out) *g_out = g;
+    return true;
+  }
+
+  bool FacetInDelV(const Dt::Facet& f, Dt::Facet* probed_side, SideGeometry* g) const {
+    if (SideInDelV(f.first, f.second, g)) {
+      if (probed_side) *probed_side = f;
+      return true;
+    }
+    const Dt::Facet m = dt.mirror_facet(f);
+    if (SideInDelV(m.first, m.second, g)) {
+      if (probed_side) *probed_side = m;
+      return true;
+    }
+    return false;
+  }
+
+  TriMesh ExtractMesh(std::vector<int>* sample_index) const {
+    TriMesh mesh;
+    std::vector<int> map(samples.size(), -1);
+    sample_index->clear();
+    if (dt.dimension() < 3) return mesh;
+    for (auto f = dt.finite_facets_begin(); f != dt.finite_facets_end(); ++f) {
+      Dt::Facet side;
+      SideGeometry g;
+      if (!FacetInDelV(*f, &side, &g)) continue;
+      std::array<int, 3> tri;
+      int k = 0;
+      for (int j = 0; j < 4; ++j) {
+        if (j == side.second) continue;
+        const int s = side.first->vertex(j)->info().sample;
+        if (map[s] < 0) {
+          map[s] = static_cast<int>(mesh.vertices.size());
+          mesh.vertices.push_back(samples[s]);
+          sample_index->push_back(s);
+        }
+        tri[k++] = map[s];
+      }
+      // The probing ray entered the object at the ball centre: the outward normal opposes its direction.
+      const Vec3 nrm = (mesh.vertices[tri[1]] - mesh.vertices[tri[0]]).cross(mesh.vertices[tri[2]] - mesh.vertices[tri[0]]);
+      if (nrm.dot(g.dir) > 0.0) std::swap(tri[1], tri[2]);
+      mesh.triangles.push_back(tri);
+    }
+    return mesh;
+  }
+
+  // Section 6, (C2): tetrahedra inside the region bounded by Del^v, by flooding from the infinite cells across
+  // facets that are not in Del^v.
+  std::unordered_map<Cell, bool> ExteriorCells() const {
+    std::unordered_map<Cell, bool> exterior;
+    std::vector<Cell> todo;
+    for (auto c = dt.all_cells_begin(); c != dt.all_cells_end(); ++c) {
+      exterior[c] = false;
+      if (dt.is_infinite(c)) todo.push_back(c);
+    }
+    for (Cell c : todo) exterior[c] = true;
+    while (!todo.empty()) {
+      const Cell c = todo.back();
+      todo.pop_back();
+      for (int i = 0; i < 4; ++i) {
+        const Cell nb = c->neighbor(i);
+        if (exterior[nb]) continue;
+        if (FacetInDelV(Dt::Facet(c, i), nullptr, nullptr)) continue;
+        exterior[nb] = true;
+        todo.push_back(nb);
+      }
+    }
+    return exterior;
+  }
+
+  // Which components are meshed (Section 6, (C1) and (C2)), with per-component counts from the mesh.
+  std::vector<ComponentReport> EvaluateComponents(const TriMesh& mesh, const std::vector<int>& sample_index) const {
+    std::vector<ComponentReport> reports = components;
+    if (dt.dimension() < 3) return reports;
+    const std::unordered_map<Cell, bool> exterior = ExteriorCells();
+    std::vector<int> sample_to_mesh(samples.size(), -1);
+    for (size_t k = 0; k < sample_index.size(); ++k) sample_to_mesh[sample_index[k]] = static_cast<int>(k);
+    // Mesh components through shared vertices (union-find), to attribute facets to interior points.
+    std::vector<int> parent(mesh.vertices.size());
+    for (size_t k = 0; k < parent.size(); ++k) parent[k] = static_cast<int>(k);
+    const auto find = [&parent](int x) {
+      while (parent[x] != x) x = parent[x] = parent[parent[x]];
+      return x;
+    };
+    for (const auto& t : mesh.triangles) {
+      parent[find(t[1])] = find(t[0]);
+      parent[find(t[2])] = find(t[0]);
+    }
+    for (size_t k = 0; k < reports.size(); ++k) {
+      ComponentReport& r = reports[k];
+      const Vec3& o = opt.interior_points[k].point;
+      const Vertex nearest = dt.nearest_vertex(ToPoint(o));
+      r.c1 = (ToVec(nearest->point()) - o).norm() < opt.epsilon_s;
+      r.c2 = !exterior.at(dt.locate(ToPoint(o)));
+      // (C1) alone can report a component that holds orphan samples but no facets (shared/DESIGN.md).
+      const int mesh_vertex = sample_to_mesh[nearest->info().sample];
+      r.meshed = r.c2 || (r.c1 && mesh_vertex >= 0);
+      if (r.meshed && r.run < 0) r.run = component_run;
+      r.samples = r.facets = 0;
+      r.genus = -1;
+      if (!r.meshed || mesh_vertex < 0) continue;
+      const int label = find(mesh_vertex);
+      TriMesh part;
+      part.vertices = mesh.vertices;
+      for (const auto& t : mesh.triangles)
+        if (find(t[0]) == label) part.triangles.push_back(t);
+      const MeshTopology topo = AnalyzeTopology(part);
+      r.samples = topo.vertices;
+      r.facets = topo.faces;
+      if (topo.closed_manifold() && topo.genus.size() == 1) r.genus = topo.genus[0];
+    }
+    return reports;
+  }
+
+  ProbeResult Snapshot() const {
+    ProbeResult out;
+    out.status = status;
+    out.message = message;
+    out.certified = opt.epsilon < 0.091 * opt.epsilon_s;
+    out.samples = samples;
+    out.mesh = ExtractMesh(&out.mesh_sample_index);
+    out.components = EvaluateComponents(out.mesh, out.mesh_sample_index);
+    out.costs = costs;
+    out.costs.samples = static_cast<int64_t>(samples.size());
+    out.costs.facets = static_cast<int64_t>(out.mesh.triangles.size());
+    out.costs.roadmap_nodes = static_cast<int64_t>(nodes.size());
+    out.costs.time_device_s = device_seconds;
+    out.costs.time_core_s = std::max(0.0, Elapsed() - device_seconds);
+    out.trajectory = trajectory;
+    out.runs = component_run + 1;
+    return out;
+  }
+
+  // ---------------------------------------------------------------- inspection
+  void CheckInvariants() const {
+    auto fail = [](const std::string& what) {
+      throw std::logic_error("Prober invariant broken: " + what);
+    };
+    if (dt.dimension() == 3 && !dt.is_valid()) fail("the Delaunay triangulation is not valid");
+    for (auto c = dt.all_cells_begin(); c != dt.all_cells_end(); ++c) {
+      const int id = c->info().node;
+      if (id < 0 || id >= static_cast<int>(nodes.size())) fail("a cell without a node");
+      const Node& n = nodes[id];
+      if (!n.alive || n.cell != Cell(c)) fail("node " + std::to_string(id) + " does not point back to its cell");
+      if (n.infinite != dt.is_infinite(c)) fail("node " + std::to_string(id) + " infinite flag");
+      if (n.outside && n.prev != id) fail("root " + std::to_string(id) + " is not its own prev");
+      if (n.prev >= 0 && !n.outside) Chain(id);  // throws when a stored path reaches an inactive vertex
+    }
+  }
+
+  std::vector<Polyline> ActivePaths() const {
+    std::vector<Polyline> paths;
+    for (size_t id = 0; id < nodes.size(); ++id) {
+      const Node& n = nodes[id];
+      if (!n.alive || n.outside || n.prev < 0) continue;
+      Polyline p;
+      const std::vector<int> chain = Chain(static_cast<int>(id));
+      for (int x : chain) p.push_back(nodes[x].pos);
+      p.push_back(nodes[chain.back()].anchor);
+      paths.push_back(std::move(p));
+    }
+    return paths;
+  }
+
+  std::vector<VoronoiEdgeView> VoronoiEdges() const {
+    std::vector<VoronoiEdgeView> out;
+    if (dt.dimension() < 3) return out;
+    for (auto f = dt.finite_facets_begin(); f != dt.finite_facets_end(); ++f) {
+      Dt::Facet side = *f;
+      if (dt.is_infinite(side.first)) side = dt.mirror_facet(side);  // view from the finite cell
+      const int id = side.first->info().node;
+      const SideGeometry g = Side(id, side.second);
+      VoronoiEdgeView e;
+      e.facet = g.facet;
+      e.meets_omega = g.meets_omega;
+      e.a = g.origin;
+      e.b = g.origin + g.length * g.dir;
+      e.a_active = nodes[id].prev >= 0;
+      e.b_active = nodes[g.neighbor].prev >= 0;
+      e.in_del_v = FacetInDelV(*f, nullptr, nullptr);
+      out.push_back(e);
+    }
+    return out;
+  }
+
+  // ---------------------------------------------------------------- several components (Section 6)
+  // Lemma 6.4: from an active vertex of V(p), p the sample nearest to o, walk free edges of the boundary of
+  // V(p) until a vertex of V+(o) (closer to o than to p); a probe from there toward o hits S \ U.
+  int FindAccessToComponent(const Vec3& o) {
+    const Vertex p = dt.nearest_vertex(ToPoint(o));
+    std::vector<Cell> around;
+    dt.incident_cells(p, std::back_inserter(around));
+    std::unordered_map<Cell, bool> in_cell;
+    for (Cell c : around) in_cell[c] = true;
+    std::vector<int> todo;
+    std::unordered_map<int, bool> seen;
+    for (Cell c : around) {
+      const int id = c->info().node;
+      if (nodes[id].prev >= 0 && !nodes[id].outside) {
+        todo.push_back(id);
+        seen[id] = true;
+      }
+    }
+    const Vec3 pp = ToVec(p->point());
+    for (size_t k = 0; k < todo.size(); ++k) {
+      const int id = todo[k];
+      const Node& n = nodes[id];
+      if ((n.pos - o).norm() < (n.pos - pp).norm()) return id;
+      for (int i = 0; i < 4; ++i) {
+        const Cell nb = n.cell->neighbor(i);
+        if (!in_cell.count(nb) || n.cell->vertex(i) == p) continue;  // stay on edges of V(p)
+        const int w = nb->info().node;
+        if (seen.count(w) || nodes[w].outside) continue;
+        const SideGeometry g = Side(id, i);
+        if (!g.finite_facet || !g.meets_omega || Answer(n.side[i], g) != 0) continue;
+        if (nodes[w].prev < 0) continue;  // P2: a free edge from an active vertex leads to an active one
+        seen[w] = true;
+        todo.push_back(w);
+      }
+    }
+    return -1;
+  }
+
+  bool NextComponent() {
+    if (finished) return false;
+    std::vector<int> sample_index;
+    const TriMesh mesh = ExtractMesh(&sample_index);
+    const std::vector<ComponentReport> now = EvaluateComponents(mesh, sample_index);
+    for (size_t k = 0; k < components.size(); ++k)
+      if (now[k].meshed && components[k].run < 0) components[k].run = component_run;
+    int target = -1;
+    for (size_t k = 0; k < components.size(); ++k) {
+      if (!now[k].meshed && !attempted[k]) {
+        target = static_cast<int>(k);
+        break;
+      }
+    }
+    if (target < 0) return false;
+    attempted[target] = true;
+    const Vec3& o = opt.interior_points[target].point;
+    try {
+      const int v = FindAccessToComponent(o);
+      std::array<Vec3, 3> f;
+      bool built = false;
+      if (v >= 0) {
+        GoToNode(v, TrajectoryEvent::Motion::kPositioning);
+        f = PersistentFacet(o, opt.interior_points[target].name);
+        built = (ToVec(dt.nearest_vertex(ToPoint(f[0]))->point()) - f[0]).norm() > opt.epsilon;
+      }
+      if (!built) {
+        // Fallback: probe toward o from points on the boundary of Omega (Section 6.1's start).
+        std::mt19937_64 gen(opt.seed + 7919 * (target + 1));
+        const auto uniform = [&gen]() { return static_cast<double>(gen() >> 11) * 0x1.0p-53; };
+        for (int attempt = 0; attempt < 64 && !built; ++attempt) {
+          const double z = 2.0 * uniform() - 1.0, phi = 2.0 * M_PI * uniform();
+          const double rxy = std::sqrt(std::max(0.0, 1.0 - z * z));
+          const Vec3 q = opt.omega.BoundaryPoint(Vec3(rxy * std::cos(phi), rxy * std::sin(phi), z));
+          GoToOutsidePoint(q, TrajectoryEvent::Motion::kPositioning);
+          const RayHit h = Cast((o - q).normalized());
+          ++costs.probe_requests;
+          if (!h.hit || h.distance > (o - q).norm()) continue;
+          if ((ToVec(dt.nearest_vertex(ToPoint(h.point))->point()) - h.point).norm() <= opt.epsilon_s) continue;
+          f = PersistentFacet(o, opt.interior_points[target].name);
+          built = true;
+        }
+      }
+      if (!built) return NextComponent();  // this one stays unmeshed; reported as such
+      ++component_run;
+      for (const Vec3& p : f) {
+        const std::vector<int> created = Insert(p, dt.locate(ToPoint(p)));
+        RecordSample(p, 0.0);
+        Update(created, last_vertex);
+      }
+      return true;
+    } catch (const RunStopped& s) {
+      Stop(s);
+      return false;
+    }
+  }
+
+  ProbeResult Run() {
+    if (Initialize()) {
+      while (true) {
+        while (Step()) {
+        }
+        if (finished || !NextComponent()) break;
+      }
+    }
+    if (!finished) {
+      finished = true;
+      status = RunStatus::kConverged;
+    }
+    return Snapshot();
+  }
+};
+
+Prober::Prober(ProbeDevice& device, const ProbeOptions& options)
+    : impl_(std::make_unique<Impl>(device, options)) {}
+Prober::~Prober() = default;
+bool Prober::Initialize() { return impl_->Initialize(); }
+bool Prober::Step() { return impl_->Step(); }
+bool Prober::NextComponent() { return impl_->NextComponent(); }
+ProbeResult Prober::Run() { return impl_->Run(); }
+ProbeResult Prober::Snapshot() const { return impl_->Snapshot(); }
+RunStatus Prober::status() const { return impl_->status; }
+bool Prober::finished() const { return impl_->finished; }
+std::vector<Polyline> Prober::ActivePaths() const { return impl_->ActivePaths(); }
+std::vector<VoronoiEdgeView> Prober::VoronoiEdges() const { return impl_->VoronoiEdges(); }
+void Prober::CheckInvariants() const { impl_->CheckInvariants(); }
+
+ProbeResult Probe(ProbeDevice& device, const ProbeOptions& options) {
+  Prober prober(device, options);
+  return prober.Run();
+}
+
+}  // namespace shapeprobe
