@@ -1,5 +1,6 @@
 #include "core/probe_device.h"
 
+#include <cmath>
 #include <sstream>
 #include <stdexcept>
 
