@@ -1,0 +1,293 @@
+#include "sim/analytic_device.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+namespace shapeprobe::sim {
+
+namespace {
+
+// Golden-section search stops when its bracket is below this times (1 + t): f near a minimum is flat to
+// second order, so a bracket of 1e-9 resolves the minimum value to ~1e-18 relative, below rounding.
+constexpr double kGoldenTolerance = 1e-9;
+constexpr double kInvPhi = 0.6180339887498949;  // 1 / golden ratio
+constexpr int kMaxRefineIterations = 300;
+
+std::string Format(const Vec3& p) {
+  std::ostringstream s;
+  s.precision(9);
+  s << "(" << p.x() << "," << p.y() << "," << p.z() << ")";
+  return s.str();
+}
+
+// Seeds of DistanceWithin: the 6 axis and 8 diagonal directions.
+const std::array<Vec3, 14>& SeedDirections() {
+  static const std::array<Vec3, 14> dirs = [] {
+    std::array<Vec3, 14> d;
+    int n = 0;
+    for (int i = 0; i < 3; ++i) {
+      d[n] = Vec3::Unit(i);
+      d[n + 1] = -Vec3::Unit(i);
+      n += 2;
+    }
+    for (int sx = -1; sx <= 1; sx += 2)
+      for (int sy = -1; sy <= 1; sy += 2)
+        for (int sz = -1; sz <= 1; sz += 2) d[n++] = Vec3(sx, sy, sz).normalized();
+    return d;
+  }();
+  return dirs;
+}
+
+}  // namespace
+
+void AnalyticDeviceOptions::Validate() const {
+  auto fail = [](const char* field, double value, const char* allowed) {
+    std::ostringstream msg;
+    msg << "AnalyticDeviceOptions." << field << " = " << value << " (allowed: " << allowed << ")";
+    throw std::invalid_argument(msg.str());
+  };
+  if (!(max_range > 0.0) || !std::isfinite(max_range)) fail("max_range", max_range, "finite, > 0 [m]");
+  if (!(head_radius >= 0.0) || !std::isfinite(head_radius)) fail("head_radius", head_radius, "finite, >= 0 [m]");
+  if (!(feature_size > 0.0) || !std::isfinite(feature_size)) {
+    fail("feature_size", feature_size, "finite, > 0 [m]");
+  }
+}
+
+AnalyticDevice::AnalyticDevice(std::shared_ptr<const ImplicitShape> shape, const AnalyticDeviceOptions& options)
+    : shape_(std::move(shape)), options_(options) {
+  if (!shape_) throw std::invalid_argument("AnalyticDevice: null shape");
+  options_.Validate();
+  march_step_ = options_.feature_size / 8.0;
+}
+
+// First crossing along a line. Let g(t) = sign * f(o + t u); we want the smallest t in [0, t_max] with
+// g(t) <= 0, given g(0) > 0.
+//
+// Why no crossing is skipped. Samples t_i = i h with h <= feature_size / 8 (h divides t_max; one extra
+// sample beyond t_max serves the last step). A crossing is either seen as a sign change between two samples,
+// or it lies in a "dip" that starts and ends between samples: then g has a local minimum <= 0 at some t*
+// while the samples around it are positive. Scale assumption: where g comes near zero, g is unimodal
+// (decreasing, then increasing) on [t* - 2h, t* + 2h], i.e. the line sees no structure of f below
+// feature_size / 4 -- for a surface of reach >= feature_size, two crossings closer than that would need the
+// line to pass through a neck or a gap narrower than the reach. Under it, the sample nearest t* from either
+// side is a discrete local minimum (g(t_{j-1}) >= g(t_j) <= g(t_{j+1}), the finite-difference form of a sign
+// change of the directional derivative), and the window [t_{j-1}, t_{j+1}] contains t*. Golden-section
+// search on that window (exact for unimodal g, kinks of a union or intersection included) finds a point with
+// g <= 0 whenever min g <= 0: grazing rays and thin clips are caught however short their chord. Samples are
+// processed in order and every earlier window was cleared, so the bracket found first holds the first
+// crossing, and g is monotone on it, so the root in it is unique. Refinement: Illinois (regula falsi with
+// halving of a stuck end), with a bisection step whenever three steps did not halve the bracket, down to
+// kHitTolerance * (1 + t).
+std::optional<AnalyticDevice::Crossing> AnalyticDevice::FirstCrossing(const Vec3& o, const Vec3& u, double t_max,
+                                                                      double sign, double* t_lowest) const {
+  auto g = [&](double t) { return sign * shape_->Value(o + t * u); };
+  const double g0 = g(0.0);
+  if (t_lowest) *t_lowest = 0.0;
+  if (!(g0 > 0.0)) return Crossing{0.0, 0.0, 0.0};
+  if (!(t_max > 0.0)) return std::nullopt;
+
+  double lowest = g0;
+  auto note = [&](double t, double v) {
+    if (t_lowest && t <= t_max && v < lowest) {
+      lowest = v;
+      *t_lowest = t;
+    }
+  };
+
+  // Refines a bracket with g(a) > 0 and !(g(b) > 0).
+  auto refine = [&](double a, double b) -> Crossing {
+    double fa = g(a), fb = g(b);
+    int side = 0;
+    double mark = b - a;
+    for (int it = 0; it < kMaxRefineIterations && b - a > kHitTolerance * (1.0 + std::abs(b)); ++it) {
+      double t = 0.5 * (a + b);
+      if (std::isfinite(fb) && fa != fb) t = (a * fb - b * fa) / (fb - fa);
+      if (it % 3 == 2) {
+        if (b - a > 0.5 * mark) t = 0.5 * (a + b);
+        mark = b - a;
+      }
+      if (!(t > a && t < b)) t = 0.5 * (a + b);
+      if (!(t > a && t < b)) break;  // a and b are adjacent doubles
+      const double ft = g(t);
+      if (ft > 0.0) {
+        a = t;
+        fa = ft;
+        if (side == +1) fb *= 0.5;
+        side = +1;
+      } else {
+        b = t;
+        fb = ft;
+        if (side == -1) fa *= 0.5;
+        side = -1;
+        if (ft == 0.0) break;
+      }
+    }
+    const double ga = g(a), gb = g(b);
+    const double best = (std::isfinite(gb) && std::abs(gb) <= std::abs(ga)) ? b : a;
+    return Crossing{a, b, best};
+  };
+
+  // Golden-section minimisation of g on [lo, hi]; returns the first evaluated t with g(t) <= 0.
+  auto dip = [&](double lo, double hi) -> std::optional<double> {
+    double a = lo, b = hi;
+    double c = b - kInvPhi * (b - a), d = a + kInvPhi * (b - a);
+    double fc = g(c), fd = g(d);
+    while (true) {
+      if (!(fc > 0.0)) return c;
+      if (!(fd > 0.0)) return d;
+      if (b - a <= kGoldenTolerance * (1.0 + std::abs(b))) break;
+      if (fc < fd) {
+        b = d;
+        d = c;
+        fd = fc;
+        c = b - kInvPhi * (b - a);
+        fc = g(c);
+      } else {
+        a = c;
+        c = d;
+        fc = fd;
+        d = a + kInvPhi * (b - a);
+        fd = g(d);
+      }
+    }
+    if (fc < fd) note(c, fc); else note(d, fd);
+    return std::nullopt;
+  };
+
+  const int n = std::max(1, static_cast<int>(std::ceil(t_max / march_step_)));
+  const double h = t_max / n;
+  double t_prev2 = 0.0, g_prev2 = std::numeric_limits<double>::infinity();  // virtual sample before t = 0
+  double t_prev = 0.0, g_prev = g0;
+  for (int i = 1; i <= n + 1; ++i) {
+    const double t = (i == n) ? t_max : i * h;
+    const double gi = g(t);
+    note(t, gi);
+    if (!(gi > 0.0)) {
+      if (i > n) return std::nullopt;  // g(t_max) > 0, so this crossing lies beyond t_max
+      return refine(t_prev, t);
+    }
+    if (g_prev <= g_prev2 && g_prev <= gi) {  // discrete local minimum at t_prev: search its window
+      if (const std::optional<double> inside = dip(t_prev2, t)) {
+        const Crossing c = refine(t_prev2, *inside);
+        if (c.t_contact <= t_max) return c;
+        return std::nullopt;
+      }
+    }
+    t_prev2 = t_prev;
+    g_prev2 = g_prev;
+    t_prev = t;
+    g_prev = gi;
+  }
+  return std::nullopt;
+}
+
+RayHit AnalyticDevice::DoCast(const Vec3& origin, const Vec3& dir) {
+  ++stats_.casts;
+  // Casting from inside or on S is a fault of the caller (the core only casts from free space): it is
+  // reported as a hit at distance 0, which no genuine crossing produces (those have f(origin) > 0).
+  if (!(shape_->Value(origin) > 0.0)) {
+    ++stats_.faulty_casts;
+    return RayHit{true, 0.0, origin};
+  }
+  const std::optional<Crossing> c = FirstCrossing(origin, dir, options_.max_range, +1.0);
+  if (!c) return RayHit{};
+  return RayHit{true, c->distance, origin + c->distance * dir};
+}
+
+bool AnalyticDevice::SegmentCrossesSurface(const Vec3& a, const Vec3& b) const {
+  const double length = (b - a).norm();
+  if (length == 0.0) return !(shape_->Value(a) > 0.0);
+  return FirstCrossing(a, (b - a) / length, length, +1.0).has_value();
+}
+
+double AnalyticDevice::DistanceWithin(const Vec3& p, double range) const {
+  const double f = shape_->Value(p);
+  if (f == 0.0) return 0.0;
+  const double sign = f > 0.0 ? 1.0 : -1.0;
+  double best = std::numeric_limits<double>::infinity();
+  Vec3 foot;
+  if (shape_->FootPoint(p, p, &foot)) best = (p - foot).norm();
+  for (const Vec3& u : SeedDirections()) {
+    const double reach = std::min(range, best);
+    const std::optional<Crossing> c = FirstCrossing(p, u, reach, sign);
+    if (!c) continue;
+    best = std::min(best, c->distance);
+    if (shape_->FootPoint(p, p + c->distance * u, &foot)) best = std::min(best, (p - foot).norm());
+  }
+  return sign * best;
+}
+
+double AnalyticDevice::DistanceEstimate(const Vec3& p) const {
+  const double d = DistanceWithin(p, options_.max_range);
+  return std::abs(d) > options_.max_range ? std::copysign(std::numeric_limits<double>::infinity(), d) : d;
+}
+
+// Conservative advancement of the head along the segment: with d(t) the distance estimate at the head's
+// centre, no point of S is within r of the centre on [t, t + d(t) - r] (distance is 1-Lipschitz), so the
+// next check is at t + min(d - r, r / 2) (the cap bounds what an overestimated d could skip). Clearance within
+// kHeadClearanceTolerance * r of r counts as contact, which also bounds the number of steps of a tangent pass.
+std::optional<double> AnalyticDevice::HeadContact(const Vec3& a, const Vec3& u, double length) {
+  const double r = options_.head_radius;
+  const double touch = r * (1.0 + kHeadClearanceTolerance);
+  double t = 0.0, last_safe = 0.0;
+  while (true) {
+    const double d = DistanceWithin(a + t * u, 2.0 * r);
+    stats_.min_clearance = std::min(stats_.min_clearance, d);
+    if (!(d > touch)) return last_safe;
+    last_safe = t;
+    if (t >= length) return std::nullopt;
+    t = std::min(length, t + std::min(d - r, 0.5 * r));
+  }
+}
+
+MoveReport AnalyticDevice::DoMove(const Polyline& path, Vec3* reached) {
+  ++stats_.moves;
+  const double r = options_.head_radius;
+  *reached = path.front();
+  auto contact = [&](const std::string& what) {
+    ++stats_.contacts;
+    return MoveReport{false, what};
+  };
+
+  if (!(shape_->Value(path.front()) > 0.0)) {
+    return contact("contact with S at " + Format(path.front()) + " at the start of the move");
+  }
+  for (size_t k = 0; k + 1 < path.size(); ++k) {
+    const Vec3& a = path[k];
+    const Vec3& b = path[k + 1];
+    ++stats_.segments;
+    const double length = (b - a).norm();
+    if (length == 0.0) continue;
+    const Vec3 u = (b - a) / length;
+    double t_lowest = 0.0;
+    const std::optional<Crossing> crossing = FirstCrossing(a, u, length, +1.0, &t_lowest);
+    if (r > 0.0) {
+      const std::optional<double> stop = HeadContact(a, u, crossing ? crossing->t_free : length);
+      if (stop) {
+        stats_.length += *stop;
+        *reached = a + *stop * u;
+        std::ostringstream msg;
+        msg << "head of radius " << r << " within " << r << " of S near " << Format(*reached) << " on segment "
+            << k;
+        return contact(msg.str());
+      }
+    } else {
+      stats_.min_clearance = std::min(stats_.min_clearance,
+                                      std::abs(DistanceWithin(a + t_lowest * u, options_.feature_size)));
+    }
+    if (crossing) {
+      stats_.length += crossing->t_free;
+      *reached = a + crossing->t_free * u;
+      return contact("contact with S at " + Format(a + crossing->distance * u) + " on segment " +
+                     std::to_string(k));
+    }
+    stats_.length += length;
+    *reached = b;
+  }
+  return MoveReport{};
+}
+
+}  // namespace shapeprobe::sim

@@ -1,0 +1,175 @@
+#include "sim/implicit_shape.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <stdexcept>
+#include <string>
+
+namespace shapeprobe::sim {
+namespace {
+
+constexpr double kValueTolerance = 1e-12;     // [-] absolute, on unit-sized polynomial values
+constexpr double kGradientTolerance = 1e-8;   // [-] absolute, central differences on unit-sized shapes
+constexpr double kSurfaceTolerance = 1e-12;   // [m] distance of a projected point from S
+constexpr double kFootTolerance = 1e-9;       // [m] foot point vs the closed-form closest point
+
+ShapeSpec Expr(const std::string& expr, std::vector<std::pair<std::string, double>> params = {},
+               const std::string& where = "shapes.yaml:1:1") {
+  ShapeSpec spec;
+  spec.op = ShapeSpec::Op::kExpr;
+  spec.expr = expr;
+  spec.params = std::move(params);
+  spec.where = where;
+  return spec;
+}
+
+ShapeSpec Combine(ShapeSpec::Op op, std::vector<ShapeSpec> children, double k = 0.1,
+                  const std::string& where = "shapes.yaml:9:3") {
+  ShapeSpec spec;
+  spec.op = op;
+  spec.children = std::move(children);
+  spec.k = k;
+  spec.where = where;
+  return spec;
+}
+
+ShapeSpec Torus() {
+  return Expr("(x^2+y^2+z^2+R^2-r^2)^2-4*R^2*(x^2+y^2)", {{"R", 1.0}, {"r", 0.4}});
+}
+
+std::string CompileError(const ShapeSpec& spec) {
+  try {
+    ImplicitShape::Compile(spec);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(ImplicitShape, UnknownVariableNamesWhereAndToken) {
+  const std::string msg = CompileError(Expr("x^2 + w^2 - 1", {}, "objects.yaml:12:5"));
+  EXPECT_EQ(msg.rfind("objects.yaml:12:5: ", 0), 0u) << msg;
+  EXPECT_NE(msg.find("\"w\""), std::string::npos) << msg;
+  EXPECT_NE(msg.find("x^2 + w^2 - 1"), std::string::npos) << msg;
+}
+
+TEST(ImplicitShape, SyntaxErrorNamesWhere) {
+  const std::string msg = CompileError(Expr("x^2 + * y", {}, "objects.yaml:3:9"));
+  EXPECT_EQ(msg.rfind("objects.yaml:3:9: ", 0), 0u) << msg;
+  EXPECT_NE(CompileError(Expr("(x^2 + y", {}, "a.yaml:1:2")).find("a.yaml:1:2"), std::string::npos);
+  EXPECT_NE(CompileError(Expr("x, y", {}, "a.yaml:1:3")).find("a.yaml:1:3"), std::string::npos);
+  EXPECT_NE(CompileError(Expr("  ", {}, "a.yaml:1:4")).find("a.yaml:1:4"), std::string::npos);
+}
+
+TEST(ImplicitShape, ErrorInChildNamesTheChild) {
+  const ShapeSpec spec = Combine(ShapeSpec::Op::kUnion,
+                                 {Expr("x^2+y^2+z^2-1", {}, "u.yaml:4:7"), Expr("sin(q)", {}, "u.yaml:5:7")});
+  const std::string msg = CompileError(spec);
+  EXPECT_EQ(msg.rfind("u.yaml:5:7: ", 0), 0u) << msg;
+}
+
+TEST(ImplicitShape, BadParametersAndNodesAreRejected) {
+  EXPECT_NE(CompileError(Expr("x-1", {{"x", 1.0}}, "p.yaml:2:2")).find("p.yaml:2:2"), std::string::npos);
+  EXPECT_NE(CompileError(Expr("a-1", {{"a", 1.0}, {"a", 2.0}})).find("twice"), std::string::npos);
+  EXPECT_NE(CompileError(Expr("a-1", {{"a", NAN}})).find("not finite"), std::string::npos);
+  EXPECT_NE(CompileError(Combine(ShapeSpec::Op::kSmoothUnion, {Expr("x"), Expr("y")}, 0.0, "s.yaml:7:1"))
+                .find("s.yaml:7:1"),
+            std::string::npos);
+  EXPECT_NE(CompileError(Combine(ShapeSpec::Op::kIntersection, {}, 0.1, "i.yaml:8:1")).find("i.yaml:8:1"),
+            std::string::npos);
+  ShapeSpec leaf_with_children = Expr("x", {}, "l.yaml:1:1");
+  leaf_with_children.children.push_back(Expr("y"));
+  EXPECT_NE(CompileError(leaf_with_children).find("l.yaml:1:1"), std::string::npos);
+}
+
+TEST(ImplicitShape, SphereValuesAndGradient) {
+  const auto sphere = ImplicitShape::Compile(Expr("x^2+y^2+z^2-1"));
+  EXPECT_NEAR(sphere->Value(Vec3::Zero()), -1.0, kValueTolerance);
+  EXPECT_NEAR(sphere->Value(Vec3(1, 0, 0)), 0.0, kValueTolerance);
+  EXPECT_NEAR(sphere->Value(Vec3(0, 2, 0)), 3.0, kValueTolerance);
+  const Vec3 g = sphere->Gradient(Vec3(0.6, 0.8, 0.0));
+  EXPECT_NEAR((g - Vec3(1.2, 1.6, 0.0)).norm(), 0.0, kGradientTolerance);
+}
+
+TEST(ImplicitShape, TorusValuesUseParameters) {
+  const auto torus = ImplicitShape::Compile(Torus());
+  EXPECT_NEAR(torus->Value(Vec3(1.4, 0, 0)), 0.0, kValueTolerance);
+  EXPECT_NEAR(torus->Value(Vec3(0, 0.6, 0)), 0.0, kValueTolerance);
+  EXPECT_NEAR(torus->Value(Vec3(1, 0, 0.4)), 0.0, kValueTolerance);
+  EXPECT_LT(torus->Value(Vec3(1, 0, 0)), 0.0);
+  EXPECT_GT(torus->Value(Vec3(0, 0, 0)), 0.0);  // the hole
+  // Closed form: f(p) = (|p|^2 + R^2 - r^2)^2 - 4 R^2 (x^2 + y^2).
+  const Vec3 p(0.3, -0.7, 0.2);
+  const double q = p.squaredNorm() + 1.0 - 0.16;
+  EXPECT_NEAR(torus->Value(p), q * q - 4.0 * (p.x() * p.x() + p.y() * p.y()), kValueTolerance);
+}
+
+TEST(ImplicitShape, CombinationsMatchClosedForm) {
+  const ShapeSpec a = Expr("(x-c)^2+y^2+z^2-0.25", {{"c", 0.4}});
+  const ShapeSpec b = Expr("(x+c)^2+y^2+z^2-0.25", {{"c", 0.4}});
+  const auto fa = ImplicitShape::Compile(a);
+  const auto fb = ImplicitShape::Compile(b);
+  const auto uni = ImplicitShape::Compile(Combine(ShapeSpec::Op::kUnion, {a, b}));
+  const auto inter = ImplicitShape::Compile(Combine(ShapeSpec::Op::kIntersection, {a, b}));
+  constexpr double k = 0.05;
+  const auto smooth = ImplicitShape::Compile(Combine(ShapeSpec::Op::kSmoothUnion, {a, b, a}, k));
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> coord(-1.5, 1.5);
+  for (int i = 0; i < 50; ++i) {
+    const Vec3 p(coord(rng), coord(rng), coord(rng));
+    const double va = fa->Value(p), vb = fb->Value(p);
+    EXPECT_DOUBLE_EQ(uni->Value(p), std::min(va, vb));
+    EXPECT_DOUBLE_EQ(inter->Value(p), std::max(va, vb));
+    const double expected = -k * std::log(2.0 * std::exp(-va / k) + std::exp(-vb / k));
+    EXPECT_NEAR(smooth->Value(p), expected, kValueTolerance * (1.0 + std::abs(expected)));
+  }
+  // Far away, exp(-f/k) underflows for every child; the blend stays finite: min - k log(multiplicity of min).
+  const Vec3 far(50, 0, 0);
+  EXPECT_NEAR(smooth->Value(far), fa->Value(far) - k * std::log(2.0), 1e-9);
+}
+
+TEST(ImplicitShape, ProjectionLandsOnSurface) {
+  const auto torus = ImplicitShape::Compile(Torus());
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> coord(-1.5, 1.5);
+  int projected = 0;
+  for (int i = 0; i < 100; ++i) {
+    const Vec3 p(coord(rng), coord(rng), 0.5 * coord(rng));
+    Vec3 q;
+    if (!torus->ProjectToSurface(p, &q)) continue;
+    ++projected;
+    // Distance of q from the torus in closed form: | |(q_xy)| - R, q_z | - r.
+    const double rho = std::hypot(q.x(), q.y());
+    EXPECT_NEAR(std::hypot(rho - 1.0, q.z()) - 0.4, 0.0, kSurfaceTolerance) << q.transpose();
+  }
+  EXPECT_GT(projected, 80);
+}
+
+TEST(ImplicitShape, FootPointIsClosestPointOfSphereAndTorus) {
+  const auto sphere = ImplicitShape::Compile(Expr("x^2+y^2+z^2-1"));
+  const Vec3 p(2.0, 1.0, 0.5);
+  Vec3 foot;
+  ASSERT_TRUE(sphere->FootPoint(p, p, &foot));
+  EXPECT_NEAR((foot - p.normalized()).norm(), 0.0, kFootTolerance);
+
+  // On the torus, Newton along the gradient does not land on the closest point; the foot point does.
+  const auto torus = ImplicitShape::Compile(Torus());
+  const Vec3 t(1.3, 0.2, 0.5);
+  ASSERT_TRUE(torus->FootPoint(t, t, &foot));
+  const Vec3 ring = Vec3(t.x(), t.y(), 0.0).normalized();  // the closest point of the core circle
+  const Vec3 expected = ring + 0.4 * (t - ring).normalized();
+  EXPECT_NEAR((foot - expected).norm(), 0.0, kFootTolerance);
+}
+
+TEST(ImplicitShape, CountsEvaluations) {
+  const auto sphere = ImplicitShape::Compile(Expr("x^2+y^2+z^2-1"));
+  const uint64_t before = sphere->evaluations();
+  sphere->Value(Vec3::Zero());
+  sphere->Gradient(Vec3::Ones());
+  EXPECT_EQ(sphere->evaluations() - before, 13u);
+}
+
+}  // namespace
+}  // namespace shapeprobe::sim
