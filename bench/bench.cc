@@ -1,0 +1,656 @@
+// shapeprobe_bench: the costs of the probing algorithm on the reference shapes (issue 3, "Benchmark"),
+// beside CGAL's surface mesher with the same radius rule (the peer).
+//
+// For each shape scenario and epsilon: N, facets, probes/N, probe_requests/N, displacement/(N eps) split into
+// detection and positioning (Section 5.3), Voronoi vertices per N, core time per sample, peak memory, the
+// status and a topology check; the peer (make_surface_mesh, angle bound 0, radius bound eps, seeded on every
+// component) with its N, time and memory; and shared/DESIGN.md's yardstick N eps^2 / Area(S) (~0.65 for the
+// peer). Each run is measured in a forked child: its peak resident memory is its own, and a crash or a hard
+// timeout of one run is a row, not the end of the bench.
+//
+//   shapeprobe_bench [--scenarios DIR] [--shapes torus,sphere] [--eps 0.2,0.1] [--strategy paper,nearest]
+//                    [--csv out.csv] [--json out.json] [--markdown out.md]
+// Progress goes to stderr; the markdown table to stdout (or --markdown).
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <iostream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "core/mesh.h"
+#include "core/prober.h"
+#include "sim/analytic_device.h"
+#include "sim/implicit_shape.h"
+#include "sim/scenario.h"
+#include "sim/tessellate.h"
+
+namespace shapeprobe::bench {
+namespace {
+
+using Json = nlohmann::ordered_json;
+namespace fs = std::filesystem;
+
+/// Genus of every component of the reference shapes (shared/DESIGN.md, "Reference shapes"), sorted.
+/// Shapes not listed are checked against the peer's topology at the same epsilon instead.
+const std::map<std::string, std::vector<int>>& ExpectedGenus() {
+  static const std::map<std::string, std::vector<int>> table = {
+      {"sphere", {0}}, {"ellipsoid", {0}}, {"torus", {1}},     {"two_spheres", {0, 0}},
+      {"genus2", {2}}, {"chair", {3}},     {"tanglecube", {5}},
+  };
+  return table;
+}
+
+const std::vector<std::string> kDefaultShapes = {"sphere", "ellipsoid", "torus",     "two_spheres",
+                                                 "genus2", "chair",     "tanglecube"};
+const std::vector<double> kDefaultEpsilons = {0.2, 0.1, 0.05, 0.025};
+
+struct Strategy {
+  std::string name;
+  RefineOrder order;
+  Planner planner;
+};
+
+const std::vector<Strategy>& Strategies() {
+  static const std::vector<Strategy> all = {
+      {"paper", RefineOrder::kLargestFirst, Planner::kPaper},
+      {"nearest", RefineOrder::kNearestWithinFactor, Planner::kPaper},
+      {"shortest", RefineOrder::kLargestFirst, Planner::kShortestKnownFree},
+      {"nearest_shortest", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree},
+  };
+  return all;
+}
+
+struct BenchOptions {
+  std::string scenario_dir = "scenarios";
+  std::vector<std::string> shapes = kDefaultShapes;
+  std::vector<double> epsilons = kDefaultEpsilons;
+  std::vector<std::string> strategies = {"paper"};
+  std::vector<std::string> overrides;  ///< passed to LoadScenario
+  int64_t max_samples = 0;
+  double max_wall_time_s = 0.0;
+  double hard_timeout_s = 0.0;  ///< kill a run's child after this long [s]; 0: never
+  bool peer = true;
+  bool probe = true;
+  bool fork = true;
+  bool check_invariants = false;
+  std::string csv_path, json_path, markdown_path;
+};
+
+// ---------------------------------------------------------------------------------------------------------
+// Memory: peak resident set of the current process since the last reset, from /proc/self/status. Writing
+// "5" to /proc/self/clear_refs resets VmHWM to the current VmRSS (Linux >= 4.0).
+
+int64_t StatusKb(const char* field) {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  const size_t n = std::strlen(field);
+  while (std::getline(in, line)) {
+    if (line.compare(0, n, field) == 0 && line.size() > n && line[n] == ':') return std::stoll(line.substr(n + 1));
+  }
+  return -1;
+}
+
+class PeakMemory {
+ public:
+  PeakMemory() {
+    std::ofstream clear("/proc/self/clear_refs");
+    exact_ = static_cast<bool>(clear << "5" << std::flush);
+    baseline_kb_ = StatusKb("VmRSS");
+  }
+  /// Peak resident memory above the baseline since construction [kB]; when the reset failed, the peak of the
+  /// whole process above the baseline (an over-estimate only if an earlier run peaked higher).
+  int64_t DeltaKb() const { return std::max<int64_t>(0, StatusKb("VmHWM") - baseline_kb_); }
+  bool exact() const { return exact_; }
+
+ private:
+  bool exact_ = false;
+  int64_t baseline_kb_ = 0;
+};
+
+// ---------------------------------------------------------------------------------------------------------
+
+double MeshArea(const TriMesh& mesh) {
+  double area = 0.0;
+  for (const auto& t : mesh.triangles) {
+    area += 0.5 * (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm();
+  }
+  return area;
+}
+
+Json TopologyJson(const TriMesh& mesh) {
+  const MeshTopology t = AnalyzeTopology(mesh);
+  std::vector<int> genus = t.genus;
+  std::sort(genus.begin(), genus.end());
+  return Json{{"closed_manifold", t.closed_manifold()},
+              {"oriented", t.consistently_oriented()},
+              {"components", t.components},
+              {"genus", genus},
+              {"boundary_edges", t.boundary_edges},
+              {"nonmanifold_edges", t.nonmanifold_edges},
+              {"nonmanifold_vertices", t.nonmanifold_vertices},
+              {"volume", SignedVolume(mesh)},
+              {"describe", t.Describe()}};
+}
+
+struct Job {
+  const sim::Scenario* scenario = nullptr;
+  std::shared_ptr<const sim::ImplicitShape> shape;
+  std::string shape_name;
+  double epsilon = 0.0;
+  const Strategy* strategy = nullptr;  ///< null for the peer
+};
+
+Json RunProber(const Job& job, const BenchOptions& bench) {
+  ProbeOptions options = job.scenario->probe;
+  options.epsilon = job.epsilon;
+  options.order = job.strategy->order;
+  options.planner = job.strategy->planner;
+  options.record_trajectory = false;
+  options.check_invariants = bench.check_invariants;
+  if (bench.max_samples > 0) options.budgets.max_samples = bench.max_samples;
+  if (bench.max_wall_time_s > 0) options.budgets.max_wall_time_s = bench.max_wall_time_s;
+  auto last = std::chrono::steady_clock::now();
+  std::ostringstream label_stream;
+  label_stream << job.shape_name << " eps=" << job.epsilon << " " << job.strategy->name;
+  const std::string label = label_stream.str();
+  options.progress = [&](const ProbeProgress& p) {
+    const auto now = std::chrono::steady_clock::now();
+    if (now - last < std::chrono::seconds(5)) return;
+    last = now;
+    std::fprintf(stderr, "    %s: N=%lld probes=%lld bad=%lld largest=%.4g run=%d\n", label.c_str(),
+                 static_cast<long long>(p.samples), static_cast<long long>(p.probes),
+                 static_cast<long long>(p.bad_balls), p.largest_bad_radius, p.component_run);
+  };
+
+  const Omega shell = options.omega.Inflated(options.standoff);
+  sim::AnalyticDeviceOptions device_options;
+  device_options.max_range = job.scenario->device.max_range > 0 ? job.scenario->device.max_range
+                                                                 : 2.0 * shell.CircumRadius();
+  device_options.head_radius = job.scenario->device.head_radius;
+  device_options.feature_size = options.epsilon_s;
+  sim::AnalyticDevice device(job.shape, device_options);
+
+  const PeakMemory memory;
+  const auto start = std::chrono::steady_clock::now();
+  const ProbeResult result = Probe(device, options);
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const Costs& c = result.costs;
+  int meshed = 0;
+  for (const ComponentReport& r : result.components) meshed += r.meshed;
+  return Json{{"status", ToString(result.status)},
+              {"message", result.message},
+              {"certified", result.certified},
+              {"samples", c.samples},
+              {"facets", c.facets},
+              {"probes", c.probes},
+              {"probe_requests", c.probe_requests},
+              {"displacement",
+               {{"total", c.displacement_total},
+                {"detection", c.displacement_detection},
+                {"positioning", c.displacement_positioning}}},
+              {"voronoi_vertices_created", c.voronoi_vertices_created},
+              {"roadmap_nodes", c.roadmap_nodes},
+              {"time", {{"core_s", c.time_core_s}, {"device_s", c.time_device_s}, {"wall_s", wall_s}}},
+              {"memory_kb", memory.DeltaKb()},
+              {"memory_exact", memory.exact()},
+              {"runs", result.runs},
+              {"components_meshed", meshed},
+              {"components_expected", static_cast<int>(result.components.size())},
+              {"area", MeshArea(result.mesh)},
+              {"topology", TopologyJson(result.mesh)}};
+}
+
+Json RunPeer(const Job& job) {
+  const ProbeOptions& probe = job.scenario->probe;
+  sim::TessellateOptions options;
+  options.bounding_center = probe.omega.center;
+  // The ball around Omega's centre that contains Omega (and so S), a little larger so S is strictly inside.
+  constexpr double kBoundingMargin = 1.01;  // [-]
+  options.bounding_radius = kBoundingMargin * probe.omega.CircumRadius();
+  options.radius_bound = job.epsilon;
+  options.distance_bound = options.bounding_radius;  // large: the radius rule alone, as in the prober
+  options.angle_bound_deg = 0.0;
+  std::vector<Vec3> seeds;
+  for (const InteriorPoint& p : probe.interior_points) seeds.push_back(p.point);
+  const sim::ImplicitShape& shape = *job.shape;
+  const PeakMemory memory;
+  const sim::TessellateResult r =
+      sim::TessellateImplicit([&shape](const Vec3& p) { return shape.Value(p); }, seeds, options);
+  return Json{{"status", "converged"},
+              {"samples", static_cast<int64_t>(r.mesh.vertices.size())},
+              {"facets", static_cast<int64_t>(r.mesh.triangles.size())},
+              {"seed_points", r.seed_points},
+              {"time", {{"wall_s", r.time_s}}},
+              {"memory_kb", memory.DeltaKb()},
+              {"memory_exact", memory.exact()},
+              {"area", MeshArea(r.mesh)},
+              {"topology", TopologyJson(r.mesh)}};
+}
+
+/// Runs `work` in a forked child (or inline), returning its record or {"status": "error"|"crashed", ...}.
+Json RunMeasured(const std::function<Json()>& work, const BenchOptions& bench) {
+  auto guarded = [&]() -> Json {
+    try {
+      return work();
+    } catch (const std::exception& e) {
+      return Json{{"status", "error"}, {"message", e.what()}};
+    }
+  };
+  if (!bench.fork) return guarded();
+  int fds[2];
+  if (pipe(fds) != 0) throw std::runtime_error(std::string("pipe: ") + std::strerror(errno));
+  std::fflush(stderr);
+  std::cout.flush();
+  const pid_t pid = ::fork();
+  if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
+  if (pid == 0) {
+    close(fds[0]);
+    if (bench.hard_timeout_s > 0) alarm(static_cast<unsigned>(std::ceil(bench.hard_timeout_s)));
+    const std::string text = guarded().dump();
+    size_t written = 0;
+    while (written < text.size()) {
+      const ssize_t n = write(fds[1], text.data() + written, text.size() - written);
+      if (n <= 0) _exit(3);
+      written += static_cast<size_t>(n);
+    }
+    close(fds[1]);
+    std::fflush(stderr);
+    _exit(0);
+  }
+  close(fds[1]);
+  std::string text;
+  char buffer[1 << 16];
+  for (;;) {
+    const ssize_t n = read(fds[0], buffer, sizeof(buffer));
+    if (n > 0) {
+      text.append(buffer, static_cast<size_t>(n));
+    } else if (n == 0 || errno != EINTR) {
+      break;
+    }
+  }
+  close(fds[0]);
+  int wstatus = 0;
+  while (waitpid(pid, &wstatus, 0) < 0 && errno == EINTR) {
+  }
+  if (WIFSIGNALED(wstatus)) {
+    const int sig = WTERMSIG(wstatus);
+    return Json{{"status", sig == SIGALRM ? "timeout" : "crashed"},
+                {"message", std::string("killed by signal ") + std::to_string(sig) + " (" + strsignal(sig) + ")"}};
+  }
+  if (!WIFEXITED(wstatus) || WEXITSTATUS(wstatus) != 0 || text.empty()) {
+    return Json{{"status", "crashed"}, {"message", "child exited with status " + std::to_string(WEXITSTATUS(wstatus))}};
+  }
+  return Json::parse(text);
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Table
+
+struct Row {
+  std::string shape;
+  std::string scenario_path;
+  double epsilon = 0.0;
+  std::string strategy;
+  Json ours;  ///< empty when not run
+  Json peer;  ///< empty when not run
+};
+
+std::string Fmt(double value, int precision) {
+  std::ostringstream out;
+  out.setf(std::ios::fixed);
+  out.precision(precision);
+  out << value;
+  return out.str();
+}
+
+bool HasCosts(const Json& record) { return record.is_object() && record.contains("samples"); }
+
+/// "ok g=[1]" when closed, manifold, oriented and of the expected genus; otherwise what is wrong.
+std::string TopologyCell(const Json& record, const std::optional<std::vector<int>>& expected) {
+  if (!HasCosts(record)) return "-";
+  const Json& t = record["topology"];
+  std::vector<int> genus = t["genus"].get<std::vector<int>>();
+  std::string g = "[";
+  for (size_t i = 0; i < genus.size(); ++i) g += (i ? "," : "") + std::to_string(genus[i]);
+  g += "]";
+  std::vector<std::string> problems;
+  if (!t["closed_manifold"].get<bool>()) {
+    if (t["boundary_edges"].get<int>() > 0) problems.push_back("open(" + std::to_string(t["boundary_edges"].get<int>()) + ")");
+    if (t["nonmanifold_edges"].get<int>() + t["nonmanifold_vertices"].get<int>() > 0) problems.push_back("nonmanifold");
+    if (problems.empty()) problems.push_back("not closed");
+  }
+  if (!t["oriented"].get<bool>()) problems.push_back("unoriented");
+  if (t["volume"].get<double>() <= 0.0) problems.push_back("inward");
+  if (expected && genus != *expected) {
+    std::string e = "[";
+    for (size_t i = 0; i < expected->size(); ++i) e += (i ? "," : "") + std::to_string((*expected)[i]);
+    problems.push_back("expected g=" + e + "]");
+  }
+  if (problems.empty()) return "ok g=" + g;
+  std::string cell = "g=" + g;
+  for (const std::string& p : problems) cell += " " + p;
+  return cell;
+}
+
+std::optional<std::vector<int>> Expected(const Row& row) {
+  const auto& table = ExpectedGenus();
+  if (auto it = table.find(row.shape); it != table.end()) return it->second;
+  if (HasCosts(row.peer) && row.peer["topology"]["closed_manifold"].get<bool>()) {
+    return row.peer["topology"]["genus"].get<std::vector<int>>();
+  }
+  return std::nullopt;
+}
+
+/// Reference area of each shape: the peer's mesh at the smallest epsilon that ran (or ours when no peer
+/// ran). An inscribed mesh of circumradius rho loses a relative area of order (rho kappa)^2, ~1e-3 at 0.025.
+std::map<std::string, double> ReferenceAreas(const std::vector<Row>& rows) {
+  std::map<std::string, bool> has_peer;
+  for (const Row& row : rows) has_peer[row.shape] = has_peer[row.shape] || HasCosts(row.peer);
+  std::map<std::string, std::pair<double, double>> finest;  // shape -> (epsilon, area)
+  for (const Row& row : rows) {
+    const Json& r = has_peer[row.shape] ? row.peer : row.ours;
+    if (!HasCosts(r)) continue;
+    auto [it, inserted] = finest.emplace(row.shape, std::make_pair(row.epsilon, r["area"].get<double>()));
+    if (!inserted && row.epsilon < it->second.first) it->second = {row.epsilon, r["area"].get<double>()};
+  }
+  std::map<std::string, double> areas;
+  for (const auto& [shape, ea] : finest) areas[shape] = ea.second;
+  return areas;
+}
+
+struct Column {
+  std::string header;
+  std::function<std::string(const Row&)> cell;  ///< markdown text
+  std::function<std::string(const Row&)> raw;   ///< CSV value
+  bool numeric = true;                          ///< right-aligned in markdown
+};
+
+std::vector<Column> Columns(const std::map<std::string, double>& areas) {
+  auto num = [](const Json& r, const char* key) { return HasCosts(r) ? r[key].get<double>() : 0.0; };
+  auto per_n = [num](const Json& r, double value) { return HasCosts(r) && num(r, "samples") > 0 ? value / num(r, "samples") : 0.0; };
+  auto ours = [](const Row& row) { return HasCosts(row.ours); };
+  auto peer = [](const Row& row) { return HasCosts(row.peer); };
+  auto disp = [per_n](const Row& row, const char* part) {
+    return per_n(row.ours, row.ours["displacement"][part].get<double>()) / row.epsilon;
+  };
+  auto yardstick = [areas, num](const Row& row, const Json& r) {
+    const auto it = areas.find(row.shape);
+    return it == areas.end() || it->second <= 0 ? 0.0 : num(r, "samples") * row.epsilon * row.epsilon / it->second;
+  };
+  std::vector<Column> cols;
+  auto add = [&cols](std::string header, std::function<bool(const Row&)> has, std::function<double(const Row&)> value,
+                     int precision) {
+    cols.push_back({header,
+                    [=](const Row& row) { return has(row) ? Fmt(value(row), precision) : std::string("-"); },
+                    [=](const Row& row) { return has(row) ? Fmt(value(row), 9) : std::string(""); }, true});
+  };
+  auto add_text = [&cols](std::string header, std::function<std::string(const Row&)> text) {
+    cols.push_back({header, text, text, false});
+  };
+  add_text("shape", [](const Row& r) { return r.shape; });
+  add_text("eps", [](const Row& r) { return Fmt(r.epsilon, 3); });
+  add_text("strategy", [](const Row& r) { return r.strategy; });
+  add_text("status", [](const Row& r) {
+    if (!r.ours.is_object()) return std::string("-");
+    std::string s = r.ours.value("status", "?");
+    if (HasCosts(r.ours) && !r.ours["certified"].get<bool>()) s += "*";
+    return s;
+  });
+  add("N", ours, [num](const Row& r) { return num(r.ours, "samples"); }, 0);
+  add("facets", ours, [num](const Row& r) { return num(r.ours, "facets"); }, 0);
+  add("probes/N", ours, [=](const Row& r) { return per_n(r.ours, num(r.ours, "probes")); }, 2);
+  add("requests/N", ours, [=](const Row& r) { return per_n(r.ours, num(r.ours, "probe_requests")); }, 2);
+  add("disp/(N eps)", ours, [=](const Row& r) { return disp(r, "total"); }, 2);
+  add("detect", ours, [=](const Row& r) { return disp(r, "detection"); }, 2);
+  add("position", ours, [=](const Row& r) { return disp(r, "positioning"); }, 2);
+  add("vor/N", ours, [=](const Row& r) { return per_n(r.ours, num(r.ours, "voronoi_vertices_created")); }, 2);
+  add("core us/N", ours, [=](const Row& r) { return per_n(r.ours, 1e6 * r.ours["time"]["core_s"].get<double>()); }, 1);
+  add("core s", ours, [](const Row& r) { return r.ours["time"]["core_s"].get<double>(); }, 2);
+  add("device s", ours, [](const Row& r) { return r.ours["time"]["device_s"].get<double>(); }, 2);
+  add("mem MB", ours, [num](const Row& r) { return num(r.ours, "memory_kb") / 1024.0; }, 1);
+  add_text("topology", [](const Row& r) { return TopologyCell(r.ours, Expected(r)); });
+  add("N eps^2/A", ours, [=](const Row& r) { return yardstick(r, r.ours); }, 3);
+  add("peer N", peer, [num](const Row& r) { return num(r.peer, "samples"); }, 0);
+  add("peer s", peer, [](const Row& r) { return r.peer["time"]["wall_s"].get<double>(); }, 2);
+  add("peer MB", peer, [num](const Row& r) { return num(r.peer, "memory_kb") / 1024.0; }, 1);
+  add_text("peer topology", [](const Row& r) {
+    if (r.peer.is_object() && !HasCosts(r.peer)) return r.peer.value("status", "?");
+    return TopologyCell(r.peer, Expected(r));
+  });
+  add("peer N eps^2/A", peer, [=](const Row& r) { return yardstick(r, r.peer); }, 3);
+  return cols;
+}
+
+std::string Markdown(const std::vector<Row>& rows, const std::vector<Column>& cols) {
+  std::ostringstream out;
+  out << "|";
+  for (const Column& c : cols) out << " " << c.header << " |";
+  out << "\n|";
+  for (const Column& c : cols) out << (c.numeric ? " ---: |" : " --- |");
+  out << "\n";
+  for (const Row& row : rows) {
+    out << "|";
+    for (const Column& c : cols) out << " " << c.cell(row) << " |";
+    out << "\n";
+  }
+  out << "\nstatus*: uncertified (epsilon >= 0.091 epsilon_s, Section 3.2). disp: displacement / (N eps), total "
+         "= detect + position (Section 5.3). N eps^2/A: A = area of the finest peer mesh of the shape (ours without the peer); the "
+         "peer's is ~0.65 (shared/DESIGN.md). core s / device s: wall time in the algorithm / in the analytic "
+         "device (rays, move checks). mem: peak resident memory of the run above its start.\n";
+  bool any_failure = false;
+  for (const Row& row : rows) {
+    for (const auto& [who, r] : {std::pair<const char*, const Json*>{"ours", &row.ours}, {"peer", &row.peer}}) {
+      if (r->is_object() && r->value("message", "") != "") {
+        if (!any_failure) out << "\nMessages:\n";
+        any_failure = true;
+        out << "- " << row.shape << " eps=" << Fmt(row.epsilon, 3) << " " << row.strategy << " (" << who
+            << "): " << r->value("status", "?") << ": " << (*r)["message"].get<std::string>() << "\n";
+      }
+    }
+  }
+  return out.str();
+}
+
+std::string CsvEscape(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string out = "\"";
+  for (char c : s) out += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return out + "\"";
+}
+
+std::string Csv(const std::vector<Row>& rows, const std::vector<Column>& cols) {
+  std::ostringstream out;
+  for (size_t i = 0; i < cols.size(); ++i) out << (i ? "," : "") << CsvEscape(cols[i].header);
+  out << "\n";
+  for (const Row& row : rows) {
+    for (size_t i = 0; i < cols.size(); ++i) out << (i ? "," : "") << CsvEscape(cols[i].raw(row));
+    out << "\n";
+  }
+  return out.str();
+}
+
+void WriteText(const std::string& path, const std::string& text) {
+  if (path.empty()) return;
+  if (path == "-") {
+    std::cout << text << std::flush;
+    return;
+  }
+  std::ofstream out(path);
+  out << text;
+  if (!out.flush()) throw std::runtime_error(path + ": cannot write");
+}
+
+std::string FindScenario(const std::string& dir, const std::string& shape) {
+  if (shape.ends_with(".yaml") || shape.ends_with(".yml")) return shape;
+  for (const char* ext : {".yaml", ".yml"}) {
+    const fs::path p = fs::path(dir) / (shape + ext);
+    if (fs::exists(p)) return p.string();
+  }
+  throw std::runtime_error("no scenario for shape '" + shape + "' in " + dir + " (looked for " + shape +
+                           ".yaml and .yml; --scenarios DIR sets the folder)");
+}
+
+int Main(int argc, char** argv) {
+  BenchOptions bench;
+  std::string shapes, epsilons, strategies;
+  CLI::App app{"shapeprobe benchmark: probing costs on the reference shapes beside CGAL's surface mesher"};
+  app.add_option("--scenarios", bench.scenario_dir, "folder of the shape scenarios")->capture_default_str();
+  app.add_option("--shapes", shapes, "comma-separated shape names (scenario stems) or .yaml paths");
+  app.add_option("--eps", epsilons, "comma-separated epsilons [m] (default 0.2,0.1,0.05,0.025)");
+  app.add_option("--strategy", strategies, "comma-separated: paper, nearest, shortest, nearest_shortest");
+  app.add_option("--set", bench.overrides, "scenario override key.path=value (repeatable)");
+  app.add_option("--max-samples", bench.max_samples, "sample budget per run (0: the scenario's)");
+  app.add_option("--max-wall-time", bench.max_wall_time_s, "wall-time budget per run [s] (0: the scenario's)");
+  app.add_option("--hard-timeout", bench.hard_timeout_s, "kill a run after this long [s] (0: never)");
+  app.add_flag("!--no-peer", bench.peer, "skip CGAL's mesher");
+  bool peer_only = false;
+  app.add_flag("--peer-only", peer_only, "run only CGAL's mesher");
+  app.add_flag("!--no-fork", bench.fork, "run in this process (memory is then a high-water mark)");
+  app.add_flag("--check-invariants", bench.check_invariants, "expensive core checks after every insertion");
+  app.add_option("--csv", bench.csv_path, "write the table as CSV");
+  app.add_option("--json", bench.json_path, "write every record as JSON");
+  app.add_option("--markdown", bench.markdown_path, "write the markdown table here instead of stdout");
+  CLI11_PARSE(app, argc, argv);
+  if (peer_only) bench.probe = false;
+
+  auto split = [](const std::string& s) {
+    std::vector<std::string> out;
+    std::stringstream in(s);
+    for (std::string item; std::getline(in, item, ',');) {
+      if (!item.empty()) out.push_back(item);
+    }
+    return out;
+  };
+  if (!shapes.empty()) bench.shapes = split(shapes);
+  if (!epsilons.empty()) {
+    bench.epsilons.clear();
+    for (const std::string& e : split(epsilons)) {
+      size_t used = 0;
+      double value = 0.0;
+      try {
+        value = std::stod(e, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used != e.size() || !(value > 0.0)) throw std::invalid_argument("--eps: '" + e + "' is not a positive number");
+      bench.epsilons.push_back(value);
+    }
+  }
+  if (!strategies.empty()) bench.strategies = split(strategies);
+  std::vector<const Strategy*> chosen;
+  for (const std::string& name : bench.strategies) {
+    const auto it = std::find_if(Strategies().begin(), Strategies().end(), [&](const Strategy& s) { return s.name == name; });
+    if (it == Strategies().end()) {
+      throw std::invalid_argument("--strategy: unknown '" + name + "' (allowed: paper, nearest, shortest, nearest_shortest)");
+    }
+    chosen.push_back(&*it);
+  }
+
+  // Load and compile everything first, so a bad scenario fails before hours of runs.
+  struct Loaded {
+    std::string name;
+    sim::Scenario scenario;
+    std::shared_ptr<const sim::ImplicitShape> shape;
+  };
+  std::vector<Loaded> loaded;
+  for (const std::string& s : bench.shapes) {
+    Loaded l;
+    l.scenario = sim::LoadScenario(FindScenario(bench.scenario_dir, s), bench.overrides);
+    if (l.scenario.world.type != sim::WorldSpec::Type::kAnalytic || !l.scenario.world.has_shape) {
+      throw std::invalid_argument(l.scenario.path + ": the bench needs an analytic world with a shape");
+    }
+    l.name = fs::path(s).stem().string();
+    l.shape = sim::ImplicitShape::Compile(l.scenario.world.shape);
+    loaded.push_back(std::move(l));
+  }
+
+  std::vector<Row> rows;
+  const size_t total = loaded.size() * bench.epsilons.size() * (bench.probe ? chosen.size() : 1);
+  size_t done = 0;
+  for (const Loaded& l : loaded) {
+    for (double eps : bench.epsilons) {
+      Job job{&l.scenario, l.shape, l.name, eps, nullptr};
+      Json peer;
+      if (bench.peer) {
+        peer = RunMeasured([&] { return RunPeer(job); }, bench);
+        std::fprintf(stderr, "  peer %s eps=%g: %s N=%lld %.2f s %.1f MB\n", l.name.c_str(), eps,
+                     peer.value("status", "?").c_str(), static_cast<long long>(peer.value("samples", int64_t{0})),
+                     HasCosts(peer) ? peer["time"]["wall_s"].get<double>() : 0.0,
+                     peer.value("memory_kb", int64_t{0}) / 1024.0);
+      }
+      const std::vector<const Strategy*> runs = bench.probe ? chosen : std::vector<const Strategy*>{nullptr};
+      for (const Strategy* strategy : runs) {
+        Row row{l.name, l.scenario.path, eps, strategy ? strategy->name : "-", Json(), peer};
+        if (strategy) {
+          job.strategy = strategy;
+          const auto start = std::chrono::steady_clock::now();
+          row.ours = RunMeasured([&] { return RunProber(job, bench); }, bench);
+          const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+          std::fprintf(stderr, "[%zu/%zu] %s eps=%g %s: %s N=%lld %.2f s %.1f MB%s%s\n", ++done, total,
+                       l.name.c_str(), eps, strategy->name.c_str(), row.ours.value("status", "?").c_str(),
+                       static_cast<long long>(row.ours.value("samples", int64_t{0})), s,
+                       row.ours.value("memory_kb", int64_t{0}) / 1024.0,
+                       row.ours.value("message", "").empty() ? "" : " -- ", row.ours.value("message", "").c_str());
+        } else {
+          std::fprintf(stderr, "[%zu/%zu] %s eps=%g (peer only)\n", ++done, total, l.name.c_str(), eps);
+        }
+        rows.push_back(std::move(row));
+      }
+    }
+  }
+
+  const std::vector<Column> cols = Columns(ReferenceAreas(rows));
+  WriteText(bench.markdown_path.empty() ? "-" : bench.markdown_path, Markdown(rows, cols));
+  WriteText(bench.csv_path, Csv(rows, cols));
+  if (!bench.json_path.empty()) {
+    Json all = Json::array();
+    for (const Row& row : rows) {
+      all.push_back(Json{{"shape", row.shape},
+                         {"scenario", row.scenario_path},
+                         {"epsilon", row.epsilon},
+                         {"strategy", row.strategy},
+                         {"ours", row.ours},
+                         {"peer", row.peer}});
+    }
+    WriteText(bench.json_path, all.dump(2) + "\n");
+  }
+  // Exit status 1 when a run failed (an error, a crash, a fault); a budget ending a run is not a failure.
+  int failures = 0;
+  for (const Row& row : rows) {
+    for (const Json* r : {&row.ours, &row.peer}) {
+      if (!r->is_object()) continue;
+      const std::string status = r->value("status", "");
+      failures += status != "converged" && status != "budget_exhausted";
+    }
+  }
+  return failures == 0 ? 0 : 1;
+}
+
+}  // namespace
+}  // namespace shapeprobe::bench
+
+int main(int argc, char** argv) {
+  try {
+    return shapeprobe::bench::Main(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "shapeprobe_bench: %s\n", e.what());
+    return 2;
+  }
+}
