@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -50,6 +51,21 @@ struct Scenario {
   ProbeOptions probe;    ///< epsilon, epsilon_s, omega, standoff, interior points, seed, budgets, strategy
   std::string output_dir;  ///< resolved against the scenario's folder
   std::string resolved_yaml;  ///< the scenario after defaults and overrides, for metrics.json
+  std::string resolved_json;  ///< the same as a JSON object (empty when the Scenario was not loaded)
+};
+
+/// A scenario file or override that cannot be used. what() reads "WHERE: KEY.PATH: problem (allowed: ...)"
+/// where WHERE is "FILE:LINE:COL" (1-based) or "--set key.path=value" for a node that came from an override.
+class ScenarioError : public std::runtime_error {
+ public:
+  ScenarioError(std::string where, std::string key_path, const std::string& problem,
+                const std::string& allowed = "");
+  const std::string& where() const { return where_; }
+  const std::string& key_path() const { return key_path_; }
+
+ private:
+  std::string where_;
+  std::string key_path_;
 };
 
 /// Loads and validates `path`, applying `overrides` ("key.path=value", YAML scalars or flow values).

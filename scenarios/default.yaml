@@ -1,0 +1,14 @@
+# The default scenario of ./scripts/run_default.sh: the reference torus (R = 1, r = 0.4) at epsilon 0.1.
+# epsilon >= 0.091 epsilon_s, so the run is outside the theory's range and reported as uncertified;
+# try `--set epsilon=0.035` for a certified (and longer) run.
+seed: 1
+world:
+  type: analytic
+  shape:
+    expr: "(x^2+y^2+z^2+R^2-r^2)^2-4*R^2*(x^2+y^2)"
+    params: {R: 1.0, r: 0.4}
+  reach: 0.4                  # exact: the tube radius r
+omega: {ball: {center: [0, 0, 0], radius: 2.0}}
+interior_points: [{name: torus, point: [1, 0, 0]}]
+epsilon: 0.1
+epsilon_s: 0.4
