@@ -1,0 +1,326 @@
+#include "sim/run_writer.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "core/mesh.h"
+#include "shapeprobe/version.h"
+#include "sim/mesh_io.h"
+
+namespace shapeprobe::sim {
+
+namespace {
+
+namespace fs = std::filesystem;
+using Json = nlohmann::ordered_json;
+
+const char* MotionName(TrajectoryEvent::Motion m) {
+  switch (m) {
+    case TrajectoryEvent::Motion::kInitialization: return "initialization";
+    case TrajectoryEvent::Motion::kPositioning: return "positioning";
+    case TrajectoryEvent::Motion::kDetection: return "detection";
+  }
+  return "?";
+}
+
+void AppendDouble(std::string* out, double v) {
+  if (!std::isfinite(v)) {
+    *out += "null";  // JSON has no inf/nan; ReadTrajectory rejects it
+    return;
+  }
+  if (v == 0.0 && std::signbit(v)) {
+    *out += "-0.0";  // "-0" would read back as the integer 0 and lose the sign
+    return;
+  }
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.17g", v);
+  *out += buffer;
+}
+
+void AppendVec(std::string* out, const Vec3& v) {
+  *out += '[';
+  AppendDouble(out, v.x());
+  *out += ',';
+  AppendDouble(out, v.y());
+  *out += ',';
+  AppendDouble(out, v.z());
+  *out += ']';
+}
+
+// A FILE* that reports write errors with the file's name.
+class OutFile {
+ public:
+  explicit OutFile(const std::string& path) : path_(path), f_(std::fopen(path.c_str(), "wb")) {
+    if (f_ == nullptr) throw std::runtime_error(path + ": cannot write (" + std::strerror(errno) + ")");
+  }
+  ~OutFile() {
+    if (f_ != nullptr) std::fclose(f_);
+  }
+  void Write(const std::string& s) {
+    if (std::fwrite(s.data(), 1, s.size(), f_) != s.size())
+      throw std::runtime_error(path_ + ": write error (" + std::strerror(errno) + ")");
+  }
+  void Close() {
+    const int rc = std::fclose(f_);
+    f_ = nullptr;
+    if (rc != 0) throw std::runtime_error(path_ + ": write error (" + std::strerror(errno) + ")");
+  }
+
+ private:
+  std::string path_;
+  std::FILE* f_;
+};
+
+Json ScenarioJson(const Scenario& scenario) {
+  if (!scenario.resolved_json.empty()) return Json::parse(scenario.resolved_json);
+  return nullptr;
+}
+
+Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunExtras& extras) {
+  const Costs& c = result.costs;
+  Json j;
+  j["format"] = "shapeprobe-metrics";
+  j["format_version"] = 1;
+  j["name"] = scenario.name;
+  j["status"] = RunStatusName(result, extras);
+  j["message"] = extras.error.empty() ? result.message : extras.error;
+  j["partial"] = IsPartialRun(result, extras);
+  j["certified"] = result.certified;
+  j["seed"] = scenario.probe.seed;
+  j["epsilon"] = scenario.probe.epsilon;
+  j["epsilon_s"] = scenario.probe.epsilon_s;
+  j["samples"] = c.samples;
+  j["facets"] = c.facets;
+  j["probes"] = c.probes;
+  j["probe_requests"] = c.probe_requests;
+  j["displacement"] = Json{{"total", c.displacement_total},
+                           {"detection", c.displacement_detection},
+                           {"positioning", c.displacement_positioning}};
+  j["voronoi_vertices_created"] = c.voronoi_vertices_created;
+  j["roadmap_nodes"] = c.roadmap_nodes;
+  j["time"] = Json{{"core_s", c.time_core_s}, {"device_s", c.time_device_s}, {"wall_s", extras.wall_time_s}};
+  Json normalized;
+  normalized["probes_per_sample"] = c.samples > 0 ? Json(double(c.probes) / double(c.samples)) : Json(nullptr);
+  normalized["displacement_per_sample_epsilon"] =
+      c.samples > 0 ? Json(c.displacement_total / (double(c.samples) * scenario.probe.epsilon)) : Json(nullptr);
+  j["normalized"] = normalized;
+
+  const MeshTopology topo = AnalyzeTopology(result.mesh);
+  j["topology"] = Json{{"vertices", topo.vertices},
+                       {"edges", topo.edges},
+                       {"faces", topo.faces},
+                       {"components", topo.components},
+                       {"closed_manifold", topo.closed_manifold()},
+                       {"consistently_oriented", topo.consistently_oriented()},
+                       {"boundary_edges", topo.boundary_edges},
+                       {"nonmanifold_edges", topo.nonmanifold_edges},
+                       {"nonmanifold_vertices", topo.nonmanifold_vertices},
+                       {"genus", topo.genus}};
+  j["runs"] = result.runs;
+  Json components = Json::array();
+  for (const ComponentReport& r : result.components)
+    components.push_back(Json{{"name", r.name},
+                              {"meshed", r.meshed},
+                              {"c1", r.c1},
+                              {"c2", r.c2},
+                              {"run", r.run},
+                              {"samples", r.samples},
+                              {"facets", r.facets},
+                              {"genus", r.genus}});
+  j["components"] = components;
+  j["trajectory_events"] = result.trajectory.size();
+  j["versions"] = Json{{"shapeprobe", SHAPEPROBE_VERSION},
+                       {"cgal", SHAPEPROBE_CGAL_VERSION},
+                       {"mujoco", extras.mujoco_version}};
+  j["files"] = Json{{"mesh_ply", kMeshPlyFile},
+                    {"mesh_off", kMeshOffFile},
+                    {"samples", kSamplesFile},
+                    {"trajectory", kTrajectoryFile}};
+  j["scenario_file"] = scenario.path;
+  j["scenario"] = ScenarioJson(scenario);
+  return j;
+}
+
+// --- reading -------------------------------------------------------------------------------------------
+
+[[noreturn]] void Bad(const std::string& where, const std::string& what) {
+  throw std::runtime_error(where + ": " + what);
+}
+
+const Json& Field(const Json& j, const char* key, const std::string& where) {
+  auto it = j.find(key);
+  if (it == j.end()) Bad(where, std::string("missing key \"") + key + "\"");
+  return *it;
+}
+
+double Number(const Json& j, const char* key, const std::string& where) {
+  const Json& v = Field(j, key, where);
+  if (!v.is_number()) Bad(where, std::string("\"") + key + "\" is not a number");
+  return v.get<double>();
+}
+
+Vec3 Point(const Json& v, const std::string& what, const std::string& where) {
+  if (!v.is_array() || v.size() != 3 || !v[0].is_number() || !v[1].is_number() || !v[2].is_number())
+    Bad(where, what + " is not an array of 3 numbers");
+  return Vec3(v[0].get<double>(), v[1].get<double>(), v[2].get<double>());
+}
+
+Vec3 PointField(const Json& j, const char* key, const std::string& where) {
+  return Point(Field(j, key, where), std::string("\"") + key + "\"", where);
+}
+
+TrajectoryEvent ParseEvent(const Json& j, const std::string& where) {
+  if (!j.is_object()) Bad(where, "not a JSON object");
+  const Json& kind = Field(j, "kind", where);
+  if (!kind.is_string()) Bad(where, "\"kind\" is not a string");
+  TrajectoryEvent e;
+  const std::string k = kind.get<std::string>();
+  if (k == "move") {
+    e.kind = TrajectoryEvent::Kind::kMove;
+    const Json& motion = Field(j, "motion", where);
+    const std::string m = motion.is_string() ? motion.get<std::string>() : "";
+    if (m == "initialization") e.motion = TrajectoryEvent::Motion::kInitialization;
+    else if (m == "positioning") e.motion = TrajectoryEvent::Motion::kPositioning;
+    else if (m == "detection") e.motion = TrajectoryEvent::Motion::kDetection;
+    else Bad(where, "\"motion\" must be \"initialization\", \"positioning\" or \"detection\"");
+    const Json& path = Field(j, "path", where);
+    if (!path.is_array() || path.empty()) Bad(where, "\"path\" is not a non-empty array of points");
+    for (size_t i = 0; i < path.size(); ++i) e.path.push_back(Point(path[i], "path[" + std::to_string(i) + "]", where));
+  } else if (k == "probe") {
+    e.kind = TrajectoryEvent::Kind::kProbe;
+    e.origin = PointField(j, "origin", where);
+    e.dir = PointField(j, "dir", where);
+    const Json& hit = Field(j, "hit", where);
+    if (!hit.is_boolean()) Bad(where, "\"hit\" is not true or false");
+    e.result.hit = hit.get<bool>();
+    e.result.distance = Number(j, "distance", where);
+    e.result.point = PointField(j, "point", where);
+  } else if (k == "sample") {
+    e.kind = TrajectoryEvent::Kind::kSample;
+    e.origin = PointField(j, "point", where);
+    e.radius = Number(j, "radius", where);
+  } else {
+    Bad(where, "unknown kind \"" + k + "\" (allowed: move, probe, sample)");
+  }
+  return e;
+}
+
+}  // namespace
+
+bool IsPartialRun(const ProbeResult& result, const RunExtras& extras) {
+  return !extras.error.empty() || result.status != RunStatus::kConverged;
+}
+
+std::string RunStatusName(const ProbeResult& result, const RunExtras& extras) {
+  return extras.error.empty() ? ToString(result.status) : "internal_error";
+}
+
+std::string TrajectoryEventJson(const TrajectoryEvent& e) {
+  std::string s;
+  switch (e.kind) {
+    case TrajectoryEvent::Kind::kMove:
+      s = "{\"kind\":\"move\",\"motion\":\"";
+      s += MotionName(e.motion);
+      s += "\",\"path\":[";
+      for (size_t i = 0; i < e.path.size(); ++i) {
+        if (i > 0) s += ',';
+        AppendVec(&s, e.path[i]);
+      }
+      s += "]}";
+      break;
+    case TrajectoryEvent::Kind::kProbe:
+      s = "{\"kind\":\"probe\",\"origin\":";
+      AppendVec(&s, e.origin);
+      s += ",\"dir\":";
+      AppendVec(&s, e.dir);
+      s += e.result.hit ? ",\"hit\":true,\"distance\":" : ",\"hit\":false,\"distance\":";
+      AppendDouble(&s, e.result.distance);
+      s += ",\"point\":";
+      AppendVec(&s, e.result.point);
+      s += '}';
+      break;
+    case TrajectoryEvent::Kind::kSample:
+      s = "{\"kind\":\"sample\",\"point\":";
+      AppendVec(&s, e.origin);
+      s += ",\"radius\":";
+      AppendDouble(&s, e.radius);
+      s += '}';
+      break;
+  }
+  return s;
+}
+
+void WriteTrajectory(const std::string& path, const std::vector<TrajectoryEvent>& events) {
+  OutFile out(path);
+  std::string chunk;
+  for (const TrajectoryEvent& e : events) {
+    chunk += TrajectoryEventJson(e);
+    chunk += '\n';
+    if (chunk.size() > (1 << 20)) {
+      out.Write(chunk);
+      chunk.clear();
+    }
+  }
+  out.Write(chunk);
+  out.Close();
+}
+
+std::vector<TrajectoryEvent> ReadTrajectory(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path + ": cannot open the trajectory (" + std::strerror(errno) + ")");
+  std::vector<TrajectoryEvent> events;
+  std::string line;
+  int64_t number = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    const std::string where = path + ":" + std::to_string(number);
+    if (line.empty()) Bad(where, "empty line (expected one JSON object per line)");
+    Json j;
+    try {
+      j = Json::parse(line);
+    } catch (const nlohmann::json::parse_error& e) {
+      Bad(where, std::string("not valid JSON (truncated or corrupt?): ") + e.what());
+    }
+    events.push_back(ParseEvent(j, where));
+  }
+  if (in.bad()) throw std::runtime_error(path + ": read error");
+  return events;
+}
+
+void WriteRunDirectory(const std::string& dir, const Scenario& scenario, const ProbeResult& result,
+                       const RunExtras& extras) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw std::runtime_error(dir + ": cannot create the run directory (" + ec.message() + ")");
+  const fs::path d(dir);
+
+  WritePly(result.mesh, (d / kMeshPlyFile).string());
+  WriteOff(result.mesh, (d / kMeshOffFile).string());
+
+  {
+    OutFile out((d / kSamplesFile).string());
+    std::string text;
+    char buffer[96];
+    for (const Vec3& p : result.samples) {
+      std::snprintf(buffer, sizeof buffer, "%.17g %.17g %.17g\n", p.x(), p.y(), p.z());
+      text += buffer;
+    }
+    out.Write(text);
+    out.Close();
+  }
+
+  WriteTrajectory((d / kTrajectoryFile).string(), result.trajectory);
+
+  OutFile out((d / kMetricsFile).string());
+  out.Write(MetricsJson(scenario, result, extras).dump(2) + "\n");
+  out.Close();
+}
+
+}  // namespace shapeprobe::sim

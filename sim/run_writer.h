@@ -1,0 +1,61 @@
+// The run directory of shared/DESIGN.md: everything one run writes, and the reader of its trajectory log.
+//
+//   mesh.ply, mesh.off   Del^v_|S(E), outward; ASCII, coordinates with 17 significant digits
+//   samples.xyz          E in insertion order, one "x y z" line per sample
+//   trajectory.jsonl     one JSON object per TrajectoryEvent, in execution order:
+//                          {"kind":"move","motion":"positioning","path":[[x,y,z],...]}
+//                          {"kind":"probe","origin":[x,y,z],"dir":[x,y,z],"hit":true,"distance":d,"point":[x,y,z]}
+//                          {"kind":"sample","point":[x,y,z],"radius":r}
+//                        Every probe with its answer is there, so a replay device can re-answer the run's rays.
+//   metrics.json         the costs under the metric names of DESIGN.md, status, certification, the
+//                        per-component reports, the resolved scenario, the seed and the versions
+//                        (shapeprobe, CGAL, MuJoCo); "partial": true when the run did not converge.
+// Doubles are printed with %.17g, so reading the files back gives the same bits.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/prober.h"
+#include "sim/scenario.h"
+
+namespace shapeprobe::sim {
+
+/// File names inside a run directory.
+inline constexpr const char* kMeshPlyFile = "mesh.ply";
+inline constexpr const char* kMeshOffFile = "mesh.off";
+inline constexpr const char* kSamplesFile = "samples.xyz";
+inline constexpr const char* kMetricsFile = "metrics.json";
+inline constexpr const char* kTrajectoryFile = "trajectory.jsonl";
+
+/// What the caller knows beyond the ProbeResult.
+struct RunExtras {
+  std::string mujoco_version;  ///< MuJoCo's version string; empty when the run used no MuJoCo
+  /// Non-empty when the run was cut short by an exception (what()): metrics.json then says
+  /// "status": "internal_error" and "partial": true, whatever result.status holds.
+  std::string error;
+  double wall_time_s = 0.0;    ///< the whole run, setup included [s]
+};
+
+/// True when the run is partial: not converged, or interrupted (extras.error).
+bool IsPartialRun(const ProbeResult& result, const RunExtras& extras);
+
+/// "converged", "budget_exhausted", "device_fault", "invalid_input", or "internal_error" when extras.error is set.
+std::string RunStatusName(const ProbeResult& result, const RunExtras& extras);
+
+/// Creates `dir` (and parents) and writes the five files, metrics.json last.
+/// @throws std::runtime_error naming the file that cannot be written.
+void WriteRunDirectory(const std::string& dir, const Scenario& scenario, const ProbeResult& result,
+                       const RunExtras& extras = {});
+
+/// One trajectory.jsonl line (without the newline).
+std::string TrajectoryEventJson(const TrajectoryEvent& event);
+
+/// Writes `events` as trajectory.jsonl to `path`. @throws std::runtime_error naming the file.
+void WriteTrajectory(const std::string& path, const std::vector<TrajectoryEvent>& events);
+
+/// Reads a trajectory.jsonl back (the events compare equal, bit for bit, to the written ones).
+/// @throws std::runtime_error "FILE:LINE: what is wrong" for a missing, truncated or corrupt file.
+std::vector<TrajectoryEvent> ReadTrajectory(const std::string& path);
+
+}  // namespace shapeprobe::sim
