@@ -84,6 +84,20 @@ TEST(TessellateImplicit, TorusIsClosedGenusOneOnSurface) {
   EXPECT_LT(SignedVolume(r.mesh), exact);
 }
 
+TEST(TessellateImplicit, TanglecubeHasGenusFive) {
+  // DESIGN's tanglecube: one component of genus 5; the bounding centre (origin) is outside the object.
+  auto tanglecube = [](const Vec3& p) {
+    const double x2 = p.x() * p.x(), y2 = p.y() * p.y(), z2 = p.z() * p.z();
+    return x2 * x2 - 5 * x2 + y2 * y2 - 5 * y2 + z2 * z2 - 5 * z2 + 11.8;
+  };
+  const TessellateResult r = TessellateImplicit(tanglecube, {Vec3(1.58, 1.58, 1.58)}, Options(0.1, 4.0));
+  const MeshTopology t = AnalyzeTopology(r.mesh);
+  EXPECT_TRUE(t.closed_manifold()) << t.Describe();
+  EXPECT_TRUE(t.consistently_oriented()) << t.Describe();
+  EXPECT_EQ(t.genus, std::vector<int>{5}) << t.Describe();
+  EXPECT_GT(SignedVolume(r.mesh), 0.0);
+}
+
 TEST(TessellateImplicit, EveryComponentIsMeshedAndOutward) {
   const TessellateResult r =
       TessellateImplicit(TwoSpheres, {Vec3(0.8, 0, 0), Vec3(-0.8, 0, 0)}, Options(0.08));
