@@ -172,6 +172,15 @@ struct Prober::Impl {
   Clock::time_point last_progress = Clock::now();
   double max_range = 0.0;
   Vertex last_vertex;
+  // Planner::kShortestKnownFree: every segment between two roadmap nodes known to be free.
+  std::vector<std::vector<int>> free_adj;
+  mutable std::vector<double> search_dist;
+  mutable std::vector<int> search_parent;
+  mutable std::vector<uint32_t> search_stamp;
+  mutable uint32_t search_id = 0;
+  // RefineOrder::kNearestWithinFactor: bad balls bucketed on a grid by centre.
+  std::unordered_map<int64_t, std::vector<BallEntry>> ball_grid;
+  double grid_cell = 1.0;
 
   Impl(ProbeDevice& d, const ProbeOptions& o) : device(d), opt(o) {
     opt.Validate();
@@ -185,6 +194,7 @@ struct Prober::Impl {
     }
     components.resize(opt.interior_points.size());
     attempted.assign(components.size(), false);
+    grid_cell = opt.omega.CircumRadius() / 16.0;
     for (size_t k = 0; k < components.size(); ++k) components[k].name = opt.interior_points[k].name;
   }
 
@@ -287,6 +297,7 @@ struct Prober::Impl {
     const int id = static_cast<int>(nodes.size());
     if (n.outside) n.prev = id;
     nodes.push_back(n);
+    free_adj.emplace_back();
     c->info().node = id;
     ++costs.voronoi_vertices_created;
     return id;
@@ -384,7 +395,7 @@ struct Prober::Impl {
         break;
       }
     }
-    const double step = 0.1 * opt.omega.CircumRadius();
+    const double step = ShellStep();
     if (meet_up >= 0) {
       for (int k = 1; k <= meet_up; ++k) path.push_back(nodes[up[k]].pos);
       for (int k = meet_down - 1; k >= 0; --k) path.push_back(nodes[down[k]].pos);
@@ -400,14 +411,108 @@ struct Prober::Impl {
     return path;
   }
 
+  double ShellStep() const { return 0.1 * opt.omega.CircumRadius(); }
+
+  // Planner::kShortestKnownFree (issue 9): Dijkstra over every segment known to be free (stored paths and
+  // free Voronoi edges between roadmap nodes, current and former), grown from the inside end of the move,
+  // completed either through the other end's prev chain or out through an anchor and along the shell.
+  // Bounded: after kMaxExpansions settled nodes the best completion found so far is taken, and the paper's
+  // path when there is none, so the planner never costs more than a small multiple of the paper's.
+  Polyline ShortestPath(int target_node, const Vec3& target) const {
+    constexpr int kMaxExpansions = 4000;
+    const bool to_node = target_node >= 0;
+    const int root = to_node ? target_node : device_node;
+    if (root < 0) return PlanPath(target_node, target);
+    // The other end of the move: the device's chain (to a node) or an outside point.
+    std::unordered_map<int, double> other_chain;
+    Vec3 other_exit = to_node ? device.position() : target;
+    double other_exit_cost = 0.0;
+    std::vector<int> chain;
+    if (to_node && device_node >= 0) {
+      chain = Chain(device_node);
+      double d = 0.0;
+      for (size_t k = 0; k < chain.size(); ++k) {
+        if (k > 0) d += (nodes[chain[k]].pos - nodes[chain[k - 1]].pos).norm();
+        other_chain.emplace(chain[k], d);
+      }
+      other_exit = nodes[chain.back()].anchor;
+      other_exit_cost = d + (nodes[chain.back()].pos - other_exit).norm();
+    }
+    if (search_dist.size() < nodes.size()) {
+      search_dist.resize(nodes.size());
+      search_parent.resize(nodes.size());
+      search_stamp.resize(nodes.size(), 0);
+    }
+    ++search_id;
+    using Item = std::pair<double, int>;
+    std::priority_queue<Item, std::vector<Item>, std::greater<Item>> open;
+    auto relax = [&](int x, double d, int parent) {
+      if (search_stamp[x] == search_id && search_dist[x] <= d) return;
+      search_stamp[x] = search_id;
+      search_dist[x] = d;
+      search_parent[x] = parent;
+      open.emplace(d, x);
+    };
+    relax(root, 0.0, -1);
+    double best = kInf;
+    int best_node = -1;
+    bool best_via_shell = false;
+    int expansions = 0;
+    while (!open.empty()) {
+      const auto [d, x] = open.top();
+      open.pop();
+      if (d > search_dist[x]) continue;
+      if (d >= best || ++expansions > kMaxExpansions) break;
+      auto it = other_chain.find(x);
+      if (it != other_chain.end() && d + it->second < best) best = d + it->second, best_node = x, best_via_shell = false;
+      const int p = nodes[x].prev;
+      if (p >= 0 && nodes[p].outside) {
+        const double c = d + (nodes[x].pos - nodes[x].anchor).norm() +
+                         PathLength(ShellPath(opt.omega, opt.standoff, nodes[x].anchor, other_exit, ShellStep())) +
+                         other_exit_cost;
+        if (c < best) best = c, best_node = x, best_via_shell = true;
+      }
+      for (int y : free_adj[x]) relax(y, d + (nodes[y].pos - nodes[x].pos).norm(), x);
+    }
+    if (best_node < 0) return PlanPath(target_node, target);
+    // x -> ... -> root, following the search tree.
+    std::vector<int> tree;
+    for (int x = best_node; x >= 0; x = search_parent[x]) tree.push_back(x);
+    Polyline path{device.position()};
+    if (to_node) {
+      if (best_via_shell) {
+        if (device_node >= 0) {
+          for (size_t k = 1; k < chain.size(); ++k) path.push_back(nodes[chain[k]].pos);
+          path.push_back(other_exit);
+        }
+        const Polyline shell = ShellPath(opt.omega, opt.standoff, path.back(), nodes[best_node].anchor, ShellStep());
+        path.insert(path.end(), shell.begin() + 1, shell.end());
+      } else {
+        for (size_t k = 1; k < chain.size() && chain[k - 1] != best_node; ++k) path.push_back(nodes[chain[k]].pos);
+      }
+      for (int x : tree) path.push_back(nodes[x].pos);
+    } else {
+      for (int k = static_cast<int>(tree.size()) - 1; k >= 0; --k) path.push_back(nodes[tree[k]].pos);
+      path.push_back(nodes[best_node].anchor);
+      const Polyline shell = ShellPath(opt.omega, opt.standoff, nodes[best_node].anchor, target, ShellStep());
+      path.insert(path.end(), shell.begin() + 1, shell.end());
+    }
+    return path;
+  }
+
+  Polyline Plan(int target_node, const Vec3& target) const {
+    return opt.planner == Planner::kShortestKnownFree ? ShortestPath(target_node, target)
+                                                      : PlanPath(target_node, target);
+  }
+
   void GoToNode(int id, TrajectoryEvent::Motion motion) {
     if (device_node == id) return;
-    MoveAlong(PlanPath(id, Vec3::Zero()), motion);
+    MoveAlong(Plan(id, Vec3::Zero()), motion);
     device_node = id;
   }
   void GoToOutsidePoint(const Vec3& p, TrajectoryEvent::Motion motion) {
     if (device_node < 0 && device.position() == p) return;
-    MoveAlong(PlanPath(-1, p), motion);
+    MoveAlong(Plan(-1, p), motion);
     device_node = -1;
   }
 
@@ -418,6 +523,16 @@ struct Prober::Impl {
     SideRecord& r = nodes[id].side[i];
     const int known = Answer(r, g);
     if (known >= 0) return known;
+    // An edge known free from its other end need not be cast again; one crossing S seen from the other end
+    // is not free either, and its dual facet is already in Del^v through that end's record.
+    const Cell c = nodes[id].cell;
+    const Cell nb = c->neighbor(i);
+    const int w = nb->info().node, wi = nb->index(c);
+    const SideGeometry gw = Side(w, wi);
+    if (gw.finite_facet && gw.meets_omega) {
+      const int other = Answer(nodes[w].side[wi], gw);
+      if (other >= 0) return other;
+    }
     if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
     const RayHit hit = Cast(g.dir);
     r.cast = true;
@@ -430,10 +545,33 @@ struct Prober::Impl {
     ++r.version;
     if (r.hit && r.t_hit <= g.length) {
       const double radius = BallRadius(g, r.point);
-      if (radius > opt.epsilon) queue.push(BallEntry{radius, id, i, r.version, ball_seq++});
+      if (radius > opt.epsilon) PushBall(BallEntry{radius, id, i, r.version, ball_seq++});
       return 1;
     }
+    if (!nodes[id].outside && !nodes[w].outside) AddFreeEdge(id, w);
     return 0;
+  }
+
+  void AddFreeEdge(int a, int b) {
+    if (opt.planner != Planner::kShortestKnownFree || a == b) return;
+    std::vector<int>& la = free_adj[a];
+    if (std::find(la.begin(), la.end(), b) != la.end()) return;
+    la.push_back(b);
+    free_adj[b].push_back(a);
+  }
+
+  int64_t GridKey(const Vec3& p) const {
+    const Vec3 q = (p - opt.omega.center) / grid_cell;
+    const int64_t x = static_cast<int64_t>(std::floor(q.x())) + (1 << 20);
+    const int64_t y = static_cast<int64_t>(std::floor(q.y())) + (1 << 20);
+    const int64_t z = static_cast<int64_t>(std::floor(q.z())) + (1 << 20);
+    return (x << 42) | (y << 21) | z;
+  }
+
+  void PushBall(const BallEntry& e) {
+    queue.push(e);
+    if (opt.order == RefineOrder::kNearestWithinFactor)
+      ball_grid[GridKey(nodes[e.node].side[e.side].point)].push_back(e);
   }
 
   // DETECT_ACCESS(v_start) of Figure 2, without recursion.
@@ -471,6 +609,7 @@ struct Prober::Impl {
       if (nodes[nb].prev >= 0) continue;
       // v becomes active: it is inside Omega (else it would be a root) and the free edge reaches it.
       nodes[nb].prev = id;
+      if (!nodes[id].outside) AddFreeEdge(id, nb);
       if (nodes[id].outside) {
         nodes[nb].anchor = g.origin;
         GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
@@ -765,15 +904,60 @@ struct Prober::Impl {
   }
 
   bool PopBall(BallEntry* out) {
-    while (!queue.empty()) {
-      const BallEntry e = queue.top();
+    while (!queue.empty() && !ValidBall(queue.top())) queue.pop();
+    if (queue.empty()) return false;
+    if (opt.order == RefineOrder::kLargestFirst || !NearestBall(queue.top().radius / opt.order_factor, out)) {
+      *out = queue.top();
       queue.pop();
-      if (ValidBall(e)) {
-        *out = e;
-        return true;
+    }
+    return true;
+  }
+
+  // Issue 9: the valid bad ball nearest to the device among those within `threshold` of the largest radius.
+  // Any such order keeps the guarantees (Section 5's bounds survive a constant factor).
+  bool NearestBall(double threshold, BallEntry* out) {
+    const Vec3 dev = device.position();
+    const Vec3 q = (dev - opt.omega.center) / grid_cell;
+    const int64_t cx = static_cast<int64_t>(std::floor(q.x())), cy = static_cast<int64_t>(std::floor(q.y())),
+                  cz = static_cast<int64_t>(std::floor(q.z()));
+    const int rings = static_cast<int>(std::ceil(2.0 * opt.omega.Inflated(opt.standoff).CircumRadius() / grid_cell)) + 2;
+    bool found = false;
+    double best_d = kInf;
+    auto visit = [&](int64_t x, int64_t y, int64_t z) {
+      const int64_t key = ((x + (1 << 20)) << 42) | ((y + (1 << 20)) << 21) | (z + (1 << 20));
+      auto it = ball_grid.find(key);
+      if (it == ball_grid.end()) return;
+      std::vector<BallEntry>& v = it->second;
+      size_t keep = 0;
+      for (size_t k = 0; k < v.size(); ++k) {
+        if (!ValidBall(v[k])) continue;
+        v[keep++] = v[k];
+        const BallEntry& e = v[k];
+        if (e.radius < threshold) continue;
+        const double d = (nodes[e.node].side[e.side].point - dev).norm();
+        if (d < best_d || (d == best_d && e.seq < out->seq)) {
+          best_d = d;
+          *out = e;
+          found = true;
+        }
+      }
+      v.resize(keep);
+      if (v.empty()) ball_grid.erase(it);
+    };
+    for (int k = 0; k <= rings; ++k) {
+      if (found && (k - 1) * grid_cell > best_d) break;
+      for (int dx = -k; dx <= k; ++dx) {
+        for (int dy = -k; dy <= k; ++dy) {
+          if (std::abs(dx) == k || std::abs(dy) == k) {
+            for (int dz = -k; dz <= k; ++dz) visit(cx + dx, cy + dy, cz + dz);
+          } else {
+            visit(cx + dx, cy + dy, cz - k);
+            if (k > 0) visit(cx + dx, cy + dy, cz + k);
+          }
+        }
       }
     }
-    return false;
+    return found;
   }
 
   bool Step() {
@@ -788,6 +972,7 @@ struct Prober::Impl {
                          "sample budget of " + std::to_string(opt.budgets.max_samples) + " reached"};
       }
       const Vec3 p = nodes[e.node].side[e.side].point;
+      ++nodes[e.node].side[e.side].version;  // this ball is consumed, whatever the insertion leaves of it
       const std::vector<int> created = Insert(p, nodes[e.node].cell);
       RecordSample(p, e.radius);
       Update(created, last_vertex);

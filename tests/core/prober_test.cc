@@ -1,0 +1,244 @@
+// Properties of the probing algorithm on the exact analytic world: topology, geometry, the invariants of
+// Section 4.2, Del^v = Del_|S, free motion, determinism, bad input and budgets.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+#include <string>
+
+#include "core/mesh.h"
+#include "core/prober.h"
+#include "core/prober_state.h"
+#include "sim/analytic_device.h"
+#include "sim/implicit_shape.h"
+#include "sim/scenario.h"
+#include "support/surface_sampling.h"
+
+namespace shapeprobe {
+namespace {
+
+constexpr double kOnSurfaceTolerance = 1e-9;  // [m] distance of an output vertex to S
+constexpr int kHausdorffSamples = 20000;     // dense samples on S for the two-sided Hausdorff distance
+
+struct World {
+  sim::Scenario scenario;
+  std::shared_ptr<const sim::ImplicitShape> shape;
+  std::unique_ptr<sim::AnalyticDevice> device;
+};
+
+World LoadWorld(const std::string& name, double epsilon) {
+  World w;
+  w.scenario = sim::LoadScenario(std::string(SHAPEPROBE_SOURCE_DIR) + "/scenarios/" + name + ".yaml",
+                                 {"epsilon=" + std::to_string(epsilon)});
+  w.shape = sim::ImplicitShape::Compile(w.scenario.world.shape);
+  sim::AnalyticDeviceOptions d;
+  d.max_range = 2.5 * w.scenario.probe.omega.Inflated(w.scenario.probe.standoff).CircumRadius();
+  d.feature_size = w.scenario.probe.epsilon_s;
+  w.device = std::make_unique<sim::AnalyticDevice>(w.shape, d);
+  w.scenario.probe.record_trajectory = true;
+  return w;
+}
+
+struct ShapeCase {
+  std::string name;
+  double epsilon;
+  std::vector<int> genus;  // per component, sorted
+};
+
+std::ostream& operator<<(std::ostream& out, const ShapeCase& c) { return out << c.name << "@" << c.epsilon; }
+
+class ReferenceShapes : public ::testing::TestWithParam<ShapeCase> {};
+
+// Closed, edge- and vertex-manifold, consistently and outwardly oriented, right genus per component, every
+// vertex on S, two-sided Hausdorff distance <= epsilon, E a 2 epsilon-sample; no contact with S.
+TEST_P(ReferenceShapes, OutputIsAFaithfulMesh) {
+  const ShapeCase& c = GetParam();
+  World w = LoadWorld(c.name, c.epsilon);
+  const ProbeResult r = Probe(*w.device, w.scenario.probe);
+  ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
+  const MeshTopology topo = AnalyzeTopology(r.mesh);
+  EXPECT_TRUE(topo.closed_manifold()) << topo.Describe();
+  EXPECT_TRUE(topo.consistently_oriented()) << topo.Describe();
+  std::vector<int> genus = topo.genus;
+  std::sort(genus.begin(), genus.end());
+  EXPECT_EQ(genus, c.genus) << topo.Describe();
+  for (const TriMesh& part : SplitComponents(r.mesh)) EXPECT_GT(SignedVolume(part), 0.0) << "inward component";
+  for (const Vec3& v : r.mesh.vertices) {
+    ASSERT_LT(std::abs(w.device->DistanceEstimate(v)), kOnSurfaceTolerance) << v.transpose();
+  }
+  const std::vector<Vec3> dense =
+      test::SampleSurface(*w.shape, w.scenario.probe.omega, kHausdorffSamples, /*seed=*/7);
+  const double h_mesh_to_s = test::HausdorffMeshToSurface(r.mesh, *w.shape);
+  const double h_s_to_mesh = test::HausdorffSurfaceToMesh(dense, r.mesh);
+  EXPECT_LE(h_mesh_to_s, c.epsilon);
+  EXPECT_LE(h_s_to_mesh, c.epsilon);
+  EXPECT_LE(test::MaxDistanceToSampleSet(dense, r.samples), 2.0 * c.epsilon);
+  EXPECT_EQ(w.device->stats().contacts, 0);
+  for (const ComponentReport& comp : r.components) EXPECT_TRUE(comp.meshed) << comp.name;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Analytic, ReferenceShapes,
+    ::testing::Values(ShapeCase{"sphere", 0.3, {0}}, ShapeCase{"sphere", 0.15, {0}},
+                      ShapeCase{"ellipsoid", 0.12, {0}}, ShapeCase{"ellipsoid", 0.08, {0}},
+                      ShapeCase{"torus", 0.2, {1}}, ShapeCase{"torus", 0.12, {1}},
+                      ShapeCase{"two_spheres", 0.15, {0, 0}}, ShapeCase{"genus2", 0.15, {2}},
+                      ShapeCase{"genus2", 0.1, {2}}, ShapeCase{"tanglecube", 0.2, {5}},
+                      ShapeCase{"tanglecube", 0.15, {5}}, ShapeCase{"chair", 0.5, {3}},
+                      ShapeCase{"chair", 0.35, {3}}),
+    [](const ::testing::TestParamInfo<ShapeCase>& info) {
+      std::string eps = std::to_string(static_cast<int>(std::lround(info.param.epsilon * 1000)));
+      return info.param.name + "_eps" + eps;
+    });
+
+// Section 4.2: P1 (every active vertex's stored path is free and reaches outside Omega) re-verified against
+// the world during the run; at the end P2 (no free edge joins an active and an inactive vertex) and
+// Del^v = Del_|S(E) by brute force on every dual edge (end of Section 4.3).
+TEST(Prober, InvariantsHoldDuringAndAfterTheRun) {
+  World w = LoadWorld("torus", 0.2);
+  ProbeOptions opt = w.scenario.probe;
+  opt.check_invariants = true;
+  Prober prober(*w.device, opt);
+  ASSERT_TRUE(prober.Initialize());
+  int steps = 0;
+  auto check_paths = [&]() {
+    for (const Polyline& path : prober.ActivePaths()) {
+      ASSERT_GE(path.size(), 2u);
+      EXPECT_NEAR(opt.omega.SignedDistance(path.back()), 0.0, 1e-9) << "path does not reach Omega's boundary";
+      for (size_t k = 1; k < path.size(); ++k)
+        ASSERT_FALSE(w.device->SegmentCrossesSurface(path[k - 1], path[k])) << "stored path not free";
+    }
+  };
+  while (prober.Step()) {
+    if (++steps % 25 == 0) check_paths();
+  }
+  ASSERT_EQ(prober.Snapshot().status, RunStatus::kConverged);
+  check_paths();
+  int mixed = 0, mismatches = 0, edges = 0;
+  for (const VoronoiEdgeView& e : prober.VoronoiEdges()) {
+    const bool crosses = e.meets_omega && w.device->SegmentCrossesSurface(e.a, e.b);
+    if (e.a_active != e.b_active && !crosses) ++mixed;
+    if (e.in_del_v != crosses) ++mismatches;
+    ++edges;
+  }
+  EXPECT_GT(edges, 0);
+  EXPECT_EQ(mixed, 0) << "P2 violated: free edges between active and inactive vertices";
+  EXPECT_EQ(mismatches, 0) << "Del^v differs from the restricted Delaunay triangulation";
+}
+
+// Replaying the executed trajectory against the world finds no segment that crosses or touches S.
+TEST(Prober, TrajectoryIsFree) {
+  World w = LoadWorld("two_spheres", 0.2);
+  const ProbeResult r = Probe(*w.device, w.scenario.probe);
+  ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
+  int moves = 0;
+  for (const TrajectoryEvent& e : r.trajectory) {
+    if (e.kind != TrajectoryEvent::Kind::kMove) continue;
+    ++moves;
+    for (size_t k = 1; k < e.path.size(); ++k)
+      ASSERT_FALSE(w.device->SegmentCrossesSurface(e.path[k - 1], e.path[k])) << "move " << moves;
+  }
+  EXPECT_GT(moves, 10);
+  double length = 0.0;
+  for (const TrajectoryEvent& e : r.trajectory)
+    if (e.kind == TrajectoryEvent::Kind::kMove) length += PathLength(e.path);
+  EXPECT_NEAR(length, r.costs.displacement_total, 1e-9 * length);
+  EXPECT_NEAR(r.costs.displacement_detection + r.costs.displacement_positioning, r.costs.displacement_total,
+              1e-9 * length);
+}
+
+TEST(Prober, RunsAreBitwiseDeterministic) {
+  World a = LoadWorld("ellipsoid", 0.15);
+  World b = LoadWorld("ellipsoid", 0.15);
+  const ProbeResult ra = Probe(*a.device, a.scenario.probe);
+  const ProbeResult rb = Probe(*b.device, b.scenario.probe);
+  EXPECT_EQ(ra.costs.samples, rb.costs.samples);
+  EXPECT_EQ(ra.costs.probes, rb.costs.probes);
+  EXPECT_EQ(ra.costs.probe_requests, rb.costs.probe_requests);
+  EXPECT_EQ(ra.costs.displacement_total, rb.costs.displacement_total);
+  EXPECT_EQ(ra.costs.voronoi_vertices_created, rb.costs.voronoi_vertices_created);
+  ASSERT_EQ(ra.mesh.vertices.size(), rb.mesh.vertices.size());
+  for (size_t k = 0; k < ra.mesh.vertices.size(); ++k) EXPECT_EQ(ra.mesh.vertices[k], rb.mesh.vertices[k]);
+  EXPECT_EQ(ra.mesh.triangles, rb.mesh.triangles);
+}
+
+TEST(Prober, SeedChangesTheRunNotTheTopology) {
+  World a = LoadWorld("sphere", 0.3);
+  World b = LoadWorld("sphere", 0.3);
+  b.scenario.probe.seed = 12345;
+  const ProbeResult ra = Probe(*a.device, a.scenario.probe);
+  const ProbeResult rb = Probe(*b.device, b.scenario.probe);
+  EXPECT_NE(ra.samples.front(), rb.samples.front());
+  EXPECT_EQ(AnalyzeTopology(ra.mesh).genus, AnalyzeTopology(rb.mesh).genus);
+}
+
+TEST(ProberBadInput, InvalidOptionsAreRejectedBeforeProbing) {
+  World w = LoadWorld("sphere", 0.3);
+  ProbeOptions opt = w.scenario.probe;
+  opt.epsilon = 0.0;
+  EXPECT_THROW(Probe(*w.device, opt), std::invalid_argument);
+  opt = w.scenario.probe;
+  opt.epsilon = -1.0;
+  EXPECT_THROW(Probe(*w.device, opt), std::invalid_argument);
+  opt = w.scenario.probe;
+  opt.interior_points[0].point = Vec3(5, 0, 0);  // outside Omega
+  try {
+    Probe(*w.device, opt);
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("interior_points.sphere"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(w.device->stats().casts, 0);
+}
+
+TEST(ProberBadInput, InteriorPointOutsideTheObjectIsInvalidInput) {
+  World w = LoadWorld("sphere", 0.3);
+  ProbeOptions opt = w.scenario.probe;
+  opt.interior_points[0].point = Vec3(1.5, 0, 0);  // inside Omega, outside the object
+  const ProbeResult r = Probe(*w.device, opt);
+  EXPECT_EQ(r.status, RunStatus::kInvalidInput);
+  EXPECT_NE(r.message.find("not inside the object"), std::string::npos) << r.message;
+}
+
+TEST(ProberBadInput, OmegaThatDoesNotContainTheObjectIsADeviceFault) {
+  World w = LoadWorld("sphere", 0.3);
+  ProbeOptions opt = w.scenario.probe;
+  opt.omega.radius = 0.9;  // the unit sphere sticks out of Omega: the first probe starts inside the object
+  const ProbeResult r = Probe(*w.device, opt);
+  EXPECT_EQ(r.status, RunStatus::kDeviceFault);
+  EXPECT_FALSE(r.message.empty());
+}
+
+TEST(Prober, EpsilonOutsideTheTheoryRunsUncertified) {
+  World w = LoadWorld("sphere", 0.3);  // 0.3 >= 0.091 * epsilon_s = 0.091
+  const ProbeResult r = Probe(*w.device, w.scenario.probe);
+  EXPECT_EQ(r.status, RunStatus::kConverged);
+  EXPECT_FALSE(r.certified);
+  World v = LoadWorld("sphere", 0.08);
+  ProbeOptions opt = v.scenario.probe;
+  opt.budgets.max_samples = 10;
+  EXPECT_TRUE(Probe(*v.device, opt).certified);
+}
+
+TEST(Prober, BudgetsEndTheRunWithPartialOutput) {
+  World w = LoadWorld("torus", 0.1);
+  ProbeOptions opt = w.scenario.probe;
+  opt.budgets.max_samples = 40;
+  ProbeResult r = Probe(*w.device, opt);
+  EXPECT_EQ(r.status, RunStatus::kBudgetExhausted);
+  EXPECT_EQ(r.costs.samples, 40);
+  EXPECT_GT(r.mesh.triangles.size(), 0u);
+  EXPECT_NE(r.message.find("sample budget"), std::string::npos);
+  opt = w.scenario.probe;
+  opt.budgets.max_probes = 300;
+  r = Probe(*w.device, opt);
+  EXPECT_EQ(r.status, RunStatus::kBudgetExhausted);
+  EXPECT_LE(r.costs.probes, 300);
+  opt = w.scenario.probe;
+  opt.budgets.max_displacement = 50.0;
+  r = Probe(*w.device, opt);
+  EXPECT_EQ(r.status, RunStatus::kBudgetExhausted);
+}
+
+}  // namespace
+}  // namespace shapeprobe
