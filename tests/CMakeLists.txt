@@ -5,9 +5,11 @@ file(GLOB TEST_SUPPORT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sup
 if(TEST_SUPPORT_SOURCES)
   add_library(shapeprobe_test_support STATIC ${TEST_SUPPORT_SOURCES})
   target_link_libraries(shapeprobe_test_support PUBLIC shapeprobe_sim GTest::gtest)
+  target_include_directories(shapeprobe_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 else()
   add_library(shapeprobe_test_support INTERFACE)
   target_link_libraries(shapeprobe_test_support INTERFACE shapeprobe_sim GTest::gtest)
+  target_include_directories(shapeprobe_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 endif()
 
 # One test executable per area: tests/<area>/*_test.cc -> test_<area>.
