@@ -216,17 +216,20 @@ bool ImplicitShape::ProjectToSurface(const Vec3& start, Vec3* on_surface, int ma
 }
 
 bool ImplicitShape::FootPoint(const Vec3& p, const Vec3& seed, Vec3* foot) const {
-  // Tangential moves towards p, re-projected onto S. A full move overshoots by (1 + d kappa) where S curves
-  // away from p (d the distance, kappa the curvature), so the move is scaled by alpha, halved whenever the
-  // distance does not decrease and regrown on success: the distance decreases monotonically (up to rounding).
-  constexpr int kMaxFootIterations = 200;
-  constexpr double kMinAlpha = 1e-6;
+  // Tangential moves towards p, re-projected onto S. On an osculating sphere of curvature kappa (> 0 where S
+  // curves away from p) the right move is the tangential part of p - q scaled by 1 / (1 + s kappa), s the
+  // signed distance along the normal; kappa is estimated from the change of the normal over the last move
+  // (a secant Newton step). Safeguard: a move that increases the distance is retried at half the scale.
+  constexpr int kMaxFootIterations = 100;
+  constexpr double kMinScale = 1e-6, kMaxScale = 4.0;
   constexpr double kRounding = 4e-16;
   Vec3 q;
   if (!ProjectToSurface(seed, &q)) return false;
   double distance = (p - q).norm();
-  double alpha = 1.0;
-  for (int i = 0; i < kMaxFootIterations && alpha > kMinAlpha; ++i) {
+  double damping = 1.0;  // halved on each rejected move, reset on success
+  bool have_previous = false;
+  Vec3 q_previous = q, n_previous = Vec3::Zero();
+  for (int i = 0; i < kMaxFootIterations && damping > kMinScale; ++i) {
     const Vec3 g = Gradient(q);
     const double gn = g.norm();
     if (!(gn > 0.0)) break;
@@ -234,16 +237,30 @@ bool ImplicitShape::FootPoint(const Vec3& p, const Vec3& seed, Vec3* foot) const
     const Vec3 v = p - q;
     const Vec3 tangential = v - v.dot(n) * n;
     if (tangential.norm() <= kFootTolerance * (1.0 + v.norm())) break;
+    double scale = 1.0;
+    if (have_previous) {
+      const Vec3 dq = q - q_previous;
+      const double dq2 = dq.squaredNorm();
+      if (dq2 > 0.0) {
+        const double kappa = (n - n_previous).dot(dq) / dq2;
+        const double denominator = 1.0 + v.dot(n) * kappa;
+        scale = denominator > 1.0 / kMaxScale ? std::min(kMaxScale, 1.0 / denominator) : kMaxScale;
+      }
+    }
+    scale *= damping;
     Vec3 next;
-    const bool projected = ProjectToSurface(q + alpha * tangential, &next);
+    const bool projected = ProjectToSurface(q + scale * tangential, &next);
     const double d = projected ? (p - next).norm() : distance;
     // Near convergence the distance changes by |tangential|^2 / d, below its rounding: allow rounding noise.
     if (projected && d <= distance + kRounding * (1.0 + distance)) {
+      q_previous = q;
+      n_previous = n;
+      have_previous = true;
       q = next;
       distance = d;
-      alpha = std::min(1.0, 1.5 * alpha);
+      damping = 1.0;
     } else {
-      alpha *= 0.5;
+      damping *= 0.5;
     }
   }
   *foot = q;

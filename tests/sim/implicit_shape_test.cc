@@ -7,6 +7,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "tests/support/surface_sampling.h"
+
 namespace shapeprobe::sim {
 namespace {
 
@@ -169,6 +171,129 @@ TEST(ImplicitShape, CountsEvaluations) {
   sphere->Value(Vec3::Zero());
   sphere->Gradient(Vec3::Ones());
   EXPECT_EQ(sphere->evaluations() - before, 13u);
+}
+
+// The test helpers of tests/support/surface_sampling.h, which the core's property tests rely on.
+
+constexpr double kSampleOnSurfaceTolerance = 1e-12;  // [m] closed-form distance of a sample from S
+
+Omega Ball(double radius) {
+  Omega omega;
+  omega.kind = Omega::Kind::kBall;
+  omega.radius = radius;
+  return omega;
+}
+
+TEST(SurfaceSampling, SphereSamplesAreOnSurfaceAndSpread) {
+  const auto sphere = ImplicitShape::Compile(Expr("x^2+y^2+z^2-1"));
+  constexpr int kSamples = 2000;
+  const std::vector<Vec3> samples = test::SampleSurface(*sphere, Ball(2.0), kSamples, 1);
+  ASSERT_EQ(samples.size(), static_cast<size_t>(kSamples));
+  int upper = 0;
+  for (const Vec3& p : samples) {
+    EXPECT_NEAR(p.norm(), 1.0, kSampleOnSurfaceTolerance);
+    upper += p.z() > 0.0;
+  }
+  EXPECT_NEAR(upper, kSamples / 2, kSamples / 20);
+  // Covering radius: 2000 even points on the unit sphere are ~0.08 apart; no closed-form point is far.
+  std::mt19937_64 rng(2);
+  std::normal_distribution<double> normal;
+  std::vector<Vec3> probes;
+  for (int i = 0; i < 500; ++i) probes.push_back(Vec3(normal(rng), normal(rng), normal(rng)).normalized());
+  EXPECT_LT(test::MaxDistanceToSampleSet(probes, samples), 0.15);
+  EXPECT_EQ(test::SampleSurface(*sphere, Ball(2.0), kSamples, 1), samples);  // deterministic
+}
+
+TEST(SurfaceSampling, TorusSamplesCoverBothWalls) {
+  const auto torus = ImplicitShape::Compile(Torus());
+  Omega box;
+  box.kind = Omega::Kind::kBox;
+  box.half_extent = Vec3(1.6, 1.6, 0.6);
+  const std::vector<Vec3> samples = test::SampleSurface(*torus, box, 3000, 4);
+  ASSERT_EQ(samples.size(), 3000u);
+  int inner = 0;
+  for (const Vec3& p : samples) {
+    const double rho = std::hypot(p.x(), p.y());
+    EXPECT_NEAR(std::hypot(rho - 1.0, p.z()), 0.4, kSampleOnSurfaceTolerance);
+    inner += rho < 1.0;
+  }
+  // The inner half of the tube has (R - 2r/pi) / R = 75% of the area of the outer half's (R + 2r/pi).
+  EXPECT_GT(inner, 3000 * 0.3);
+  EXPECT_LT(inner, 3000 * 0.5);
+}
+
+TEST(SurfaceSampling, SmallComponentBetweenGridLinesGetsSamples) {
+  const ShapeSpec spec = Combine(
+      ShapeSpec::Op::kUnion, {Expr("x^2+y^2+z^2-1"), Expr("(x-1.5)^2+(y-1.5)^2+(z-0.3)^2-0.0001")});
+  const auto shape = ImplicitShape::Compile(spec);
+  const std::vector<Vec3> samples = test::SampleSurface(*shape, Ball(3.0), 500, 9);
+  const Vec3 small_centre(1.5, 1.5, 0.3);
+  int on_small = 0;
+  for (const Vec3& p : samples) on_small += (p - small_centre).norm() < 0.011;
+  EXPECT_GE(on_small, 1);
+}
+
+TEST(SurfaceSampling, PointTriangleDistanceMatchesDenseSampling) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  constexpr int kGrid = 200;
+  for (int trial = 0; trial < 30; ++trial) {
+    const Vec3 a(u(rng), u(rng), u(rng)), b(u(rng), u(rng), u(rng)), c(u(rng), u(rng), u(rng));
+    const Vec3 p = 2.0 * Vec3(u(rng), u(rng), u(rng));
+    double brute = std::numeric_limits<double>::infinity();
+    for (int i = 0; i <= kGrid; ++i)
+      for (int j = 0; i + j <= kGrid; ++j) {
+        brute = std::min(brute, (p - (a + (b - a) * (i / double(kGrid)) + (c - a) * (j / double(kGrid)))).norm());
+      }
+    const double d = test::PointTriangleDistance(p, a, b, c);
+    EXPECT_LE(d, brute + 1e-12);
+    EXPECT_GT(d, brute - 2.0 * 2.0 / kGrid);  // the sampling grid's spacing bounds its error
+  }
+  // Degenerate triangle: a segment.
+  EXPECT_NEAR(test::PointTriangleDistance(Vec3(0, 1, 0), Vec3(-1, 0, 0), Vec3(1, 0, 0), Vec3(0, 0, 0)), 1.0, 1e-15);
+}
+
+TEST(SurfaceSampling, GridQueriesEqualBruteForce) {
+  std::mt19937_64 rng(6);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  TriMesh mesh;
+  for (int i = 0; i < 300; ++i) {
+    const Vec3 base(u(rng), u(rng), u(rng));
+    for (int k = 0; k < 3; ++k) mesh.vertices.push_back(base + 0.1 * Vec3(u(rng), u(rng), u(rng)));
+    mesh.triangles.push_back({3 * i, 3 * i + 1, 3 * i + 2});
+  }
+  std::vector<Vec3> queries;
+  for (int i = 0; i < 400; ++i) queries.push_back(1.5 * Vec3(u(rng), u(rng), u(rng)));
+  double brute_mesh = 0.0, brute_points = 0.0;
+  for (const Vec3& q : queries) {
+    double best_t = std::numeric_limits<double>::infinity(), best_p = best_t;
+    for (const auto& t : mesh.triangles) {
+      best_t = std::min(best_t, test::PointTriangleDistance(q, mesh.vertices[t[0]], mesh.vertices[t[1]],
+                                                            mesh.vertices[t[2]]));
+    }
+    for (const Vec3& v : mesh.vertices) best_p = std::min(best_p, (v - q).norm());
+    brute_mesh = std::max(brute_mesh, best_t);
+    brute_points = std::max(brute_points, best_p);
+  }
+  EXPECT_EQ(test::HausdorffSurfaceToMesh(queries, mesh), brute_mesh);
+  EXPECT_EQ(test::MaxDistanceToSampleSet(queries, mesh.vertices), brute_points);
+}
+
+TEST(SurfaceSampling, OctahedronHausdorffToSphere) {
+  // The octahedron inscribed in the unit sphere: both one-sided distances are 1 - 1/sqrt(3), at the face
+  // centres (mesh to S) and at the directions (+-1, +-1, +-1) (S to mesh).
+  TriMesh octahedron;
+  octahedron.vertices = {Vec3(1, 0, 0), Vec3(-1, 0, 0), Vec3(0, 1, 0), Vec3(0, -1, 0), Vec3(0, 0, 1), Vec3(0, 0, -1)};
+  for (int sx : {0, 1})
+    for (int sy : {2, 3})
+      for (int sz : {4, 5}) octahedron.triangles.push_back({sx, sy, sz});
+  const double expected = 1.0 - 1.0 / std::sqrt(3.0);
+  const auto sphere = ImplicitShape::Compile(Expr("x^2+y^2+z^2-1"));
+  EXPECT_NEAR(test::HausdorffMeshToSurface(octahedron, *sphere, 3), expected, 1e-9);  // centroid sampled
+  const std::vector<Vec3> samples = test::SampleSurface(*sphere, Ball(2.0), 5000, 3);
+  const double to_mesh = test::HausdorffSurfaceToMesh(samples, octahedron);
+  EXPECT_LE(to_mesh, expected + 1e-12);
+  EXPECT_GT(to_mesh, expected - 0.01);
 }
 
 }  // namespace
