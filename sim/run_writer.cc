@@ -219,7 +219,8 @@ bool IsPartialRun(const ProbeResult& result, const RunExtras& extras) {
 }
 
 std::string RunStatusName(const ProbeResult& result, const RunExtras& extras) {
-  return extras.error.empty() ? ToString(result.status) : "internal_error";
+  if (extras.error.empty()) return ToString(result.status);
+  return extras.interrupted ? "interrupted" : "internal_error";
 }
 
 std::string TrajectoryEventJson(const TrajectoryEvent& e) {

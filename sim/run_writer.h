@@ -34,13 +34,15 @@ struct RunExtras {
   /// Non-empty when the run was cut short by an exception (what()): metrics.json then says
   /// "status": "internal_error" and "partial": true, whatever result.status holds.
   std::string error;
+  bool interrupted = false;    ///< with `error`: stopped by the user (Ctrl-C); "status": "interrupted"
   double wall_time_s = 0.0;    ///< the whole run, setup included [s]
 };
 
 /// True when the run is partial: not converged, or interrupted (extras.error).
 bool IsPartialRun(const ProbeResult& result, const RunExtras& extras);
 
-/// "converged", "budget_exhausted", "device_fault", "invalid_input", or "internal_error" when extras.error is set.
+/// "converged", "budget_exhausted", "device_fault", "invalid_input"; when extras.error is set "internal_error",
+/// or "interrupted" when extras.interrupted.
 std::string RunStatusName(const ProbeResult& result, const RunExtras& extras);
 
 /// Creates `dir` (and parents) and writes the five files, metrics.json last.

@@ -1,0 +1,43 @@
+#include "apps/device_factory.h"
+
+#include "sim/analytic_device.h"
+#include "sim/implicit_shape.h"
+
+#if SHAPEPROBE_HAS_MUJOCO
+#include "sim/mujoco/mujoco_device.h"
+// MuJoCo headers stay inside sim/mujoco; this one C function of MuJoCo's API is all the app needs.
+extern "C" int mj_version(void);
+#endif
+
+namespace shapeprobe::apps {
+
+std::unique_ptr<ProbeDevice> MakeDevice(const sim::Scenario& scenario) {
+  if (scenario.world.type == sim::WorldSpec::Type::kAnalytic) {
+    sim::AnalyticDeviceOptions options;
+    options.max_range = scenario.device.max_range > 0.0
+                            ? scenario.device.max_range
+                            : 2.0 * scenario.probe.omega.Inflated(scenario.probe.standoff).CircumRadius();
+    options.head_radius = scenario.device.head_radius;
+    options.feature_size = scenario.probe.epsilon_s;
+    return std::make_unique<sim::AnalyticDevice>(sim::ImplicitShape::Compile(scenario.world.shape), options);
+  }
+#if SHAPEPROBE_HAS_MUJOCO
+  return sim::MakeMujocoDevice(scenario);
+#else
+  throw WorldUnavailable(scenario.path +
+                         ": world.type is mujoco, but this shapeprobe was built without MuJoCo (configure with "
+                         "-DSHAPEPROBE_WITH_MUJOCO=ON and install libmujoco-dev)");
+#endif
+}
+
+std::string MujocoVersionFor(const sim::Scenario& scenario) {
+#if SHAPEPROBE_HAS_MUJOCO
+  if (scenario.world.type == sim::WorldSpec::Type::kMujoco) {
+    const int v = mj_version();  // 100 * major + 10 * minor + patch
+    return std::to_string(v / 100) + "." + std::to_string(v / 10 % 10) + "." + std::to_string(v % 10);
+  }
+#endif
+  return "";
+}
+
+}  // namespace shapeprobe::apps

@@ -1,0 +1,43 @@
+// `shapeprobe`: learn the shape of an object by probing it (README.md). Subcommands live in apps/*_command.cc.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <exception>
+#include <functional>
+#include <vector>
+
+#include "apps/command_registry.h"
+#include "apps/exit_codes.h"
+#include "shapeprobe/version.h"
+
+int main(int argc, char** argv) {
+  using namespace shapeprobe::apps;
+  CLI::App app{"shapeprobe " SHAPEPROBE_VERSION
+               ": learns the shape of an unknown smooth object by probing it with a laser\n"
+               "(Boissonnat, Guibas, Oudot, \"Learning Smooth Shapes by Probing\", CGTA 2007).",
+               "shapeprobe"};
+  app.footer(kExitCodesHelp);
+  app.require_subcommand(1);
+  app.set_version_flag("--version", SHAPEPROBE_VERSION " (CGAL " SHAPEPROBE_CGAL_VERSION ")");
+
+  std::function<int()> chosen;
+  for (const Command& command : RegisteredCommands()) {
+    CLI::App* sub = app.add_subcommand(command.name, command.description);
+    sub->footer(kExitCodesHelp);
+    std::function<int()> runner = command.setup(*sub);
+    sub->callback([&chosen, runner] { chosen = runner; });
+  }
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? kExitConverged : kExitInvalidInput;
+  }
+  try {
+    return chosen ? chosen() : kExitInvalidInput;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "shapeprobe: internal error: %s\n", e.what());
+  } catch (...) {
+    std::fprintf(stderr, "shapeprobe: internal error: unknown exception\n");
+  }
+  return kExitInternalError;
+}

@@ -1,0 +1,157 @@
+// `shapeprobe run SCENARIO [--out DIR] [--set key.path=value]...`: probes the scenario's world, writes the run
+// directory (sim/run_writer.h) and prints a summary. Progress goes to stderr, the rest to stdout.
+#include <unistd.h>
+
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <exception>
+#include <memory>
+#include <stdexcept>
+#include <string>
+
+#include "apps/cli_common.h"
+#include "apps/command_registry.h"
+#include "apps/device_factory.h"
+#include "apps/exit_codes.h"
+#include "apps/progress_reporter.h"
+#include "apps/recording_device.h"
+#include "core/prober.h"
+#include "sim/run_writer.h"
+
+namespace shapeprobe::apps {
+namespace {
+
+/// Certification threshold of Section 3.2: the theorems need epsilon < kCertifiedRatio * epsilon_s.
+constexpr double kCertifiedRatio = 0.091;
+
+volatile std::sig_atomic_t g_interrupted = 0;
+
+extern "C" void OnSigint(int) {
+  g_interrupted = 1;
+  std::signal(SIGINT, SIG_DFL);  // a second Ctrl-C ends the process at once
+}
+
+/// Thrown from the progress callback to unwind the core after Ctrl-C.
+struct Interrupted : std::runtime_error {
+  Interrupted() : std::runtime_error("interrupted by Ctrl-C (SIGINT)") {}
+};
+
+struct RunArgs {
+  ScenarioArgs scenario;
+};
+
+void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunExtras& extras) {
+  const Costs& c = r.costs;
+  const std::string status = sim::RunStatusName(r, extras);
+  std::printf("\n== %s: %s%s ==\n", s.name.c_str(), status.c_str(), sim::IsPartialRun(r, extras) ? " (partial)" : "");
+  const std::string message = extras.error.empty() ? r.message : extras.error;
+  if (!message.empty()) std::printf("  message        %s\n", message.c_str());
+  std::printf("  certified      %s (epsilon %s %s 0.091 epsilon_s = %s)\n", r.certified ? "yes" : "no",
+              Short(s.probe.epsilon).c_str(), s.probe.epsilon < kCertifiedRatio * s.probe.epsilon_s ? "<" : ">=",
+              Short(kCertifiedRatio * s.probe.epsilon_s).c_str());
+  std::printf("  samples        %lld\n", static_cast<long long>(c.samples));
+  std::printf("  facets         %lld\n", static_cast<long long>(c.facets));
+  std::printf("  probes         %lld (%s per sample; %lld requests)\n", static_cast<long long>(c.probes),
+              c.samples > 0 ? Short(double(c.probes) / double(c.samples)).c_str() : "-",
+              static_cast<long long>(c.probe_requests));
+  std::printf("  displacement   %s m (detection %s m, positioning %s m; %s per sample and epsilon)\n",
+              Short(c.displacement_total).c_str(), Short(c.displacement_detection).c_str(),
+              Short(c.displacement_positioning).c_str(),
+              c.samples > 0 ? Short(c.displacement_total / (double(c.samples) * s.probe.epsilon)).c_str() : "-");
+  if (!r.components.empty()) {
+    int meshed = 0;
+    std::string list;
+    for (const ComponentReport& cr : r.components) {
+      meshed += cr.meshed ? 1 : 0;
+      list += (list.empty() ? "" : ", ") + cr.name + (cr.meshed ? " genus " + std::to_string(cr.genus) : " not meshed");
+    }
+    std::printf("  components     %d/%zu meshed (%s)\n", meshed, r.components.size(), list.c_str());
+  }
+  std::printf("  time           %s s (core %s s, device %s s)\n", Short(extras.wall_time_s).c_str(),
+              Short(c.time_core_s).c_str(), Short(c.time_device_s).c_str());
+  std::printf("  output         %s\n", s.output_dir.c_str());
+}
+
+int Run(const RunArgs& args) {
+  const auto start = std::chrono::steady_clock::now();
+  std::optional<sim::Scenario> loaded = LoadForCli(args.scenario);
+  if (!loaded) return kExitInvalidInput;
+  sim::Scenario& s = *loaded;
+  std::printf("shapeprobe: scenario %s (%s), seed %llu, epsilon %s, epsilon_s %s\n", s.name.c_str(), s.path.c_str(),
+              static_cast<unsigned long long>(s.probe.seed), Short(s.probe.epsilon).c_str(),
+              Short(s.probe.epsilon_s).c_str());
+  std::fflush(stdout);
+
+  std::unique_ptr<ProbeDevice> device;
+  try {
+    s.probe.Validate();
+    device = MakeDevice(s);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "shapeprobe: invalid scenario: %s\n", e.what());
+    return kExitInvalidInput;
+  }
+
+  RecordingDevice recorder(*device);
+  ProgressReporter progress(stderr, isatty(STDERR_FILENO) != 0, s.probe.epsilon, s.probe.budgets);
+  ProbeOptions options = s.probe;
+  options.progress = [&progress](const ProbeProgress& p) {
+    if (g_interrupted) throw Interrupted();
+    progress.Update(p);
+  };
+
+  sim::RunExtras extras;
+  extras.mujoco_version = MujocoVersionFor(s);
+  ProbeResult result;
+  g_interrupted = 0;
+  std::signal(SIGINT, OnSigint);
+  try {
+    result = Probe(recorder, options);
+  } catch (const std::invalid_argument& e) {
+    std::signal(SIGINT, SIG_DFL);
+    progress.Finish();
+    if (recorder.events().empty()) {  // rejected before any probing: nothing to write
+      std::fprintf(stderr, "shapeprobe: invalid input: %s\n", e.what());
+      return kExitInvalidInput;
+    }
+    extras.error = e.what();
+  } catch (const Interrupted& e) {
+    extras.error = e.what();
+    extras.interrupted = true;
+  } catch (const std::exception& e) {
+    extras.error = e.what();
+  }
+  std::signal(SIGINT, SIG_DFL);
+  progress.Finish();
+  if (!extras.error.empty()) {
+    std::fprintf(stderr, "shapeprobe: %s: %s; writing partial outputs\n",
+                 extras.interrupted ? "stopped" : "internal error", extras.error.c_str());
+    result = ProbeResult{};
+    result.trajectory = recorder.events();
+  }
+  extras.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+  try {
+    sim::WriteRunDirectory(s.output_dir, s, result, extras);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "shapeprobe: cannot write the run directory: %s\n", e.what());
+    return kExitInternalError;
+  }
+  PrintSummary(s, result, extras);
+  if (extras.interrupted) return kExitInterrupted;
+  if (!extras.error.empty()) return kExitInternalError;
+  return ExitCodeFor(result.status);
+}
+
+const bool kRegistered = RegisterCommand(
+    {"run", "Probe the world of a scenario and write the run directory", 10, [](CLI::App& sub) {
+       auto args = std::make_shared<RunArgs>();
+       AddScenarioOptions(sub, &args->scenario);
+       sub.add_option("--out", args->scenario.out,
+                      "Run directory (default: output.dir of the scenario, else runs/<name> in the current folder)")
+           ->type_name("DIR");
+       return [args] { return Run(*args); };
+     }});
+
+}  // namespace
+}  // namespace shapeprobe::apps
