@@ -1,0 +1,494 @@
+#include "sim/mujoco/mujoco_device.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <optional>
+#include <sstream>
+#include <stdexcept>
+#include <unistd.h>
+
+#include "sim/mesh_io.h"
+#include "sim/mujoco/mesh_raycaster.h"
+#include "sim/tessellate.h"
+
+namespace shapeprobe::sim {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+constexpr double kPoseTolerance = 1e-9;       // [m] laser origin vs commanded origin
+constexpr double kDirectionTolerance = 1e-9;  // [-] 1 - cos(angle) between laser axis and commanded direction
+// The tessellation's bounding ball: Omega's circumscribed ball grown by this factor (S strictly inside).
+constexpr double kTessellationBallGrowth = 1.05;
+
+double SecondsSince(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+[[noreturn]] void Fail(const std::string& what) {
+  std::fprintf(stderr, "shapeprobe internal error (sim/mujoco device): %s\n", what.c_str());
+  std::abort();
+}
+
+std::string Format(const Vec3& v) {
+  std::ostringstream s;
+  s << "(" << v.x() << ", " << v.y() << ", " << v.z() << ")";
+  return s.str();
+}
+
+}  // namespace
+
+// ---- ground truth ----------------------------------------------------------------------------------------
+
+struct MujocoDevice::Truth {
+  virtual ~Truth() = default;
+  /// Error [m] of a reported hit at origin + t dir; nullopt when the truth says there is no hit at all.
+  virtual std::optional<double> HitError(const Vec3& origin, const Vec3& dir, double t) const = 0;
+  /// Exact truths also answer whether a ray hits within t_max (to check misses).
+  virtual bool exact() const { return false; }
+  virtual bool Hits(const Vec3& origin, const Vec3& dir, double t_max) const { return false; }
+};
+
+namespace {
+
+class ImplicitTruthImpl : public MujocoDevice::Truth {
+ public:
+  ImplicitTruthImpl(std::shared_ptr<const ImplicitShape> shape, const Vec3& offset)
+      : shape_(std::move(shape)), offset_(offset) {}
+  std::optional<double> HitError(const Vec3& origin, const Vec3& dir, double t) const override {
+    const Vec3 p = origin + t * dir - offset_;
+    const double g = shape_->Gradient(p).norm();
+    const double f = std::abs(shape_->Value(p));
+    return g > 0.0 ? f / g : INFINITY;
+  }
+
+ private:
+  std::shared_ptr<const ImplicitShape> shape_;
+  Vec3 offset_;
+};
+
+class PrimitiveTruthImpl : public MujocoDevice::Truth {
+ public:
+  explicit PrimitiveTruthImpl(const SceneObject& o) : object_(o) {}
+  std::optional<double> HitError(const Vec3& origin, const Vec3& dir, double t) const override {
+    const Vec3 p = origin + t * dir - object_.pos;
+    const auto& s = object_.size;
+    switch (object_.kind) {
+      case SceneObject::Kind::kSphere:
+        return std::abs(p.norm() - s[0]);
+      case SceneObject::Kind::kEllipsoid: {
+        const Vec3 a(s[0], s[1], s[2]);
+        const double f = p.cwiseQuotient(a).squaredNorm() - 1.0;
+        const Vec3 grad = 2.0 * p.cwiseQuotient(a.cwiseProduct(a));
+        return std::abs(f) / grad.norm();
+      }
+      case SceneObject::Kind::kCapsule: {
+        const Vec3 axis_point(0.0, 0.0, std::clamp(p.z(), -s[1], s[1]));
+        return std::abs((p - axis_point).norm() - s[0]);
+      }
+      case SceneObject::Kind::kMesh:
+        break;
+    }
+    Fail("primitive truth for a mesh object");
+  }
+
+ private:
+  SceneObject object_;
+};
+
+class MeshTruthImpl : public MujocoDevice::Truth {
+ public:
+  explicit MeshTruthImpl(TriMesh mesh) : caster_(std::move(mesh)) {}
+  std::optional<double> HitError(const Vec3& origin, const Vec3& dir, double t) const override {
+    const std::optional<double> exact = caster_.Cast(origin, dir, INFINITY);
+    if (!exact) return std::nullopt;
+    return std::abs(*exact - t);
+  }
+  bool exact() const override { return true; }
+  bool Hits(const Vec3& origin, const Vec3& dir, double t_max) const override {
+    return caster_.Cast(origin, dir, t_max).has_value();
+  }
+
+ private:
+  MeshRaycaster caster_;
+};
+
+}  // namespace
+
+std::shared_ptr<const MujocoDevice::Truth> MujocoDevice::ImplicitTruth(std::shared_ptr<const ImplicitShape> shape,
+                                                                       const Vec3& offset) {
+  if (!shape) throw std::invalid_argument("MujocoDevice::ImplicitTruth: null shape");
+  return std::make_shared<ImplicitTruthImpl>(std::move(shape), offset);
+}
+
+std::shared_ptr<const MujocoDevice::Truth> MujocoDevice::PrimitiveTruth(const SceneObject& object) {
+  if (object.kind == SceneObject::Kind::kMesh) {
+    throw std::invalid_argument("MujocoDevice::PrimitiveTruth: object '" + object.name + "' is a mesh");
+  }
+  return std::make_shared<PrimitiveTruthImpl>(object);
+}
+
+std::shared_ptr<const MujocoDevice::Truth> MujocoDevice::MeshTruth(TriMesh world_mesh) {
+  return std::make_shared<MeshTruthImpl>(std::move(world_mesh));
+}
+
+// ---- the device -----------------------------------------------------------------------------------------
+
+void MujocoDeviceOptions::Validate(double head_radius) const {
+  auto fail = [](const std::string& field, double value, const std::string& allowed) {
+    std::ostringstream msg;
+    msg << "MujocoDeviceOptions." << field << " = " << value << " (allowed: " << allowed << ")";
+    throw std::invalid_argument(msg.str());
+  };
+  if (!(max_range > 0.0) || !std::isfinite(max_range)) fail("max_range", max_range, "> 0 [m], finite");
+  if (!(step >= 0.0) || step > 0.5 * head_radius) {
+    fail("step", step, "0 (half the head radius) or in (0, head_radius / 2 = " + std::to_string(0.5 * head_radius) +
+                           "] [m]");
+  }
+}
+
+MujocoDevice::MujocoDevice(MujocoWorld world, std::vector<std::shared_ptr<const Truth>> truths,
+                           const MujocoDeviceOptions& options)
+    : world_(std::move(world)), truths_(std::move(truths)), options_(options) {
+  options_.Validate(world_.layout().head_radius);
+  if (!truths_.empty() && truths_.size() != world_.objects().size()) {
+    throw std::invalid_argument("MujocoDevice: " + std::to_string(truths_.size()) + " ground truths for " +
+                                std::to_string(world_.objects().size()) + " objects");
+  }
+  truths_.resize(world_.objects().size());
+  step_ = options_.step > 0.0 ? options_.step : 0.5 * world_.layout().head_radius;
+  stats_.clearance_range = world_.layout().clearance_range;
+  stats_.min_clearance = stats_.clearance_range;
+  stats_.collision_pieces = world_.collision_pieces();
+  stats_.collision_tolerance = world_.collision_tolerance();
+}
+
+MujocoDevice::~MujocoDevice() = default;
+
+std::vector<std::pair<std::string, double>> MujocoDevice::Metrics() const {
+  const MujocoDeviceStats& s = stats_;
+  auto d = [](int64_t v) { return static_cast<double>(v); };
+  return {
+      {"mujoco.moves", d(s.moves)},
+      {"mujoco.poses", d(s.poses)},
+      {"mujoco.motion_length", s.motion_length},
+      {"mujoco.contacts", d(s.contacts)},
+      {"mujoco.min_clearance", s.min_clearance},
+      {"mujoco.clearance_range", s.clearance_range},
+      {"mujoco.casts", d(s.casts)},
+      {"mujoco.hits", d(s.hits)},
+      {"mujoco.self_occlusions", d(s.self_occlusions)},
+      {"mujoco.foreign_hits", d(s.foreign_hits)},
+      {"mujoco.verified_hits", d(s.verified_hits)},
+      {"mujoco.max_hit_disagreement", s.max_hit_disagreement},
+      {"mujoco.truth_mismatches", d(s.truth_mismatches)},
+      {"mujoco.collision_pieces", static_cast<double>(s.collision_pieces)},
+      {"mujoco.collision_tolerance", s.collision_tolerance},
+      {"mujoco.step", step_},
+      {"mujoco.time.move_s", s.move_time_s},
+      {"mujoco.time.cast_s", s.cast_time_s},
+      {"mujoco.time.verify_s", s.verify_time_s},
+      {"mujoco.time.build_s", s.build_time_s},
+  };
+}
+
+ContactSummary MujocoDevice::PoseAndCollide(const Vec3& p) {
+  world_.SetOrigin(p);
+  world_.UpdateKinematics();
+  const Vec3 actual = world_.LaserOrigin();
+  if ((actual - p).norm() > kPoseTolerance * (1.0 + p.norm())) {
+    Fail("laser origin " + Format(actual) + " differs from the commanded " + Format(p));
+  }
+  const ContactSummary contact = world_.Collide();
+  ++stats_.poses;
+  if (contact.near > 0) stats_.min_clearance = std::min(stats_.min_clearance, contact.min_distance);
+  return contact;
+}
+
+void MujocoDevice::DoReset(const Vec3& start) {
+  const std::string why = world_.Unreachable(start);
+  if (!why.empty()) throw std::invalid_argument("MujocoDevice::Reset: " + why);
+  pending_fault_.clear();
+  const ContactSummary contact = PoseAndCollide(start);
+  if (contact.contacts > 0) {
+    ++stats_.contacts;
+    pending_fault_ = "the head starts in contact with object '" + world_.objects()[contact.contact_object].name +
+                     "' at " + Format(start);
+  }
+  TakeMujocoWarnings();  // none expected; a warning here would be reported by the next move's checks
+}
+
+MoveReport MujocoDevice::DoMove(const Polyline& path, Vec3* reached) {
+  const Clock::time_point start = Clock::now();
+  ++stats_.moves;
+  struct Timer {
+    Clock::time_point start;
+    double* total;
+    ~Timer() { *total += SecondsSince(start); }
+  } timer{start, &stats_.move_time_s};
+
+  if (!pending_fault_.empty()) {
+    *reached = position();
+    return {false, "device fault: " + pending_fault_};
+  }
+  Vec3 current = path.front();
+  for (size_t i = 1; i < path.size(); ++i) {
+    const Vec3 a = path[i - 1], b = path[i];
+    const double length = (b - a).norm();
+    const int n = std::max(1, static_cast<int>(std::ceil(length / step_)));
+    for (int k = 1; k <= n; ++k) {
+      const Vec3 p = k == n ? b : Vec3(a + (b - a) * (static_cast<double>(k) / n));
+      const std::string why = world_.Unreachable(p);
+      if (!why.empty()) {
+        *reached = current;
+        return {false, "device fault: " + why + " (segment " + std::to_string(i) + " of " +
+                           std::to_string(path.size() - 1) + ")"};
+      }
+      const ContactSummary contact = PoseAndCollide(p);
+      stats_.motion_length += (p - current).norm();
+      current = p;
+      std::vector<std::string> warnings = TakeMujocoWarnings();
+      if (!warnings.empty()) {
+        *reached = current;
+        return {false, "device fault: MuJoCo warning at " + Format(p) + ": " + warnings.front()};
+      }
+      if (contact.contacts > 0) {
+        ++stats_.contacts;
+        *reached = current;
+        std::ostringstream msg;
+        msg << "device fault: head-object contact: the head (radius " << world_.layout().head_radius
+            << " m) touches object '" << world_.objects()[contact.contact_object].name
+            << "' with the laser origin at " << Format(p) << " (exact gap to the surface " << contact.min_distance
+            << " m), segment " << i << " of " << path.size() - 1
+            << " of the move";
+        return {false, msg.str()};
+      }
+    }
+  }
+  *reached = current;
+  return {};
+}
+
+RayHit MujocoDevice::DoCast(const Vec3& origin, const Vec3& dir) {
+  const Clock::time_point start = Clock::now();
+  world_.SetDirection(dir);
+  world_.UpdateKinematics();
+  const Vec3 actual_origin = world_.LaserOrigin();
+  const Vec3 actual_dir = world_.LaserDirection();
+  if ((actual_origin - origin).norm() > kPoseTolerance * (1.0 + origin.norm())) {
+    Fail("turning the head moved the laser origin from " + Format(origin) + " to " + Format(actual_origin));
+  }
+  if (1.0 - actual_dir.dot(dir) > kDirectionTolerance) {
+    Fail("laser axis " + Format(actual_dir) + " differs from the commanded direction " + Format(dir));
+  }
+  const LaserReading reading = world_.Read();
+  std::vector<std::string> warnings = TakeMujocoWarnings();
+  if (!warnings.empty()) throw MujocoError("MuJoCo warning during a cast: " + warnings.front());
+  ++stats_.casts;
+  if (reading.first_hit == LaserReading::FirstHit::kRobot) ++stats_.self_occlusions;
+  if (reading.first_hit == LaserReading::FirstHit::kOther) ++stats_.foreign_hits;
+
+  RayHit hit;
+  if (reading.object_distance >= 0.0 && reading.object_distance <= options_.max_range) {
+    hit.hit = true;
+    hit.distance = reading.object_distance;
+    hit.point = origin + hit.distance * dir;
+    ++stats_.hits;
+  }
+  stats_.cast_time_s += SecondsSince(start);
+
+  const Clock::time_point verify_start = Clock::now();
+  Verify(origin, dir, reading);
+  stats_.verify_time_s += SecondsSince(verify_start);
+  return hit;
+}
+
+void MujocoDevice::Verify(const Vec3& origin, const Vec3& dir, const LaserReading& reading) {
+  if (reading.object >= 0) {
+    const Truth* truth = truths_[reading.object].get();
+    if (truth == nullptr) return;
+    const std::optional<double> error = truth->HitError(origin, dir, reading.object_distance);
+    if (!error) {
+      ++stats_.truth_mismatches;
+      return;
+    }
+    ++stats_.verified_hits;
+    stats_.max_hit_disagreement = std::max(stats_.max_hit_disagreement, *error);
+    return;
+  }
+  for (const auto& truth : truths_) {
+    if (truth && truth->exact() && truth->Hits(origin, dir, options_.max_range)) {
+      ++stats_.truth_mismatches;
+      return;
+    }
+  }
+}
+
+// ---- building from a scenario ---------------------------------------------------------------------------
+
+namespace {
+
+std::string Lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+std::string ReadBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw MeshIoError(path + ": cannot open");
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+// A binary STL's size is 84 + 50 * (triangle count in bytes 80..83); anything else (ASCII STL) is converted.
+bool IsBinaryStl(const std::string& path) {
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec || size < 84) return false;
+  std::ifstream in(path, std::ios::binary);
+  char header[84];
+  if (!in.read(header, 84)) return false;
+  uint32_t count = 0;
+  for (int i = 0; i < 4; ++i) count |= static_cast<uint32_t>(static_cast<unsigned char>(header[80 + i])) << (8 * i);
+  return size == 84 + 50ull * count;
+}
+
+// Binary STL bytes of `mesh`, through sim/mesh_io's writer and a temporary file.
+std::string StlBytes(const TriMesh& mesh) {
+  static std::atomic<int> counter{0};
+  const std::filesystem::path tmp = std::filesystem::temp_directory_path() /
+                                    ("shapeprobe_mesh_" + std::to_string(::getpid()) + "_" +
+                                     std::to_string(counter++) + ".stl");
+  struct Remove {
+    std::filesystem::path path;
+    ~Remove() {
+      std::error_code ec;
+      std::filesystem::remove(path, ec);
+    }
+  } remove{tmp};
+  WriteBinaryStl(mesh, tmp.string());
+  return ReadBytes(tmp.string());
+}
+
+TriMesh Placed(TriMesh mesh, double scale, const Vec3& pos) {
+  for (Vec3& v : mesh.vertices) v = scale * v + pos;
+  return mesh;
+}
+
+}  // namespace
+
+std::unique_ptr<ProbeDevice> MakeMujocoDevice(const Scenario& scenario) {
+  const Clock::time_point start = Clock::now();
+  const std::string where = scenario.path.empty() ? scenario.name : scenario.path;
+  if (scenario.world.type != WorldSpec::Type::kMujoco) {
+    throw std::invalid_argument(where + ": world.type: MakeMujocoDevice needs a mujoco world");
+  }
+  const MujocoWorldSpec& mj = scenario.world.mujoco;
+  if (mj.mode != "kinematic") {
+    throw std::invalid_argument(where + ": world.mujoco.mode: '" + mj.mode +
+                                "' is not available (allowed: kinematic; dynamic mode is issue 6)");
+  }
+  if (!(scenario.device.head_radius > 0.0)) {
+    throw std::invalid_argument(where + ": device.head_radius: must be > 0 [m] in a MuJoCo world (the head is a "
+                                        "sphere that must not touch the objects)");
+  }
+  const ProbeOptions& probe = scenario.probe;
+
+  SceneSpec spec;
+  spec.name = where;
+  spec.gantry.omega = probe.omega;
+  spec.gantry.standoff = probe.standoff;
+  spec.gantry.head_radius = scenario.device.head_radius;
+
+  std::shared_ptr<const ImplicitShape> world_shape;
+  if (scenario.world.has_shape) world_shape = ImplicitShape::Compile(scenario.world.shape);
+
+  std::vector<std::shared_ptr<const MujocoDevice::Truth>> truths;
+  for (size_t i = 0; i < mj.objects.size(); ++i) {
+    const MujocoObjectSpec& o = mj.objects[i];
+    SceneObject s;
+    s.name = o.name;
+    s.pos = o.pos;
+    s.size = o.size;
+    s.source = where + ": world.mujoco.objects[" + std::to_string(i) + "] '" + o.name + "'";
+    std::shared_ptr<const MujocoDevice::Truth> truth;
+    if (o.type == "sphere" || o.type == "ellipsoid" || o.type == "capsule") {
+      s.kind = o.type == "sphere"      ? SceneObject::Kind::kSphere
+               : o.type == "ellipsoid" ? SceneObject::Kind::kEllipsoid
+                                       : SceneObject::Kind::kCapsule;
+      truth = world_shape ? MujocoDevice::ImplicitTruth(world_shape, Vec3::Zero()) : MujocoDevice::PrimitiveTruth(s);
+    } else if (o.type == "mesh") {
+      s.kind = SceneObject::Kind::kMesh;
+      s.source += " (file " + o.file + ")";
+      const std::string ext = Lower(std::filesystem::path(o.file).extension().string());
+      if (ext != ".obj" && ext != ".stl" && ext != ".off" && ext != ".ply") {
+        throw std::invalid_argument(s.source + ": unsupported mesh format '" + ext +
+                                    "' (allowed: .obj, .stl, .off, .ply)");
+      }
+      const bool direct = ext == ".obj" || (ext == ".stl" && IsBinaryStl(o.file));
+      std::optional<TriMesh> file_mesh;
+      if (direct) {
+        s.mesh_file = std::filesystem::absolute(o.file).lexically_normal().string();
+        s.scale = o.scale;
+      } else {
+        file_mesh = ReadMesh(o.file);
+        s.mesh_file = "shapeprobe_object" + std::to_string(i) + ".stl";
+        s.scale = 1.0;
+        spec.files.push_back({s.mesh_file, StlBytes(Placed(*file_mesh, o.scale, Vec3::Zero()))});
+      }
+      if (world_shape) {
+        truth = MujocoDevice::ImplicitTruth(world_shape, Vec3::Zero());
+      } else {
+        if (!file_mesh) file_mesh = ReadMesh(o.file);
+        truth = MujocoDevice::MeshTruth(Placed(*file_mesh, o.scale, o.pos));
+      }
+    } else if (o.type == "tessellate") {
+      s.kind = SceneObject::Kind::kMesh;
+      std::shared_ptr<const ImplicitShape> shape = ImplicitShape::Compile(o.shape);
+      TessellateOptions t;
+      t.bounding_center = probe.omega.center - o.pos;
+      t.bounding_radius = kTessellationBallGrowth * probe.omega.CircumRadius();
+      t.radius_bound = o.resolution;
+      t.distance_bound = o.resolution;
+      std::vector<Vec3> seeds;
+      for (const InteriorPoint& ip : probe.interior_points) {
+        if (shape->Value(ip.point - o.pos) <= 0.0) seeds.push_back(ip.point - o.pos);
+      }
+      if (seeds.empty()) {
+        throw std::invalid_argument(s.source + ": no interior point lies inside this object's shape (the "
+                                               "tessellation needs one per component)");
+      }
+      const TessellateResult mesh =
+          TessellateImplicit([&shape](const Vec3& p) { return shape->Value(p); }, seeds, t);
+      s.mesh_file = "shapeprobe_object" + std::to_string(i) + ".stl";
+      s.source += " (tessellated at resolution " + std::to_string(o.resolution) + " m)";
+      spec.files.push_back({s.mesh_file, StlBytes(mesh.mesh)});
+      truth = MujocoDevice::ImplicitTruth(shape, o.pos);
+    } else {
+      throw std::invalid_argument(s.source + ": unknown object type '" + o.type + "'");
+    }
+    spec.objects.push_back(std::move(s));
+    truths.push_back(std::move(truth));
+  }
+
+  MujocoDeviceOptions options;
+  options.max_range = scenario.device.max_range > 0.0 ? scenario.device.max_range
+                                                      : 2.0 * (probe.omega.CircumRadius() + probe.standoff);
+  options.step = mj.step;
+  if (options.step > 0.5 * scenario.device.head_radius) {
+    throw std::invalid_argument(where + ": world.mujoco.step: " + std::to_string(options.step) +
+                                " exceeds half the head radius (" + std::to_string(0.5 * scenario.device.head_radius) +
+                                " m): the head could pass through a thin part between two checks");
+  }
+  auto device = std::make_unique<MujocoDevice>(MujocoWorld(spec), std::move(truths), options);
+  device->set_build_time(SecondsSince(start));
+  return device;
+}
+
+}  // namespace shapeprobe::sim
