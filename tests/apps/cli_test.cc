@@ -1,0 +1,224 @@
+// Runs the built `shapeprobe` binary and checks its exit codes, messages and run directories.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kBinary = std::string(SHAPEPROBE_BINARY_DIR) + "/apps/shapeprobe";
+const fs::path kScenarios = fs::path(SHAPEPROBE_SOURCE_DIR) / "scenarios";
+
+struct Outcome {
+  int code = -1;
+  std::string output;  // stdout and stderr
+};
+
+fs::path TestDir() {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  fs::path dir = fs::path(::testing::TempDir()) / ("shapeprobe_cli_test_" + std::to_string(getpid())) /
+                 (std::string(info->test_suite_name()) + "." + info->name());
+  fs::create_directories(dir);
+  return dir;
+}
+
+std::string Quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+// Runs `shapeprobe ARGS` in the test's folder (so default outputs land there).
+Outcome Shapeprobe(const std::string& args) {
+  const std::string command = "cd " + Quote(TestDir().string()) + " && " + Quote(kBinary) + " " + args + " 2>&1";
+  Outcome o;
+  FILE* pipe = popen(command.c_str(), "r");
+  if (pipe == nullptr) return o;
+  std::array<char, 4096> buffer;
+  size_t n;
+  while ((n = fread(buffer.data(), 1, buffer.size(), pipe)) > 0) o.output.append(buffer.data(), n);
+  const int status = pclose(pipe);
+  o.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return o;
+}
+
+std::string Scenario(const char* name) { return Quote((kScenarios / name).string()); }
+
+std::string WriteFile(const fs::path& path, const std::string& text) {
+  std::ofstream(path) << text;
+  return path.string();
+}
+
+std::string ReadAll(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+nlohmann::json Metrics(const fs::path& dir) { return nlohmann::json::parse(ReadAll(dir / "metrics.json")); }
+
+bool Contains(const std::string& text, const std::string& fragment) { return text.find(fragment) != std::string::npos; }
+
+TEST(Cli, BinaryExists) { ASSERT_TRUE(fs::is_regular_file(kBinary)) << kBinary; }
+
+TEST(Cli, HelpExitsZeroAndListsExitCodes) {
+  for (const char* args : {"--help", "run --help", "validate --help"}) {
+    const Outcome o = Shapeprobe(args);
+    EXPECT_EQ(o.code, 0) << args << "\n" << o.output;
+    EXPECT_TRUE(Contains(o.output, "Exit codes:")) << args << "\n" << o.output;
+    EXPECT_TRUE(Contains(o.output, "3    budget exhausted")) << o.output;
+  }
+  EXPECT_TRUE(Contains(Shapeprobe("--help").output, "validate")) << "validate is listed";
+  EXPECT_TRUE(Contains(Shapeprobe("run --help").output, "--set")) << "run documents --set";
+  EXPECT_TRUE(Contains(Shapeprobe("run --help").output, "--out")) << "run documents --out";
+}
+
+TEST(Cli, BadUsageExitsTwo) {
+  EXPECT_EQ(Shapeprobe("").code, 2);
+  EXPECT_EQ(Shapeprobe("frobnicate").code, 2);
+  EXPECT_EQ(Shapeprobe("run").code, 2);
+  EXPECT_EQ(Shapeprobe("run " + Scenario("sphere.yaml") + " --no-such-flag").code, 2);
+  const Outcome missing = Shapeprobe("validate /no/such/file.yaml");
+  EXPECT_EQ(missing.code, 2);
+  EXPECT_TRUE(Contains(missing.output, "/no/such/file.yaml: cannot open the scenario file")) << missing.output;
+}
+
+TEST(Cli, ValidateAcceptsEveryShippedScenario) {
+  for (const auto& entry : fs::directory_iterator(kScenarios)) {
+    if (entry.path().extension() != ".yaml") continue;
+    const Outcome o = Shapeprobe("validate " + Quote(entry.path().string()));
+    EXPECT_EQ(o.code, 0) << entry.path() << "\n" << o.output;
+    EXPECT_TRUE(Contains(o.output, ": valid (")) << o.output;
+  }
+}
+
+TEST(Cli, BadScenarioExitsTwoWithPosition) {
+  const std::string path = WriteFile(TestDir() / "bad.yaml",
+                                     "world: {shape: {expr: \"x^2+y^2+z^2-1\"}}\n"
+                                     "omega: {ball: {center: [0, 0, 0], radius: 2}}\n"
+                                     "interior_points: [{name: ball, point: [0, 0, 0]}]\n"
+                                     "epsilon: -1\n"
+                                     "epsilon_s: 1\n");
+  for (const char* command : {"validate ", "run "}) {
+    const Outcome o = Shapeprobe(command + Quote(path));
+    EXPECT_EQ(o.code, 2) << o.output;
+    EXPECT_TRUE(Contains(o.output, path + ":4:10: epsilon: -1 is out of range (allowed: a number > 0)")) << o.output;
+  }
+  EXPECT_FALSE(fs::exists(TestDir() / "runs")) << "an invalid scenario writes nothing";
+
+  const std::string formula = WriteFile(TestDir() / "formula.yaml",
+                                        "world: {shape: {expr: \"x^2+y^2+w^2-1\"}}\n"
+                                        "omega: {ball: {center: [0, 0, 0], radius: 2}}\n"
+                                        "interior_points: [{name: ball, point: [0, 0, 0]}]\n"
+                                        "epsilon: 0.5\n"
+                                        "epsilon_s: 1\n");
+  const Outcome o = Shapeprobe("validate " + Quote(formula));
+  EXPECT_EQ(o.code, 2) << o.output;
+  EXPECT_TRUE(Contains(o.output, formula + ":1:16: expression \"x^2+y^2+w^2-1\"")) << o.output;
+}
+
+TEST(Cli, BadOverridePathExitsTwo) {
+  const Outcome o = Shapeprobe("validate " + Scenario("sphere.yaml") + " --set budgets.max_sample=3");
+  EXPECT_EQ(o.code, 2) << o.output;
+  EXPECT_TRUE(Contains(o.output, "--set budgets.max_sample=3: budgets.max_sample: unknown key")) << o.output;
+  const Outcome index = Shapeprobe("run " + Scenario("sphere.yaml") + " --set 'interior_points[4].point=[0,0,0]'");
+  EXPECT_EQ(index.code, 2) << index.output;
+  EXPECT_TRUE(Contains(index.output, "--set interior_points[4].point=[0,0,0]: interior_points[4]: index out of range"))
+      << index.output;
+}
+
+TEST(Cli, BadOverrideValueExitsTwo) {
+  const Outcome o = Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=abc");
+  EXPECT_EQ(o.code, 2) << o.output;
+  EXPECT_TRUE(Contains(o.output, "--set epsilon=abc: epsilon: expected a number")) << o.output;
+  const Outcome range = Shapeprobe("validate " + Scenario("torus.yaml") + " --set omega.ball.radius=-2");
+  EXPECT_EQ(range.code, 2) << range.output;
+  EXPECT_TRUE(Contains(range.output, "--set omega.ball.radius=-2: omega.ball.radius: -2 is out of range")) << range.output;
+}
+
+TEST(Cli, GoodOverridesAreApplied) {
+  const Outcome o = Shapeprobe("validate --print " + Scenario("torus.yaml") +
+                               " --set epsilon=0.2 --set budgets.max_probes=50 --set strategy.planner=shortest_known_free");
+  EXPECT_EQ(o.code, 0) << o.output;
+  EXPECT_TRUE(Contains(o.output, "epsilon: 0.2\n")) << o.output;
+  EXPECT_TRUE(Contains(o.output, "max_probes: 50\n")) << o.output;
+  EXPECT_TRUE(Contains(o.output, "planner: \"shortest_known_free\"")) << o.output;
+}
+
+TEST(Cli, SmallRunConvergesAndWritesTheRunDirectory) {
+  const fs::path out = TestDir() / "out";
+  const Outcome o = Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.5 --set seed=7 --out " +
+                               Quote(out.string()));
+  ASSERT_EQ(o.code, 0) << o.output;
+  EXPECT_TRUE(Contains(o.output, "seed 7")) << o.output;
+  EXPECT_TRUE(Contains(o.output, "== sphere: converged ==")) << o.output;
+  EXPECT_TRUE(Contains(o.output, "output         " + out.string())) << o.output;
+  for (const char* f : {"mesh.ply", "mesh.off", "samples.xyz", "metrics.json", "trajectory.jsonl"})
+    EXPECT_TRUE(fs::is_regular_file(out / f)) << f;
+  const auto m = Metrics(out);
+  EXPECT_EQ(m["status"], "converged");
+  EXPECT_EQ(m["partial"], false);
+  EXPECT_EQ(m["seed"], 7);
+  EXPECT_EQ(m["scenario"]["epsilon"], 0.5);
+  EXPECT_EQ(m["scenario"]["output"]["dir"], out.string());
+  EXPECT_GT(m["samples"].get<int>(), 4);
+  EXPECT_GT(m["facets"].get<int>(), 4);
+  EXPECT_EQ(m["topology"]["closed_manifold"], true);
+  EXPECT_TRUE(Contains(ReadAll(out / "mesh.ply"), "element face " + std::to_string(m["facets"].get<int>())));
+  EXPECT_TRUE(Contains(ReadAll(out / "trajectory.jsonl"), "{\"kind\":\"probe\""));
+}
+
+TEST(Cli, DefaultOutputIsRunsNameInTheWorkingFolder) {
+  const Outcome o = Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.5 --set name=tiny");
+  ASSERT_EQ(o.code, 0) << o.output;
+  EXPECT_TRUE(fs::is_regular_file(TestDir() / "runs" / "tiny" / "metrics.json")) << o.output;
+}
+
+TEST(Cli, RunsAreDeterministic) {
+  const fs::path a = TestDir() / "a", b = TestDir() / "b";
+  ASSERT_EQ(Shapeprobe("run " + Scenario("torus.yaml") + " --set epsilon=0.4 --out " + Quote(a.string())).code, 0);
+  ASSERT_EQ(Shapeprobe("run " + Scenario("torus.yaml") + " --set epsilon=0.4 --out " + Quote(b.string())).code, 0);
+  for (const char* f : {"mesh.ply", "samples.xyz", "trajectory.jsonl"})
+    EXPECT_EQ(ReadAll(a / f), ReadAll(b / f)) << f;
+  auto ma = Metrics(a), mb = Metrics(b);
+  for (const char* key : {"samples", "facets", "probes", "probe_requests", "displacement", "voronoi_vertices_created"})
+    EXPECT_EQ(ma[key], mb[key]) << key;
+}
+
+TEST(Cli, BudgetLimitedRunExitsThreeWithPartialOutputs) {
+  const fs::path out = TestDir() / "budget";
+  const Outcome o = Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.5 --set budgets.max_samples=8 --out " +
+                               Quote(out.string()));
+  EXPECT_EQ(o.code, 3) << o.output;
+  EXPECT_TRUE(Contains(o.output, "budget_exhausted (partial)")) << o.output;
+  const auto m = Metrics(out);
+  EXPECT_EQ(m["status"], "budget_exhausted");
+  EXPECT_EQ(m["partial"], true);
+  EXPECT_LE(m["samples"].get<int>(), 8);
+  for (const char* f : {"mesh.ply", "mesh.off", "samples.xyz", "trajectory.jsonl"})
+    EXPECT_TRUE(fs::is_regular_file(out / f)) << f;
+}
+
+TEST(Cli, DeviceFaultExitsFourWithPartialOutputs) {
+  // A head of radius 0.3 cannot follow the free paths of a point probe: a move touches the sphere.
+  const fs::path out = TestDir() / "fault";
+  const Outcome o = Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.5 --set device.head_radius=0.3 --out " +
+                               Quote(out.string()));
+  EXPECT_EQ(o.code, 4) << o.output;
+  const auto m = Metrics(out);
+  EXPECT_EQ(m["status"], "device_fault");
+  EXPECT_EQ(m["partial"], true);
+  EXPECT_FALSE(m["message"].get<std::string>().empty());
+}
+
+}  // namespace
