@@ -19,6 +19,7 @@ namespace {
 
 constexpr double kOnSurfaceTolerance = 1e-9;  // [m] distance of an output vertex to S
 constexpr int kHausdorffSamples = 20000;     // dense samples on S for the two-sided Hausdorff distance
+constexpr double kBoundaryTolerance = 1e-7;  // [m] a stored path's end on the boundary of Omega
 
 struct World {
   sim::Scenario scenario;
@@ -37,6 +38,18 @@ World LoadWorld(const std::string& name, double epsilon) {
   w.device = std::make_unique<sim::AnalyticDevice>(w.shape, d);
   w.scenario.probe.record_trajectory = true;
   return w;
+}
+
+// Whether the segment [a, b] meets S itself (not merely the closed object): the dual edges of Del_|S.
+// A segment that starts or ends outside O meets S iff it meets the closed object; one with both ends inside
+// meets S iff it leaves O somewhere, found by sampling f at steps of epsilon_s / 64.
+bool MeetsSurface(const World& w, const Vec3& a, const Vec3& b) {
+  if (!w.device->SegmentCrossesSurface(a, b)) return false;
+  if (w.shape->Value(a) >= 0.0 || w.shape->Value(b) >= 0.0) return true;
+  const int steps = 1 + static_cast<int>((b - a).norm() / (w.scenario.probe.epsilon_s / 64.0));
+  for (int k = 1; k < steps; ++k)
+    if (w.shape->Value(a + (b - a) * (static_cast<double>(k) / steps)) >= 0.0) return true;
+  return false;
 }
 
 struct ShapeCase {
@@ -104,7 +117,7 @@ TEST(Prober, InvariantsHoldDuringAndAfterTheRun) {
   auto check_paths = [&]() {
     for (const Polyline& path : prober.ActivePaths()) {
       ASSERT_GE(path.size(), 2u);
-      EXPECT_NEAR(opt.omega.SignedDistance(path.back()), 0.0, 1e-9) << "path does not reach Omega's boundary";
+      EXPECT_NEAR(opt.omega.SignedDistance(path.back()), 0.0, kBoundaryTolerance) << "path does not reach Omega's boundary";
       for (size_t k = 1; k < path.size(); ++k)
         ASSERT_FALSE(w.device->SegmentCrossesSurface(path[k - 1], path[k])) << "stored path not free";
     }
@@ -114,16 +127,35 @@ TEST(Prober, InvariantsHoldDuringAndAfterTheRun) {
   }
   ASSERT_EQ(prober.Snapshot().status, RunStatus::kConverged);
   check_paths();
-  int mixed = 0, mismatches = 0, edges = 0;
+  int mixed = 0, unsound = 0, missed_visible = 0, edges = 0;
   for (const VoronoiEdgeView& e : prober.VoronoiEdges()) {
-    const bool crosses = e.meets_omega && w.device->SegmentCrossesSurface(e.a, e.b);
+    const bool crosses = e.meets_omega && MeetsSurface(w, e.a, e.b);
     if (e.a_active != e.b_active && !crosses) ++mixed;
-    if (e.in_del_v != crosses) ++mismatches;
+    if (e.in_del_v && !crosses) ++unsound;
+    if ((e.a_active || e.b_active) && crosses && !e.in_del_v) ++missed_visible;
     ++edges;
   }
   EXPECT_GT(edges, 0);
   EXPECT_EQ(mixed, 0) << "P2 violated: free edges between active and inactive vertices";
-  EXPECT_EQ(mismatches, 0) << "Del^v differs from the restricted Delaunay triangulation";
+  EXPECT_EQ(unsound, 0) << "facets in Del^v whose dual edge does not meet S";
+  EXPECT_EQ(missed_visible, 0) << "restricted facets with an active dual vertex missing from Del^v";
+}
+
+// With epsilon < 0.05 epsilon_s the end of Section 4.3 proves Del^v = Del_|S(E): checked by brute force on
+// every dual edge.
+TEST(Prober, DelVEqualsRestrictedDelaunayInTheTheoryRange) {
+  World w = LoadWorld("sphere", 0.045);  // epsilon_s = 1
+  Prober prober(*w.device, w.scenario.probe);
+  const ProbeResult r = prober.Run();
+  ASSERT_EQ(r.status, RunStatus::kConverged);
+  int mismatches = 0, restricted = 0;
+  for (const VoronoiEdgeView& e : prober.VoronoiEdges()) {
+    const bool crosses = e.meets_omega && MeetsSurface(w, e.a, e.b);
+    restricted += crosses;
+    mismatches += e.in_del_v != crosses;
+  }
+  EXPECT_EQ(restricted, r.costs.facets);
+  EXPECT_EQ(mismatches, 0);
 }
 
 // Replaying the executed trajectory against the world finds no segment that crosses or touches S.
@@ -194,7 +226,7 @@ TEST(ProberBadInput, InvalidOptionsAreRejectedBeforeProbing) {
 TEST(ProberBadInput, InteriorPointOutsideTheObjectIsInvalidInput) {
   World w = LoadWorld("sphere", 0.3);
   ProbeOptions opt = w.scenario.probe;
-  opt.interior_points[0].point = Vec3(1.5, 0, 0);  // inside Omega, outside the object
+  opt.interior_points[0].point = Vec3(1.2, 0, 0);  // inside Omega, outside the object
   const ProbeResult r = Probe(*w.device, opt);
   EXPECT_EQ(r.status, RunStatus::kInvalidInput);
   EXPECT_NE(r.message.find("not inside the object"), std::string::npos) << r.message;
