@@ -54,4 +54,13 @@ RayHit RecordingDevice::DoCast(const Vec3& origin, const Vec3& dir) {
   return hit;
 }
 
+Costs RecordingDevice::RecordedCosts() const {
+  Costs c;
+  for (const TrajectoryEvent& e : events_) {
+    if (e.kind == TrajectoryEvent::Kind::kProbe) ++c.probes;
+    if (e.kind == TrajectoryEvent::Kind::kMove) c.displacement_total += PathLength(e.path);
+  }
+  return c;
+}
+
 }  // namespace shapeprobe::apps

@@ -17,6 +17,8 @@ class RecordingDevice : public ProbeDevice {
   /// Executed moves (motion kPositioning: the device cannot tell detection from positioning) and casts, in
   /// order. A move that stopped early is recorded up to where the device stopped.
   const std::vector<TrajectoryEvent>& events() const { return events_; }
+  /// Rays cast (`probes`) and executed path length (`displacement_total`) so far; the rest stays 0.
+  Costs RecordedCosts() const;
 
  protected:
   void DoReset(const Vec3& start) override { inner_.Reset(start); }

@@ -47,9 +47,12 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
   std::printf("\n== %s: %s%s ==\n", s.name.c_str(), status.c_str(), sim::IsPartialRun(r, extras) ? " (partial)" : "");
   const std::string message = extras.error.empty() ? r.message : extras.error;
   if (!message.empty()) std::printf("  message        %s\n", message.c_str());
-  std::printf("  certified      %s (epsilon %s %s 0.091 epsilon_s = %s)\n", r.certified ? "yes" : "no",
-              Short(s.probe.epsilon).c_str(), s.probe.epsilon < kCertifiedRatio * s.probe.epsilon_s ? "<" : ">=",
-              Short(kCertifiedRatio * s.probe.epsilon_s).c_str());
+  if (extras.error.empty())
+    std::printf("  certified      %s (epsilon %s %s 0.091 epsilon_s = %s)\n", r.certified ? "yes" : "no",
+                Short(s.probe.epsilon).c_str(), s.probe.epsilon < kCertifiedRatio * s.probe.epsilon_s ? "<" : ">=",
+                Short(kCertifiedRatio * s.probe.epsilon_s).c_str());
+  else
+    std::printf("  certified      no (the run did not finish; samples and mesh are not available)\n");
   std::printf("  samples        %lld\n", static_cast<long long>(c.samples));
   std::printf("  facets         %lld\n", static_cast<long long>(c.facets));
   std::printf("  probes         %lld (%s per sample; %lld requests)\n", static_cast<long long>(c.probes),
@@ -128,6 +131,7 @@ int Run(const RunArgs& args) {
                  extras.interrupted ? "stopped" : "internal error", extras.error.c_str());
     result = ProbeResult{};
     result.trajectory = recorder.events();
+    result.costs = recorder.RecordedCosts();
   }
   extras.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 

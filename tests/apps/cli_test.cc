@@ -1,8 +1,10 @@
 // Runs the built `shapeprobe` binary and checks its exit codes, messages and run directories.
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <csignal>
 #include <array>
 #include <cstdio>
 #include <filesystem>
@@ -219,6 +221,52 @@ TEST(Cli, DeviceFaultExitsFourWithPartialOutputs) {
   EXPECT_EQ(m["status"], "device_fault");
   EXPECT_EQ(m["partial"], true);
   EXPECT_FALSE(m["message"].get<std::string>().empty());
+}
+
+TEST(Cli, CtrlCWritesPartialOutputsAndExits130) {
+  const fs::path out = TestDir() / "interrupted";
+  const std::string scenario = (kScenarios / "torus.yaml").string();
+  int fds[2];
+  ASSERT_EQ(pipe(fds), 0);
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    dup2(fds[1], STDOUT_FILENO);
+    dup2(fds[1], STDERR_FILENO);
+    close(fds[0]);
+    close(fds[1]);
+    // epsilon 0.02 takes minutes: the run is certainly still probing when the signal arrives.
+    execl(kBinary.c_str(), kBinary.c_str(), "run", scenario.c_str(), "--set", "epsilon=0.02", "--out", out.c_str(),
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  close(fds[1]);
+  FILE* child = fdopen(fds[0], "r");
+  ASSERT_NE(child, nullptr);
+  std::string output;
+  char line[4096];
+  bool signalled = false;
+  while (std::fgets(line, sizeof line, child) != nullptr) {
+    output += line;
+    // The first progress line comes from inside the core, after the SIGINT handler is installed.
+    if (!signalled && Contains(line, "bad balls")) {
+      kill(pid, SIGINT);
+      signalled = true;
+    }
+  }
+  std::fclose(child);
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(signalled) << output;
+  ASSERT_TRUE(WIFEXITED(status)) << output;
+  EXPECT_EQ(WEXITSTATUS(status), 130) << output;
+  EXPECT_TRUE(Contains(output, "interrupted (partial)")) << output;
+  const auto m = Metrics(out);
+  EXPECT_EQ(m["status"], "interrupted");
+  EXPECT_EQ(m["partial"], true);
+  EXPECT_GT(m["probes"].get<int>(), 0);
+  EXPECT_GT(m["displacement"]["total"].get<double>(), 0.0);
+  EXPECT_TRUE(Contains(ReadAll(out / "trajectory.jsonl"), "{\"kind\":\"probe\""));
 }
 
 }  // namespace
