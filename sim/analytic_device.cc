@@ -54,6 +54,11 @@ void AnalyticDeviceOptions::Validate() const {
   if (!(feature_size > 0.0) || !std::isfinite(feature_size)) {
     fail("feature_size", feature_size, "finite, > 0 [m]");
   }
+  if (object_bound) {
+    const double size = object_bound->kind == Omega::Kind::kBall ? object_bound->radius
+                                                                 : object_bound->half_extent.minCoeff();
+    if (!(size > 0.0) || !std::isfinite(size)) fail("object_bound (radius or smallest half extent)", size, "> 0 [m]");
+  }
 }
 
 AnalyticDevice::AnalyticDevice(std::shared_ptr<const ImplicitShape> shape, const AnalyticDeviceOptions& options)
@@ -66,21 +71,21 @@ AnalyticDevice::AnalyticDevice(std::shared_ptr<const ImplicitShape> shape, const
 // First crossing along a line. Let g(t) = sign * f(o + t u); we want the smallest t in [0, t_max] with
 // g(t) <= 0, given g(0) > 0.
 //
-// Why no crossing is skipped. Samples t_i = i h with h <= feature_size / 8 (h divides t_max; one extra
-// sample beyond t_max serves the last step). A crossing is either seen as a sign change between two samples,
-// or it lies in a "dip" that starts and ends between samples: then g has a local minimum <= 0 at some t*
-// while the samples around it are positive. Scale assumption: where g comes near zero, g is unimodal
-// (decreasing, then increasing) on [t* - 2h, t* + 2h], i.e. the line sees no structure of f below
-// feature_size / 4 -- for a surface of reach >= feature_size, two crossings closer than that would need the
-// line to pass through a neck or a gap narrower than the reach. Under it, the sample nearest t* from either
-// side is a discrete local minimum (g(t_{j-1}) >= g(t_j) <= g(t_{j+1}), the finite-difference form of a sign
-// change of the directional derivative), and the window [t_{j-1}, t_{j+1}] contains t*. Golden-section
-// search on that window (exact for unimodal g, kinks of a union or intersection included) finds a point with
-// g <= 0 whenever min g <= 0: grazing rays and thin clips are caught however short their chord. Samples are
-// processed in order and every earlier window was cleared, so the bracket found first holds the first
-// crossing, and g is monotone on it, so the root in it is unique. Refinement: Illinois (regula falsi with
-// halving of a stuck end), with a bisection step whenever three steps did not halve the bracket, down to
-// kHitTolerance * (1 + t).
+// Why no crossing is skipped. Samples t_i = t_begin + i h with h <= feature_size / 8 ([t_begin, t_end] is
+// [0, t_max], or its part inside object_bound; h divides it; one extra sample beyond t_end serves the last
+// step). A crossing is either seen as a sign change between two samples, or it lies in a "dip" that starts
+// and ends between samples: then g has a local minimum <= 0 at some t* while the samples around it are
+// positive. Scale assumption: where g comes near zero, g is unimodal (decreasing, then increasing) on
+// [t* - 2h, t* + 2h], i.e. the line sees no structure of f below feature_size / 4 -- for a surface of reach
+// >= feature_size, two crossings closer than that would need the line to pass through a neck or a gap
+// narrower than the reach. Under it, the sample nearest t* from either side is a discrete local minimum
+// (g(t_{j-1}) >= g(t_j) <= g(t_{j+1}), the finite-difference form of a sign change of the directional
+// derivative), and the window [t_{j-1}, t_{j+1}] contains t*. Golden-section search on that window (exact
+// for unimodal g, kinks of a union or intersection included) finds a point with g <= 0 whenever min g <= 0:
+// grazing rays and thin clips are caught however short their chord. Samples are processed in order and
+// every earlier window was cleared, so the bracket found first holds the first crossing, and g is monotone
+// on it, so the root in it is unique. Refinement: Illinois (regula falsi with halving of a stuck end), with a
+// bisection step whenever three steps did not halve the bracket, down to kHitTolerance * (1 + t).
 std::optional<AnalyticDevice::Crossing> AnalyticDevice::FirstCrossing(const Vec3& o, const Vec3& u, double t_max,
                                                                       double sign, double* t_lowest) const {
   auto g = [&](double t) { return sign * shape_->Value(o + t * u); };
@@ -157,22 +162,38 @@ std::optional<AnalyticDevice::Crossing> AnalyticDevice::FirstCrossing(const Vec3
     return std::nullopt;
   };
 
-  const int n = std::max(1, static_cast<int>(std::ceil(t_max / march_step_)));
-  const double h = t_max / n;
-  double t_prev2 = 0.0, g_prev2 = std::numeric_limits<double>::infinity();  // virtual sample before t = 0
-  double t_prev = 0.0, g_prev = g0;
+  // A2: S lies inside object_bound, so only the part of the line inside it is marched. If f <= 0 where the
+  // line enters the bound, the promise is broken: march the whole line instead.
+  double t_begin = 0.0, t_end = t_max;
+  if (options_.object_bound) {
+    double t_in = 0.0, t_out = 0.0;
+    if (!options_.object_bound->ClipLine(o, u, &t_in, &t_out) || t_out <= 0.0 || t_in >= t_max) {
+      return std::nullopt;
+    }
+    t_begin = std::max(0.0, t_in);
+    t_end = std::min(t_max, t_out);
+    if (t_begin > 0.0 && !(g(t_begin) > 0.0)) {
+      t_begin = 0.0;
+      t_end = t_max;
+    }
+  }
+  const double span = t_end - t_begin;
+  const int n = std::max(1, static_cast<int>(std::ceil(span / march_step_)));
+  const double h = span / n;
+  double t_prev2 = t_begin, g_prev2 = std::numeric_limits<double>::infinity();  // virtual sample before
+  double t_prev = t_begin, g_prev = t_begin > 0.0 ? g(t_begin) : g0;
   for (int i = 1; i <= n + 1; ++i) {
-    const double t = (i == n) ? t_max : i * h;
+    const double t = (i == n) ? t_end : t_begin + i * h;
     const double gi = g(t);
     note(t, gi);
     if (!(gi > 0.0)) {
-      if (i > n) return std::nullopt;  // g(t_max) > 0, so this crossing lies beyond t_max
+      if (i > n) return std::nullopt;  // g(t_end) > 0, so this crossing lies beyond t_end
       return refine(t_prev, t);
     }
     if (g_prev <= g_prev2 && g_prev <= gi) {  // discrete local minimum at t_prev: search its window
       if (const std::optional<double> inside = dip(t_prev2, t)) {
         const Crossing c = refine(t_prev2, *inside);
-        if (c.t_contact <= t_max) return c;
+        if (c.t_contact <= t_end) return c;
         return std::nullopt;
       }
     }
@@ -227,19 +248,24 @@ double AnalyticDevice::DistanceEstimate(const Vec3& p) const {
 
 // Conservative advancement of the head along the segment: with d(t) the distance estimate at the head's
 // centre, no point of S is within r of the centre on [t, t + d(t) - r] (distance is 1-Lipschitz), so the
-// next check is at t + min(d - r, r / 2) (the cap bounds what an overestimated d could skip). Clearance within
-// kHeadClearanceTolerance * r of r counts as contact, which also bounds the number of steps of a tangent pass.
+// next check is at t + min(d - r, r / 2) (the cap bounds what an overestimated d could skip). Outside
+// object_bound, the distance to the bound is a rigorous lower bound of d (S is inside), so it is used
+// uncapped: travel on the standoff shell costs a few checks. Clearance within kHeadClearanceTolerance * r
+// of r counts as contact, which also bounds the number of steps of a tangent pass.
 std::optional<double> AnalyticDevice::HeadContact(const Vec3& a, const Vec3& u, double length) {
   const double r = options_.head_radius;
   const double touch = r * (1.0 + kHeadClearanceTolerance);
   double t = 0.0, last_safe = 0.0;
   while (true) {
-    const double d = DistanceWithin(a + t * u, 2.0 * r);
+    const Vec3 p = a + t * u;
+    const double outside = options_.object_bound ? options_.object_bound->SignedDistance(p) : 0.0;
+    const bool far = outside > touch;
+    const double d = far ? outside : DistanceWithin(p, 2.0 * r);
     stats_.min_clearance = std::min(stats_.min_clearance, d);
     if (!(d > touch)) return last_safe;
     last_safe = t;
     if (t >= length) return std::nullopt;
-    t = std::min(length, t + std::min(d - r, 0.5 * r));
+    t = std::min(length, t + (far ? d - r : std::min(d - r, 0.5 * r)));
   }
 }
 

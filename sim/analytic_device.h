@@ -23,6 +23,10 @@ struct AnalyticDeviceOptions {
   /// The scale at which no crossing may be skipped [m], > 0: the scenario's epsilon_S. Rays and segments
   /// are marched with step feature_size / 8.
   double feature_size = 0.1;
+  /// Optional region whose interior contains S (assumption A2: the scenario's Omega). Rays and segments are
+  /// marched only where they meet it, which makes misses cheap; if f <= 0 where a line enters it (the promise
+  /// is broken), that line is marched in full. Empty: march to max_range.
+  std::optional<Omega> object_bound;
 
   /// @throws std::invalid_argument naming the field, its value and the allowed range.
   void Validate() const;
@@ -34,7 +38,8 @@ struct AnalyticDeviceStats {
   int64_t segments = 0;       ///< polyline segments executed (the one that stopped included)
   double length = 0.0;        ///< executed path length [m] (up to the stop point of a failed move)
   /// Smallest distance estimate from the laser origin to S seen along executed paths [m] (for a point probe:
-  /// at each segment's end and at its point of smallest f; for a head: at every checked sample).
+  /// at each segment's point of smallest f; for a head: at every checked sample, where outside object_bound
+  /// the distance to the bound stands in, a lower bound).
   double min_clearance = std::numeric_limits<double>::infinity();
   int64_t contacts = 0;       ///< moves stopped by contact with S (or by a head closer than head_radius)
   int64_t casts = 0;          ///< rays cast

@@ -365,5 +365,58 @@ TEST(AnalyticDevice, CombinationsBehave) {
   EXPECT_NEAR(hit.distance, expected, kHitRelTolerance * expected);
 }
 
+TEST(AnalyticDevice, ObjectBoundGivesSameHitsForFewerEvaluations) {
+  const ShapeSpec spec = Torus();
+  AnalyticDevice plain = MakeDevice(spec, 0.4, 0.0, 8.0);
+  AnalyticDeviceOptions options = plain.options();
+  Omega bound;
+  bound.kind = Omega::Kind::kBox;
+  bound.half_extent = Vec3(1.5, 1.5, 0.5);
+  options.object_bound = bound;
+  AnalyticDevice bounded(ImplicitShape::Compile(spec), options);
+  std::mt19937_64 rng(8);
+  std::normal_distribution<double> normal;
+  for (int i = 0; i < 200; ++i) {
+    const Vec3 origin = 3.0 * Vec3(normal(rng), normal(rng), normal(rng)).normalized();
+    const Vec3 dir = (0.8 * Vec3(normal(rng), normal(rng), normal(rng)) - origin).normalized();
+    plain.Reset(origin);
+    bounded.Reset(origin);
+    const RayHit a = plain.Cast(dir), b = bounded.Cast(dir);
+    ASSERT_EQ(a.hit, b.hit) << "ray " << i;
+    if (a.hit) EXPECT_NEAR(a.distance, b.distance, kHitRelTolerance * a.distance) << "ray " << i;
+  }
+  EXPECT_LT(bounded.shape().evaluations(), plain.shape().evaluations() / 2);
+
+  // A bound that does not contain S (f < 0 where the ray enters it) is detected and the ray marched in full.
+  options.object_bound->half_extent = Vec3(0.5, 0.5, 0.1);
+  AnalyticDevice wrong(ImplicitShape::Compile(Ball(Vec3::Zero(), 1.0)), options);
+  wrong.Reset(Vec3(-3, 0, 0));
+  const RayHit hit = wrong.Cast(Vec3(1, 0, 0));
+  ASSERT_TRUE(hit.hit);
+  EXPECT_NEAR(hit.distance, 2.0, kHitRelTolerance * 2.0);
+}
+
+TEST(AnalyticDevice, HeadChecksOutsideObjectBoundAreCheapAndStillStrict) {
+  constexpr double kHead = 0.1;  // [m]
+  AnalyticDeviceOptions options;
+  options.feature_size = 0.5;
+  options.head_radius = kHead;
+  Omega bound;
+  bound.radius = 1.2;
+  options.object_bound = bound;
+  AnalyticDevice device(ImplicitShape::Compile(Ball(Vec3::Zero(), 1.0)), options);
+  const Polyline far = {Vec3(-3, 2, 0), Vec3(3, 2, 0)};  // 2 from the centre, 0.8 outside the bound
+  device.Reset(far.front());
+  const uint64_t before = device.shape().evaluations();
+  EXPECT_TRUE(device.Move(far).ok);
+  EXPECT_LT(device.shape().evaluations() - before, 1000u);
+  EXPECT_GE(device.stats().min_clearance, 0.8 - kDistanceTolerance);  // the bound's distance, <= the truth
+
+  const double y_close = 1.0 + 0.5 * kHead;  // inside the bound: the distance estimate decides
+  device.Reset(Vec3(-3, y_close, 0));
+  EXPECT_FALSE(device.Move({Vec3(-3, y_close, 0), Vec3(3, y_close, 0)}).ok);
+  EXPECT_GT(device.position().norm() - 1.0, kHead);
+}
+
 }  // namespace
 }  // namespace shapeprobe::sim
