@@ -285,7 +285,8 @@ TEST(AnalyticDevice, HeadPassingCloserThanItsRadiusIsStopped) {
   device.Reset(Vec3(-3, y_far, 0));
   EXPECT_TRUE(device.Move({Vec3(-3, y_far, 0), Vec3(3, y_far, 0)}).ok);
   EXPECT_EQ(device.position(), Vec3(3, y_far, 0));
-  EXPECT_NEAR(device.stats().min_clearance, 1.5 * kHead, 1e-3 * kHead);
+  // Samples are at most r/2 apart, so the closest approach is missed by at most (r/4)^2 / (2 * 1.15).
+  EXPECT_NEAR(device.stats().min_clearance, 1.5 * kHead, 3e-3 * kHead);
   EXPECT_GE(device.stats().min_clearance, 1.5 * kHead - kDistanceTolerance);
 }
 
