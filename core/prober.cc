@@ -1011,77 +1011,91 @@ struct Prober::Impl {
     return true;
   }
 
+  // When both sides saw S (an edge crossing S twice, possible only before the theory's regime), the side of
+  // the older node speaks for the facet, so that the choice does not depend on CGAL's memory layout.
   bool FacetInDelV(const Dt::Facet& f, Dt::Facet* probed_side, SideGeometry* g) const {
-    if (SideInDelV(f.first, f.second, g)) {
-      if (probed_side) *probed_side = f;
-      return true;
-    }
     const Dt::Facet m = dt.mirror_facet(f);
-    if (SideInDelV(m.first, m.second, g)) {
-      if (probed_side) *probed_side = m;
-      return true;
-    }
-    return false;
+    SideGeometry gf, gm;
+    const bool in_f = SideInDelV(f.first, f.second, &gf);
+    const bool in_m = SideInDelV(m.first, m.second, &gm);
+    if (!in_f && !in_m) return false;
+    const bool use_f = in_f && (!in_m || f.first->info().node < m.first->info().node);
+    if (probed_side) *probed_side = use_f ? f : m;
+    if (g) *g = use_f ? gf : gm;
+    return true;
   }
 
+  // The output mesh in a canonical form: CGAL reports each facet from whichever of its two cells comes first
+  // in memory, so vertices are numbered by sample index and triangles rotated and sorted, which makes the
+  // mesh bitwise reproducible.
   TriMesh ExtractMesh(std::vector<int>* sample_index) const {
     TriMesh mesh;
-    std::vector<int> map(samples.size(), -1);
     sample_index->clear();
     if (dt.dimension() < 3) return mesh;
+    std::vector<std::array<int, 3>> tris;  // sample indices, outward
     for (auto f = dt.finite_facets_begin(); f != dt.finite_facets_end(); ++f) {
       Dt::Facet side;
       SideGeometry g;
       if (!FacetInDelV(*f, &side, &g)) continue;
       std::array<int, 3> tri;
       int k = 0;
-      for (int j = 0; j < 4; ++j) {
-        if (j == side.second) continue;
-        const int s = side.first->vertex(j)->info().sample;
-        if (map[s] < 0) {
-          map[s] = static_cast<int>(mesh.vertices.size());
-          mesh.vertices.push_back(samples[s]);
-          sample_index->push_back(s);
-        }
-        tri[k++] = map[s];
-      }
+      for (int j = 0; j < 4; ++j)
+        if (j != side.second) tri[k++] = side.first->vertex(j)->info().sample;
       // The probing ray entered the object at the ball centre: the outward normal opposes its direction.
-      const Vec3 nrm = (mesh.vertices[tri[1]] - mesh.vertices[tri[0]]).cross(mesh.vertices[tri[2]] - mesh.vertices[tri[0]]);
+      const Vec3 nrm = (samples[tri[1]] - samples[tri[0]]).cross(samples[tri[2]] - samples[tri[0]]);
       if (nrm.dot(g.dir) > 0.0) std::swap(tri[1], tri[2]);
-      mesh.triangles.push_back(tri);
+      std::rotate(tri.begin(), std::min_element(tri.begin(), tri.end()), tri.end());
+      tris.push_back(tri);
     }
+    std::sort(tris.begin(), tris.end());
+    std::vector<int> map(samples.size(), -1);
+    for (const auto& t : tris)
+      for (int s : t) map[s] = 0;
+    for (size_t s = 0; s < samples.size(); ++s) {
+      if (map[s] < 0) continue;
+      map[s] = static_cast<int>(mesh.vertices.size());
+      mesh.vertices.push_back(samples[s]);
+      sample_index->push_back(static_cast<int>(s));
+    }
+    for (const auto& t : tris) mesh.triangles.push_back({map[t[0]], map[t[1]], map[t[2]]});
     return mesh;
   }
 
-  // Section 6, (C2): tetrahedra inside the region bounded by Del^v, by flooding from the infinite cells across
-  // facets that are not in Del^v.
-  std::unordered_map<Cell, bool> ExteriorCells() const {
-    std::unordered_map<Cell, bool> exterior;
-    std::vector<Cell> todo;
+  // Section 6, (C2): label the regions that Del^v bounds by flooding tetrahedra across facets not in Del^v;
+  // label 0 is the exterior (it holds the infinite cells). Every tetrahedron lies wholly inside or outside.
+  std::unordered_map<Cell, int> RegionLabels() const {
+    std::unordered_map<Cell, int> label;
+    std::vector<Cell> all;
     for (auto c = dt.all_cells_begin(); c != dt.all_cells_end(); ++c) {
-      exterior[c] = false;
-      if (dt.is_infinite(c)) todo.push_back(c);
+      label[c] = -1;
+      all.push_back(c);
     }
-    for (Cell c : todo) exterior[c] = true;
-    while (!todo.empty()) {
-      const Cell c = todo.back();
-      todo.pop_back();
-      for (int i = 0; i < 4; ++i) {
-        const Cell nb = c->neighbor(i);
-        if (exterior[nb]) continue;
-        if (FacetInDelV(Dt::Facet(c, i), nullptr, nullptr)) continue;
-        exterior[nb] = true;
-        todo.push_back(nb);
+    int next = 1;
+    auto flood = [&](Cell seed, int id) {
+      std::vector<Cell> todo{seed};
+      label[seed] = id;
+      while (!todo.empty()) {
+        const Cell c = todo.back();
+        todo.pop_back();
+        for (int i = 0; i < 4; ++i) {
+          const Cell nb = c->neighbor(i);
+          if (label[nb] >= 0 || FacetInDelV(Dt::Facet(c, i), nullptr, nullptr)) continue;
+          label[nb] = id;
+          todo.push_back(nb);
+        }
       }
-    }
-    return exterior;
+    };
+    flood(dt.infinite_cell(), 0);
+    for (Cell c : all)
+      if (label[c] < 0) flood(c, next++);
+    return label;
   }
 
   // Which components are meshed (Section 6, (C1) and (C2)), with per-component counts from the mesh.
   std::vector<ComponentReport> EvaluateComponents(const TriMesh& mesh, const std::vector<int>& sample_index) const {
     std::vector<ComponentReport> reports = components;
     if (dt.dimension() < 3) return reports;
-    const std::unordered_map<Cell, bool> exterior = ExteriorCells();
+    const std::unordered_map<Cell, int> region = RegionLabels();
     std::vector<int> sample_to_mesh(samples.size(), -1);
     for (size_t k = 0; k < sample_index.size(); ++k) sample_to_mesh[sample_index[k]] = static_cast<int>(k);
     // Mesh components through shared vertices (union-find), to attribute facets to interior points.
@@ -1100,7 +1114,8 @@ struct Prober::Impl {
       const Vec3& o = opt.interior_points[k].point;
       const Vertex nearest = dt.nearest_vertex(ToPoint(o));
       r.c1 = (ToVec(nearest->point()) - o).norm() < opt.epsilon_s;
-      r.c2 = !exterior.at(dt.locate(ToPoint(o)));
+      r.region = region.at(dt.locate(ToPoint(o)));
+      r.c2 = r.region > 0;
       // (C1) alone can report a component that holds orphan samples but no facets (shared/DESIGN.md).
       const int mesh_vertex = sample_to_mesh[nearest->info().sample];
       r.meshed = r.c2 || (r.c1 && mesh_vertex >= 0);
@@ -1299,7 +1314,27 @@ struct Prober::Impl {
       finished = true;
       status = RunStatus::kConverged;
     }
-    return Snapshot();
+    ProbeResult result = Snapshot();
+    // Two interior points in one region bounded by Del^v: one object holds both (A1 asks for one point per
+    // component), or an object is nested in another (outside the paper's assumptions, Section 6).
+    std::string shared;
+    for (size_t a = 0; a < result.components.size(); ++a)
+      for (size_t b = a + 1; b < result.components.size(); ++b)
+        if (result.components[a].region > 0 && result.components[a].region == result.components[b].region)
+          shared += (shared.empty() ? "" : "; ") + std::string("'") + result.components[a].name + "' and '" +
+                    result.components[b].name + "'";
+    if (!shared.empty() && result.status == RunStatus::kConverged) {
+      status = result.status = RunStatus::kInvalidInput;
+      message = result.message = "interior points " + shared +
+                                 " lie in the same meshed object: give one interior point per object, and no "
+                                 "object nested inside another (Section 6)";
+    }
+    for (const ComponentReport& c : result.components) {
+      if (c.meshed || result.status != RunStatus::kConverged) continue;
+      status = result.status = RunStatus::kInvalidInput;
+      message = result.message = "interior point '" + c.name + "' lies in no object that the probe could reach";
+    }
+    return result;
   }
 };
 

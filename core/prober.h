@@ -104,6 +104,7 @@ struct ComponentReport {
   bool meshed = false;
   bool c1 = false;  ///< dist(o_i, E) < epsilon_s
   bool c2 = false;  ///< o_i inside the region bounded by Del^v
+  int region = 0;   ///< which region bounded by Del^v holds o_i (0: outside all of them)
   int run = -1;     ///< run of the algorithm in which it was meshed
   int64_t samples = 0;
   int64_t facets = 0;

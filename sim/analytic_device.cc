@@ -301,8 +301,16 @@ MoveReport AnalyticDevice::DoMove(const Polyline& path, Vec3* reached) {
         return contact(msg.str());
       }
     } else {
-      stats_.min_clearance = std::min(stats_.min_clearance,
-                                      std::abs(DistanceWithin(a + t_lowest * u, options_.feature_size)));
+      // Clearance statistic, cheap on the hot path: outside object_bound the distance to the bound (a lower
+      // bound of the distance to S), else the first-order estimate |f| / |grad f| at the lowest point.
+      const Vec3 q = a + t_lowest * u;
+      const double outside = options_.object_bound ? options_.object_bound->SignedDistance(q) : 0.0;
+      double clearance = outside;
+      if (!(outside > 0.0)) {
+        const double g = shape_->Gradient(q).norm();
+        clearance = g > 0.0 ? std::abs(shape_->Value(q)) / g : 0.0;
+      }
+      stats_.min_clearance = std::min(stats_.min_clearance, clearance);
     }
     if (crossing) {
       stats_.length += crossing->t_free;

@@ -35,6 +35,7 @@ World LoadWorld(const std::string& name, double epsilon) {
   sim::AnalyticDeviceOptions d;
   d.max_range = 2.5 * w.scenario.probe.omega.Inflated(w.scenario.probe.standoff).CircumRadius();
   d.feature_size = w.scenario.probe.epsilon_s;
+  d.object_bound = w.scenario.probe.omega;
   w.device = std::make_unique<sim::AnalyticDevice>(w.shape, d);
   w.scenario.probe.record_trajectory = true;
   return w;
