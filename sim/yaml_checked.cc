@@ -18,23 +18,6 @@
 
 namespace shapeprobe::sim {
 
-namespace {
-std::string ComposeMessage(const std::string& where, const std::string& key_path, const std::string& problem,
-                           const std::string& allowed) {
-  std::string m = where;
-  if (!key_path.empty()) m += (m.empty() ? "" : ": ") + key_path;
-  m += (m.empty() ? "" : ": ") + problem;
-  if (!allowed.empty()) m += " (allowed: " + allowed + ")";
-  return m;
-}
-}  // namespace
-
-ScenarioError::ScenarioError(std::string where, std::string key_path, const std::string& problem,
-                             const std::string& allowed)
-    : std::runtime_error(ComposeMessage(where, key_path, problem, allowed)),
-      where_(std::move(where)),
-      key_path_(std::move(key_path)) {}
-
 namespace internal {
 
 YamlNode* YamlNode::Find(std::string_view key) {
