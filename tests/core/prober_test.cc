@@ -98,8 +98,8 @@ INSTANTIATE_TEST_SUITE_P(
                       ShapeCase{"torus", 0.2, {1}}, ShapeCase{"torus", 0.12, {1}},
                       ShapeCase{"two_spheres", 0.15, {0, 0}}, ShapeCase{"genus2", 0.15, {2}},
                       ShapeCase{"genus2", 0.1, {2}}, ShapeCase{"tanglecube", 0.2, {5}},
-                      ShapeCase{"tanglecube", 0.15, {5}}, ShapeCase{"chair", 0.5, {3}},
-                      ShapeCase{"chair", 0.35, {3}}),
+                      ShapeCase{"tanglecube", 0.15, {5}}, ShapeCase{"chair", 0.35, {3}},
+                      ShapeCase{"chair", 0.25, {3}}),
     [](const ::testing::TestParamInfo<ShapeCase>& info) {
       std::string eps = std::to_string(static_cast<int>(std::lround(info.param.epsilon * 1000)));
       return info.param.name + "_eps" + eps;
