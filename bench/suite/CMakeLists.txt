@@ -1,0 +1,9 @@
+# bench/suite: benchmark suites, their committed baseline and the check (issue 8). Used by `shapeprobe bench`
+# (apps/bench_command.cc) and by tests/bench.
+add_library(shapeprobe_benchsuite STATIC suite.cc baseline.cc report.cc)
+target_include_directories(shapeprobe_benchsuite PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(shapeprobe_benchsuite PUBLIC shapeprobe_sim PRIVATE nlohmann_json::nlohmann_json yaml-cpp)
+if(TARGET shapeprobe_mujoco)
+  # The suite's device factory builds MuJoCo worlds too (SHAPEPROBE_HAS_MUJOCO comes with the target).
+  target_link_libraries(shapeprobe_benchsuite PUBLIC shapeprobe_mujoco)
+endif()
