@@ -19,6 +19,7 @@ std::unique_ptr<ProbeDevice> MakeDevice(const sim::Scenario& scenario) {
                             : 2.0 * scenario.probe.omega.Inflated(scenario.probe.standoff).CircumRadius();
     options.head_radius = scenario.device.head_radius;
     options.feature_size = scenario.probe.epsilon_s;
+    options.object_bound = scenario.probe.omega;  // A2: S lies inside Omega, so rays are marched only there
     return std::make_unique<sim::AnalyticDevice>(sim::ImplicitShape::Compile(scenario.world.shape), options);
   }
 #if SHAPEPROBE_HAS_MUJOCO

@@ -18,8 +18,8 @@ class WorldUnavailable : public std::runtime_error {
 };
 
 /// Builds the device of `scenario`. Analytic world: the compiled shape, device.max_range (0: the diameter
-/// of Omega grown by the standoff), device.head_radius, and epsilon_s as the scale below which no crossing
-/// may be missed.
+/// of Omega grown by the standoff), device.head_radius, epsilon_s as the scale below which no crossing
+/// may be missed, and Omega as the bound of the object (A2).
 /// @throws WorldUnavailable for a MuJoCo world in a build without MuJoCo; std::invalid_argument (a bad
 ///         formula, naming its file:line:col) and the world's errors (missing or unreadable assets).
 std::unique_ptr<ProbeDevice> MakeDevice(const sim::Scenario& scenario);
