@@ -1,0 +1,139 @@
+// `shapeprobe bench SUITE.yaml [--out DIR] [--check BASELINE | --update-baseline BASELINE] [--set k=v]...`:
+// runs a suite of scenarios (bench/suite/suite.h), writes the cost table (markdown, CSV), JSON and a plot, and
+// checks the costs against a committed baseline or rewrites it (bench/suite/baseline.h). Progress goes to
+// stderr; the table and the check's diff to stdout.
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "apps/command_registry.h"
+#include "apps/exit_codes.h"
+#include "bench/suite/baseline.h"
+#include "bench/suite/report.h"
+#include "bench/suite/suite.h"
+
+namespace shapeprobe::apps {
+namespace {
+
+/// `--check` found a regression: a cost grew beyond its tolerance, a topology or status changed, or an entry
+/// is missing on one side. Distinct from the run command's codes (3 budget, 4 device fault).
+constexpr int kExitCheckFailed = 5;
+
+constexpr const char* kBenchExitCodesHelp =
+    "Exit codes:\n"
+    "  0  every entry ran (and --check passed; improvements are reported, not failures)\n"
+    "  1  internal error, or an entry's run threw (its row says status error)\n"
+    "  2  invalid input: bad suite file, scenario, --set, baseline file, or command line\n"
+    "  5  --check failed: a cost grew beyond its tolerance, or a topology, status or entry changed\n";
+
+struct BenchArgs {
+  std::string suite;
+  std::string out;
+  std::string check;
+  std::string update;
+  std::vector<std::string> sets;
+};
+
+std::string RegenerateCommand(const BenchArgs& args, const std::string& baseline) {
+  std::string command = "from the repository root: build/apps/shapeprobe bench " + args.suite;
+  for (const std::string& s : args.sets) command += " --set '" + s + "'";
+  return command + " --update-baseline " + baseline;
+}
+
+int Bench(const BenchArgs& args) {
+  bench::Suite suite;
+  std::optional<bench::Baseline> baseline;
+  try {
+    suite = bench::LoadSuite(args.suite);
+    if (!args.check.empty()) baseline = bench::ReadBaseline(args.check);  // before hours of runs
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "shapeprobe bench: %s\n", e.what());
+    return kExitInvalidInput;
+  }
+  bench::SuiteOptions options;
+  options.overrides = args.sets;
+  options.log = [](const std::string& line) {
+    std::fprintf(stderr, "%s\n", line.c_str());
+    std::fflush(stderr);
+  };
+  bench::SuiteResult result;
+  try {
+    result = bench::RunSuite(suite, options);
+  } catch (const bench::SuiteError& e) {
+    std::fprintf(stderr, "shapeprobe bench: %s\n", e.what());
+    return kExitInvalidInput;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "shapeprobe bench: internal error: %s\n", e.what());
+    return kExitInternalError;
+  }
+
+  const std::string out = args.out.empty()
+                              ? (std::filesystem::path("runs") / "bench" / suite.name).string()
+                              : args.out;
+  try {
+    bench::WriteSuiteReports(out, result);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "shapeprobe bench: %s\n", e.what());
+    return kExitInternalError;
+  }
+  std::fputs(bench::SuiteMarkdown(result).c_str(), stdout);
+  std::printf("\noutputs: %s/{%s,%s,%s,%s}\n", out.c_str(), bench::kTableMarkdownFile, bench::kTableCsvFile,
+              bench::kResultsJsonFile, bench::kCostsSvgFile);
+
+  int errors = 0;
+  for (const bench::EntryResult& e : result.entries) errors += e.status == "error";
+  int code = errors > 0 ? kExitInternalError : kExitConverged;
+
+  if (baseline) {
+    const bench::CheckReport report = bench::CheckAgainstBaseline(result, *baseline, args.check);
+    const std::string text = report.Text();
+    std::printf("\n%s", text.c_str());
+    std::ofstream file(std::filesystem::path(out) / bench::kCheckFile);
+    file << text;
+    if (!report.passed()) code = kExitCheckFailed;
+  }
+  if (!args.update.empty()) {
+    if (errors > 0) {
+      std::fprintf(stderr, "shapeprobe bench: %d entr%s failed with an error; the baseline %s is not rewritten\n",
+                   errors, errors == 1 ? "y" : "ies", args.update.c_str());
+      return kExitInternalError;
+    }
+    try {
+      bench::WriteBaseline(args.update, bench::MakeBaseline(result, RegenerateCommand(args, args.update)));
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "shapeprobe bench: %s\n", e.what());
+      return kExitInternalError;
+    }
+    std::printf("\nbaseline written: %s (%zu entries)\n", args.update.c_str(), result.entries.size());
+  }
+  return code;
+}
+
+const bool kRegistered = RegisterCommand(
+    {"bench", "Run a suite of scenarios; tabulate, plot and check the costs against a baseline", 30,
+     [](CLI::App& sub) {
+       auto args = std::make_shared<BenchArgs>();
+       sub.add_option("suite", args->suite, "Suite file (YAML: name, entries: [{name, scenario, overrides, strategy}])")
+           ->required()
+           ->type_name("SUITE.yaml");
+       sub.add_option("--out", args->out, "Output folder for table.md, table.csv, results.json, costs.svg, check.txt "
+                                          "(default: runs/bench/<suite name>)")
+           ->type_name("DIR");
+       auto* check = sub.add_option("--check", args->check, "Compare the costs with this baseline; exit 5 on a regression")
+                         ->type_name("BASELINE");
+       auto* update = sub.add_option("--update-baseline", args->update, "Rewrite this baseline from the run")
+                          ->type_name("BASELINE");
+       check->excludes(update);
+       sub.add_option("--set", args->sets, "Override key.path=value in every scenario (after the entry's own)")
+           ->type_name("KEY=VALUE");
+       sub.footer(kBenchExitCodesHelp);
+       return [args] { return Bench(*args); };
+     }});
+
+}  // namespace
+}  // namespace shapeprobe::apps
