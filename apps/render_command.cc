@@ -1,0 +1,158 @@
+// `shapeprobe render RUN_DIR --out DIR [--events 0,100,last] [--size 640x480] [--sheet N]`: the replay of a run
+// directory drawn offscreen with no display (EGL surfaceless, else OSMesa): PNG stills at the chosen events,
+// a contact sheet of the run, the cost plot as SVG, and RUN_DIR/scene.xml for mujoco-simulate (issue 7).
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <string>
+
+#include "apps/command_registry.h"
+#include "apps/exit_codes.h"
+#include "sim/cost_plot.h"
+#include "sim/image.h"
+#include "sim/replay.h"
+
+#if SHAPEPROBE_HAS_MUJOCO
+#include "sim/mujoco/gl_context.h"
+#include "sim/mujoco/mujoco_model.h"
+#include "sim/mujoco/replay_renderer.h"
+#include "sim/mujoco/run_scene.h"
+#endif
+
+namespace shapeprobe::apps {
+namespace {
+
+constexpr int kMaxSide = 4096;  // [px] largest --size side
+
+struct RenderArgs {
+  std::string run_dir;
+  std::string out;
+  std::string events = "last";
+  std::string size = "640x480";
+  int sheet = 12;
+  bool no_scene = false;
+};
+
+bool ParseSize(const std::string& text, int* w, int* h) {
+  const size_t x = text.find('x');
+  if (x == std::string::npos) return false;
+  try {
+    size_t a = 0, b = 0;
+    *w = std::stoi(text.substr(0, x), &a);
+    *h = std::stoi(text.substr(x + 1), &b);
+    return a == x && b == text.size() - x - 1 && *w >= 16 && *h >= 16 && *w <= kMaxSide && *h <= kMaxSide;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+int Render(const RenderArgs& args) {
+  int w = 0, h = 0;
+  if (!ParseSize(args.size, &w, &h)) {
+    std::fprintf(stderr, "shapeprobe render: --size %s: expected WIDTHxHEIGHT, each in [16, %d] px\n",
+                 args.size.c_str(), kMaxSide);
+    return kExitInvalidInput;
+  }
+  if (args.sheet < 1 || args.sheet > 64) {
+    std::fprintf(stderr, "shapeprobe render: --sheet %d: allowed 1 .. 64 frames\n", args.sheet);
+    return kExitInvalidInput;
+  }
+  std::unique_ptr<sim::Replay> replay;
+  std::vector<int64_t> positions;
+  try {
+    replay = std::make_unique<sim::Replay>(sim::LoadRunDirectory(args.run_dir));
+    positions = replay->ParsePositions(args.events);
+  } catch (const sim::RunDirectoryError& e) {
+    std::fprintf(stderr, "shapeprobe render: %s\n", e.what());
+    return kExitInvalidInput;
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "shapeprobe render: --events: %s\n", e.what());
+    return kExitInvalidInput;
+  }
+  for (const std::string& note : replay->run().notes) std::fprintf(stderr, "shapeprobe render: note: %s\n", note.c_str());
+
+  std::error_code ec;
+  std::filesystem::create_directories(args.out, ec);
+  if (ec) {
+    std::fprintf(stderr, "shapeprobe render: %s: cannot create the output folder (%s)\n", args.out.c_str(),
+                 ec.message().c_str());
+    return kExitInvalidInput;
+  }
+  const std::filesystem::path out(args.out);
+  std::vector<std::string> written;
+  try {
+    // The cost plot needs no OpenGL.
+    sim::CostPlotOptions plot;
+    plot.title = replay->run().name;
+    plot.epsilon = replay->run().epsilon;
+    {
+      const std::string svg_path = (out / "costs.svg").string();
+      std::ofstream svg(svg_path, std::ios::binary);
+      svg << sim::CostPlotSvg(replay->CostCurve(), plot);
+      svg.close();
+      if (!svg) throw std::runtime_error(svg_path + ": cannot write");
+      written.push_back(svg_path);
+    }
+#if SHAPEPROBE_HAS_MUJOCO
+    sim::OffscreenGlContext gl(w, h);
+    sim::ReplayRenderer renderer(*replay);
+    if (!renderer.notes().empty()) std::fprintf(stderr, "shapeprobe render: note: %s\n", renderer.notes().c_str());
+    renderer.CreateGl(w, h);
+    for (int64_t p : positions) {
+      const std::string path = (out / ("event_" + std::to_string(p) + ".png")).string();
+      sim::WritePng(renderer.RenderImage(replay->StateAt(p), replay->layers(), w, h), path);
+      written.push_back(path);
+    }
+    // Contact sheet: frames at evenly spaced positions (the last one is the end), at half size.
+    const int tw = std::max(16, w / 2), th = std::max(16, h / 2);
+    std::vector<sim::Image> frames;
+    const int64_t n = replay->size();
+    for (int i = 0; i < args.sheet; ++i) {
+      const int64_t p = args.sheet == 1 ? n : (n * (i + 1)) / args.sheet;
+      const sim::ReplayState s = replay->StateAt(p);
+      const std::string caption = "event " + std::to_string(p) + "/" + std::to_string(n) + "  N=" +
+                                  std::to_string(s.samples) + "  probes " + std::to_string(s.probes);
+      frames.push_back(renderer.RenderImage(s, replay->layers(), tw, th, false, caption));
+    }
+    const std::string sheet_path = (out / "contact_sheet.png").string();
+    sim::WritePng(sim::ContactSheet(frames, args.sheet >= 4 ? 4 : args.sheet), sheet_path);
+    written.push_back(sheet_path);
+    if (!args.no_scene) {
+      try {
+        written.push_back(sim::WriteRunScene(replay->run()));
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "shapeprobe render: warning: no scene.xml in the run directory: %s\n", e.what());
+      }
+    }
+    std::printf("rendered with %s\n", gl.backend().c_str());
+#else
+    std::fprintf(stderr, "shapeprobe render: this shapeprobe was built without MuJoCo: only %s was written\n",
+                 written.front().c_str());
+    return kExitInternalError;
+#endif
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "shapeprobe render: %s\n", e.what());
+    return kExitInternalError;
+  }
+  for (const std::string& path : written) std::printf("  %s\n", path.c_str());
+  return kExitConverged;
+}
+
+const bool kRegistered = RegisterCommand(
+    {"render", "Draw a run directory offscreen: PNG stills, a contact sheet, the cost plot (SVG), scene.xml", 50,
+     [](CLI::App& sub) {
+       auto args = std::make_shared<RenderArgs>();
+       sub.add_option("run_dir", args->run_dir, "Run directory written by `shapeprobe run`")->required();
+       sub.add_option("--out", args->out, "Folder for the images (created)")->required();
+       sub.add_option("--events", args->events,
+                      "Stills at these positions: events executed, integers in [0, N] or last (default: last)");
+       sub.add_option("--size", args->size, "Still size WIDTHxHEIGHT [px] (default 640x480)");
+       sub.add_option("--sheet", args->sheet, "Frames in the contact sheet (default 12)");
+       sub.add_flag("--no-scene", args->no_scene, "Do not write RUN_DIR/scene.xml");
+       return [args] { return Render(*args); };
+     }});
+
+}  // namespace
+}  // namespace shapeprobe::apps
