@@ -180,6 +180,7 @@ std::vector<std::pair<std::string, double>> MujocoDevice::Metrics() const {
       {"mujoco.poses", d(s.poses)},
       {"mujoco.motion_length", s.motion_length},
       {"mujoco.contacts", d(s.contacts)},
+      {"mujoco.piece_only_contacts", d(s.piece_only_contacts)},
       {"mujoco.min_clearance", s.min_clearance},
       {"mujoco.clearance_range", s.clearance_range},
       {"mujoco.casts", d(s.casts)},
@@ -208,6 +209,7 @@ ContactSummary MujocoDevice::PoseAndCollide(const Vec3& p) {
   }
   const ContactSummary contact = world_.Collide();
   ++stats_.poses;
+  if (contact.contacts == 0 && contact.mujoco_contacts > 0) ++stats_.piece_only_contacts;
   if (contact.near > 0) stats_.min_clearance = std::min(stats_.min_clearance, contact.min_distance);
   return contact;
 }
@@ -478,8 +480,9 @@ std::unique_ptr<ProbeDevice> MakeMujocoDevice(const Scenario& scenario) {
   }
 
   MujocoDeviceOptions options;
+  // Same default as the analytic world (apps/device_factory.cc): the diameter of the standoff shell.
   options.max_range = scenario.device.max_range > 0.0 ? scenario.device.max_range
-                                                      : 2.0 * (probe.omega.CircumRadius() + probe.standoff);
+                                                      : 2.0 * probe.omega.Inflated(probe.standoff).CircumRadius();
   options.step = mj.step;
   if (options.step > 0.5 * scenario.device.head_radius) {
     throw std::invalid_argument(where + ": world.mujoco.step: " + std::to_string(options.step) +

@@ -42,6 +42,7 @@ struct MujocoDeviceStats {
   int64_t poses = 0;              ///< kinematic poses checked for contact
   double motion_length = 0.0;     ///< executed path length of the laser origin [m]
   int64_t contacts = 0;           ///< poses where the head touched or penetrated an object (each stops a move)
+  int64_t piece_only_contacts = 0;  ///< free poses where a collision piece (not the surface) touched the head
   double min_clearance = std::numeric_limits<double>::infinity();  ///< smallest head-object gap seen [m]
   double clearance_range = 0.0;   ///< gaps above this are not measured: min_clearance <= clearance_range [m]
   int64_t casts = 0;              ///< rays cast

@@ -5,6 +5,7 @@
 #include <mujoco/mujoco.h>
 
 #include <cctype>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -19,9 +20,13 @@ namespace {
 
 constexpr double kDefaultMarginFraction = 0.05;   // workspace margin / (circumradius + standoff)
 constexpr double kRailHalfWidthFraction = 0.02;   // rail half width / largest workspace half size
+constexpr double kDefaultClearanceFactor = 4.0;   // clearance range / head radius
+constexpr double kDefaultPieceFactor = 1.0;       // decomposition tolerance / head radius
+constexpr double kDefaultPieceScale = 0.02;       // decomposition tolerance / Omega's circumradius (lower bound)
 constexpr double kReachTolerance = 1e-12;         // [m] slack on joint ranges (round-off of p - center)
 constexpr double kSensorAgreement = 1e-12;        // [m] rangefinder vs object ray on the same target
 constexpr int kBaseContactCapacity = 1000;        // nconmax beyond the collision pieces
+constexpr int kSensorCheckPeriod = 32;            // every this many reads, the rangefinder itself is read
 
 enum Joint { kX = 0, kY, kZ, kPan, kTilt };
 constexpr const char* kJointNames[5] = {"x", "y", "z", "pan", "tilt"};
@@ -169,6 +174,9 @@ std::string SceneMjcf(const SceneSpec& spec, const GantryLayout& g, const std::v
         x << "    <geom name=\"" << tag << "\" class=\"object_visual\" mesh=\"" << tag << "\" pos=\"" << V(o.pos)
           << "\"/>\n";
         if (i < pieces.size()) {
+          // In the world body: MuJoCo 2.2.2's broad phase prunes world geoms one by one, while every pair of
+          // static child bodies would be tested geom by geom (measured: 1.3 ms per pose for 2000 pieces in
+          // 128 bodies).
           for (size_t k = 0; k < pieces[i].pieces.size(); ++k) {
             x << "    <geom name=\"" << tag << "_piece" << k << "\" class=\"collision_piece\" mesh=\"" << tag
               << "_piece" << k << "\"/>\n";
@@ -277,8 +285,7 @@ GantryLayout MakeGantryLayout(const GantrySpec& spec) {
   g.rail_half_width = kRailHalfWidthFraction * half.maxCoeff();
   g.head_radius = spec.head_radius;
   g.rail_height = g.workspace_hi.z() + 4.0 * g.rail_half_width + 4.0 * spec.head_radius;
-  g.clearance_range =
-      spec.clearance_range > 0.0 ? spec.clearance_range : std::max(2.0 * spec.head_radius, 0.5 * spec.standoff);
+  g.clearance_range = spec.clearance_range > 0.0 ? spec.clearance_range : kDefaultClearanceFactor * spec.head_radius;
   return g;
 }
 
@@ -330,8 +337,10 @@ MujocoWorld::MujocoWorld(const SceneSpec& spec) : layout_(MakeGantryLayout(spec.
     }
     // Pass 2: the same scene plus the convex collision pieces of every mesh object.
     DecompositionOptions options;
-    options.tolerance =
-        spec.decomposition_tolerance > 0.0 ? spec.decomposition_tolerance : 0.25 * layout_.head_radius;
+    options.tolerance = spec.decomposition_tolerance > 0.0
+                            ? spec.decomposition_tolerance
+                            : std::max(kDefaultPieceFactor * layout_.head_radius,
+                                       kDefaultPieceScale * spec.gantry.omega.CircumRadius());
     pieces_.assign(spec.objects.size(), Decomposition{});
     for (size_t i = 0; i < spec.objects.size(); ++i) {
       const SceneObject& o = spec.objects[i];
@@ -351,6 +360,9 @@ MujocoWorld::MujocoWorld(const SceneSpec& spec) : layout_(MakeGantryLayout(spec.
 
   mjModel* m = model_.model();
   m->opt.disableflags |= mjDSBL_SENSOR;  // the rangefinder is read on demand in Read()
+  // Parent-child filtering is moot here (only the head collides, only with static objects) and costs half
+  // of mj_collision on a scene of many pieces (measured: 40 vs 19 us for 420 pieces).
+  m->opt.disableflags |= mjDSBL_FILTERPARENT;
   geom_role_.assign(m->ngeom, GeomRole::kOther);
   geom_object_.assign(m->ngeom, -1);
   geom_piece_.assign(m->ngeom, -1);
@@ -472,16 +484,26 @@ ContactSummary MujocoWorld::Collide() {
       Fail("the head collided with geom " + std::to_string(other) + ", which is not an object (filters broken)");
     }
     if (head) {
-      ++out.contacts;
-      if (out.contact_object < 0) out.contact_object = geom_object_[other];
+      ++out.mujoco_contacts;
       continue;
     }
     ++out.near;
     const double gap = SurfaceDistance(other, centre) - layout_.head_radius;
+    if (gap <= 0.0) {
+      ++out.contacts;
+      if (out.contact_object < 0) out.contact_object = geom_object_[other];
+    }
     if (gap < out.min_distance) {
       out.min_distance = gap;
       out.object = geom_object_[other];
     }
+  }
+  // MuJoCo's verdict on the enclosing pieces must include every exact contact (the pieces cover the surface).
+  if (out.contacts > 0 && out.mujoco_contacts == 0) {
+    std::ostringstream msg;
+    msg << "exact contact (gap " << out.min_distance << " m) at (" << centre.transpose()
+        << ") that MuJoCo's collision pieces missed";
+    Fail(msg.str());
   }
   return out;
 }
@@ -490,15 +512,13 @@ LaserReading MujocoWorld::Read() {
   mjModel* m = model_.model();
   mjData* d = model_.data();
   LaserReading out;
-  m->opt.disableflags &= ~mjDSBL_SENSOR;
-  mj_sensorPos(m, d);
-  m->opt.disableflags |= mjDSBL_SENSOR;
-  out.sensor = d->sensordata[range_sensor_adr_];
-
   const mjtNum* origin = d->site_xpos + 3 * laser_site_;
   const Vec3 dir_v = LaserDirection();
   const mjtNum dir[3] = {dir_v.x(), dir_v.y(), dir_v.z()};
+  // Group 1: objects only (their triangle meshes and primitives). Groups 0, 3, 5: everything else the beam
+  // can meet (robot links; group 2 is the head's own body, excluded; group 4 pieces are alpha 0).
   const mjtByte objects_only[mjNGROUP] = {0, 1, 0, 0, 0, 0};
+  const mjtByte non_objects[mjNGROUP] = {1, 0, 0, 1, 0, 1};
   int geom = -1;
   out.object_distance = mj_ray(m, d, origin, dir, objects_only, 1, head_body_, &geom);
   if (out.object_distance >= 0.0) {
@@ -507,28 +527,34 @@ LaserReading MujocoWorld::Read() {
     }
     out.object = geom_object_[geom];
   }
-
-  const bool same = (out.sensor < 0.0 && out.object_distance < 0.0) ||
-                    (out.sensor >= 0.0 && out.object_distance >= 0.0 &&
-                     std::abs(out.sensor - out.object_distance) <= kSensorAgreement * (1.0 + out.sensor));
-  if (same) {
-    out.first_hit = out.sensor < 0.0 ? LaserReading::FirstHit::kNothing : LaserReading::FirstHit::kObject;
+  int other = -1;
+  const double other_distance = mj_ray(m, d, origin, dir, non_objects, 1, head_body_, &other);
+  const bool other_first = other_distance >= 0.0 && (out.object_distance < 0.0 || other_distance < out.object_distance);
+  if (other_first) {
+    out.sensor = other_distance;
+    out.first_hit = geom_role_[other] == GeomRole::kRobot ? LaserReading::FirstHit::kRobot
+                                                          : LaserReading::FirstHit::kOther;
+    out.first_hit_geom = m->names + m->name_geomadr[other];
+  } else {
+    out.sensor = out.object_distance;
+    out.first_hit = out.object_distance < 0.0 ? LaserReading::FirstHit::kNothing : LaserReading::FirstHit::kObject;
     if (geom >= 0) out.first_hit_geom = m->names + m->name_geomadr[geom];
-    return out;
   }
-  // The beam meets something else first: find out what, exactly as the rangefinder sees it.
-  int first = -1;
-  const double first_distance = mj_ray(m, d, origin, dir, nullptr, 1, head_body_, &first);
-  if (first < 0 || std::abs(first_distance - out.sensor) > kSensorAgreement * (1.0 + std::abs(out.sensor))) {
-    std::ostringstream msg;
-    msg << "rangefinder read " << out.sensor << " m but the unmasked ray gives " << first_distance << " m (geom "
-        << first << ")";
-    Fail(msg.str());
+  // The rangefinder itself must read exactly what the two rays say the beam meets first (checked
+  // periodically: it costs one more unmasked ray through every mesh).
+  if (reads_++ % kSensorCheckPeriod == 0) {
+    m->opt.disableflags &= ~mjDSBL_SENSOR;
+    mj_sensorPos(m, d);
+    m->opt.disableflags |= mjDSBL_SENSOR;
+    const double sensor = d->sensordata[range_sensor_adr_];
+    const bool agree = (sensor < 0.0 && out.sensor < 0.0) ||
+                       (sensor >= 0.0 && std::abs(sensor - out.sensor) <= kSensorAgreement * (1.0 + sensor));
+    if (!agree) {
+      std::ostringstream msg;
+      msg << "rangefinder read " << sensor << " m but the object / non-object rays give " << out.sensor << " m";
+      Fail(msg.str());
+    }
   }
-  out.first_hit = geom_role_[first] == GeomRole::kRobot || geom_role_[first] == GeomRole::kHead
-                      ? LaserReading::FirstHit::kRobot
-                      : LaserReading::FirstHit::kOther;
-  out.first_hit_geom = m->names + m->name_geomadr[first];
   return out;
 }
 

@@ -12,6 +12,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -28,7 +29,7 @@ struct GantrySpec {
   double standoff = 0.1;          ///< [m], > 0
   double head_radius = 0.01;      ///< radius of the head sphere [m], > 0
   double workspace_margin = 0.0;  ///< [m]; 0: 5% of (Omega's circumradius + standoff)
-  double clearance_range = 0.0;   ///< head geom margin: gaps below it are measured [m]; 0: see ResolvedGantry
+  double clearance_range = 0.0;   ///< gaps below it are measured [m]; 0: four head radii
   /// @throws std::invalid_argument naming the field and its allowed range.
   void Validate() const;
 };
@@ -64,7 +65,8 @@ struct SceneSpec {
   GantrySpec gantry;
   std::vector<SceneObject> objects;    ///< at least one
   std::vector<MemoryFile> files;       ///< in-memory meshes (converted OFF/PLY, tessellations)
-  /// Flatness of the collision pieces of mesh objects [m]; 0: a quarter of the head radius.
+  /// Flatness of the collision pieces of mesh objects [m]; 0: max(head radius, 0.02 Omega's circumradius).
+  /// It only sets how many pieces MuJoCo tests (contact is decided on the exact triangles).
   double decomposition_tolerance = 0.0;
 };
 
@@ -72,13 +74,15 @@ struct SceneSpec {
 enum class GeomRole { kObject, kHead, kRobot, kCollisionPiece, kOther };
 
 /// Head-object proximity at the current pose.
-/// Contact is MuJoCo's verdict on the head sphere (margin 0) against the object geoms (primitives, or the
-/// convex pieces that enclose a mesh): no missed contact, false ones only within the pieces' slab width.
-/// Gaps are exact distances from the laser origin to the object's surface (the mesh triangles, or the
-/// primitive) minus the head radius, for every object geom MuJoCo finds within the clearance range.
+/// MuJoCo collides the head with the object geoms: primitives, and for meshes the convex pieces that enclose
+/// the surface (so MuJoCo misses no contact, but a piece may touch the head up to its slab width away from
+/// the surface). Every object geom within the clearance range is then measured exactly: the distance from
+/// the laser origin to the primitive or to the mesh triangles of the piece, minus the head radius. Contact
+/// is an exact gap <= 0; every exact contact must also be a MuJoCo contact (checked, always on).
 struct ContactSummary {
-  int contacts = 0;                 ///< head-object geom pairs in contact
+  int contacts = 0;                 ///< object geoms at exact gap <= 0
   int contact_object = -1;          ///< object index of the first contact, -1 when none
+  int mujoco_contacts = 0;          ///< object geoms MuJoCo reports touching the head (>= contacts > 0)
   int near = 0;                     ///< object geoms within the clearance range of the head
   double min_distance = INFINITY;   ///< smallest exact gap [m] (negative: penetration); inf when near == 0
   int object = -1;                  ///< object index of the smallest gap, -1 when near == 0
@@ -129,7 +133,9 @@ class MujocoWorld {
   Vec3 LaserDirection() const;
   /// Contacts of the head with objects at the current kinematics (mj_collision).
   ContactSummary Collide();
-  /// Reads the rangefinder and casts the object-only ray at the current kinematics.
+  /// Casts the object-only ray and the ray at everything else (robot) at the current kinematics; their
+  /// nearest hit is what the rangefinder reads, which is checked against the rangefinder itself every
+  /// 32nd read (always-on).
   LaserReading Read();
 
   GeomRole role(int geom) const { return geom_role_.at(geom); }
@@ -156,6 +162,7 @@ class MujocoWorld {
   int head_body_ = -1;
   int laser_site_ = -1;
   int range_sensor_adr_ = -1;
+  int64_t reads_ = 0;
 };
 
 /// The MJCF of a scene without collision pieces (what MujocoWorld compiles first), for models/ and tests.

@@ -275,7 +275,7 @@ TEST_F(MujocoTest, TorusHoleIsFreeAndTorusSurfaceIsContact) {
   WriteObj(TorusMesh(R, r, 96, 48), path);
   MujocoWorld world(TorusScene(path, head));
   ASSERT_GT(world.collision_pieces(), 1);
-  EXPECT_LE(world.collision_tolerance(), 0.25 * head + 1e-12);  // default tolerance: head / 4
+  EXPECT_LE(world.collision_tolerance(), head + 1e-12);  // default tolerance: the head radius here
 
   world.SetOrigin(Vec3::Zero());  // centre of the hole: 0.6 from the tube
   world.UpdateKinematics();
@@ -295,9 +295,8 @@ TEST_F(MujocoTest, TorusHoleIsFreeAndTorusSurfaceIsContact) {
   EXPECT_GT(world.Collide().contacts, 0);
 
   // Near but free: a gap of 0.02 above the top of the tube (a mesh vertex) is measured exactly (float
-  // vertices), and is not a contact (the gap exceeds the pieces' slab width).
+  // vertices) and is not a contact, even where a piece (slab up to the tolerance) touches the head.
   const double gap = 0.02;
-  ASSERT_GT(gap, world.collision_tolerance());
   world.SetOrigin(Vec3(R, 0.0, r + head + gap));
   world.UpdateKinematics();
   ContactSummary near = world.Collide();

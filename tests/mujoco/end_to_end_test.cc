@@ -1,0 +1,207 @@
+// The probing algorithm run end to end in the MuJoCo world, against the analytic world on the same scenario.
+// Primitives (MuJoCo's rays are exact to ~1e-13 on them) must give the same output mesh; tessellated meshes
+// must give a closed mesh of the right genus near S. In every run: zero head-object contacts, hits within the
+// stated disagreement of ground truth.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <string>
+
+#include "core/mesh.h"
+#include "core/prober.h"
+#include "sim/analytic_device.h"
+#include "sim/implicit_shape.h"
+#include "sim/mujoco/mujoco_device.h"
+#include "sim/scenario.h"
+#include "support/surface_sampling.h"
+#include "tests/mujoco/mujoco_fixture.h"
+
+namespace shapeprobe::sim {
+namespace {
+
+using testing::MujocoTest;
+
+// The MuJoCo head. The analytic world runs a point probe: the core plans for a point (its paths may pass
+// within any distance of S), and uses the head radius only in initialization, where max(epsilon / 20,
+// 3 head_radius) is epsilon / 20 for this head at the epsilons below, so both runs ask the same questions.
+constexpr double kHeadRadius = 0.001;         // [m]
+constexpr double kSameSampleTolerance = 1e-9; // [m] a sample of the MuJoCo run vs the analytic run's
+constexpr double kPrimitiveHitTolerance = 1e-9;  // [m] MuJoCo primitive hit vs |f| / |grad f|
+
+Scenario Load(const std::string& name, std::vector<std::string> overrides = {}) {
+  return LoadScenario(std::string(SHAPEPROBE_SOURCE_DIR) + "/scenarios/" + name + ".yaml", overrides);
+}
+
+std::unique_ptr<AnalyticDevice> Analytic(const Scenario& s) {
+  AnalyticDeviceOptions o;
+  o.max_range = 2.0 * s.probe.omega.Inflated(s.probe.standoff).CircumRadius();
+  o.head_radius = 0.0;
+  o.feature_size = s.probe.epsilon_s;
+  return std::make_unique<AnalyticDevice>(ImplicitShape::Compile(s.world.shape), o);
+}
+
+// The analytic scenario turned into a MuJoCo one with `objects`; world.shape stays as ground truth.
+Scenario AsMujoco(Scenario s, std::vector<MujocoObjectSpec> objects) {
+  s.world.type = WorldSpec::Type::kMujoco;
+  s.world.mujoco.objects = std::move(objects);
+  s.device.head_radius = kHeadRadius;
+  return s;
+}
+
+MujocoObjectSpec Primitive(const std::string& name, const std::string& type, std::vector<double> size,
+                           const Vec3& pos = Vec3::Zero()) {
+  MujocoObjectSpec o;
+  o.name = name;
+  o.type = type;
+  o.size = std::move(size);
+  o.pos = pos;
+  return o;
+}
+
+MujocoObjectSpec Tessellated(const std::string& name, const ShapeSpec& shape, double resolution) {
+  MujocoObjectSpec o;
+  o.name = name;
+  o.type = "tessellate";
+  o.shape = shape;
+  o.resolution = resolution;
+  return o;
+}
+
+struct Run {
+  ProbeResult result;
+  MujocoDeviceStats stats;
+  double seconds = 0.0;
+};
+
+Run RunMujoco(const Scenario& s) {
+  Run run;
+  const auto start = std::chrono::steady_clock::now();
+  std::unique_ptr<ProbeDevice> device = MakeMujocoDevice(s);
+  run.result = Probe(*device, s.probe);
+  run.stats = dynamic_cast<MujocoDevice&>(*device).stats();
+  run.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return run;
+}
+
+void ExpectSameRun(const ProbeResult& analytic, const Run& mujoco) {
+  std::printf("  samples %zu probes %lld, MuJoCo %.2f s: casts %lld (%.1f us each), poses %lld, motion %.2f m "
+              "(%.1f ms/m), min clearance %.4f m, self-occlusions %lld, max hit error %.2e m\n",
+              mujoco.result.samples.size(), static_cast<long long>(mujoco.result.costs.probes), mujoco.seconds,
+              static_cast<long long>(mujoco.stats.casts), 1e6 * mujoco.stats.cast_time_s / mujoco.stats.casts,
+              static_cast<long long>(mujoco.stats.poses), mujoco.stats.motion_length,
+              1e3 * mujoco.stats.move_time_s / std::max(mujoco.stats.motion_length, 1e-9), mujoco.stats.min_clearance,
+              static_cast<long long>(mujoco.stats.self_occlusions), mujoco.stats.max_hit_disagreement);
+  for (size_t i = 0; i < std::min(analytic.samples.size(), mujoco.result.samples.size()); ++i) {
+    if ((mujoco.result.samples[i] - analytic.samples[i]).norm() > kSameSampleTolerance) {
+      ADD_FAILURE() << "first different sample: " << i << " of " << analytic.samples.size() << ", by "
+                    << (mujoco.result.samples[i] - analytic.samples[i]).norm() << " m";
+      break;
+    }
+  }
+  ASSERT_EQ(analytic.status, RunStatus::kConverged) << analytic.message;
+  ASSERT_EQ(mujoco.result.status, RunStatus::kConverged) << mujoco.result.message;
+  ASSERT_EQ(mujoco.result.samples.size(), analytic.samples.size());
+  double worst = 0.0;
+  for (size_t i = 0; i < analytic.samples.size(); ++i) {
+    worst = std::max(worst, (mujoco.result.samples[i] - analytic.samples[i]).norm());
+  }
+  EXPECT_LE(worst, kSameSampleTolerance);
+  EXPECT_EQ(mujoco.result.mesh.triangles, analytic.mesh.triangles);
+  EXPECT_EQ(mujoco.result.costs.probes, analytic.costs.probes);
+  EXPECT_NEAR(mujoco.result.costs.displacement_total, analytic.costs.displacement_total, 1e-6);
+  EXPECT_EQ(mujoco.stats.contacts, 0);
+  EXPECT_GT(mujoco.stats.min_clearance, 0.0);
+  EXPECT_EQ(mujoco.stats.verified_hits, mujoco.stats.hits);
+  EXPECT_LE(mujoco.stats.max_hit_disagreement, kPrimitiveHitTolerance);
+}
+
+TEST_F(MujocoTest, EllipsoidPrimitiveGivesTheAnalyticMesh) {
+  const Scenario analytic = Load("ellipsoid", {"epsilon=0.1"});
+  auto device = Analytic(analytic);
+  const ProbeResult expected = Probe(*device, analytic.probe);
+  ExpectSameRun(expected, RunMujoco(AsMujoco(analytic, {Primitive("ellipsoid", "ellipsoid", {1.0, 0.6, 0.4})})));
+}
+
+// A sphere is degenerate (all samples cospherical, every circumcentre at the centre): rays that differ in the
+// last bits (MuJoCo's quadratic vs the analytic world's bracketing, both within 1e-15 of S) flip the core's
+// choices early, so the runs differ in detail. Both must be faithful meshes of the same topology.
+void ExpectEquivalentRun(const ProbeResult& analytic, const Run& mujoco, const ImplicitShape& shape,
+                         double epsilon, size_t components) {
+  constexpr double kSampleCountSpread = 0.1;  // relative difference of N allowed between the two runs
+  ASSERT_EQ(analytic.status, RunStatus::kConverged) << analytic.message;
+  ASSERT_EQ(mujoco.result.status, RunStatus::kConverged) << mujoco.result.message;
+  const MeshTopology a = AnalyzeTopology(analytic.mesh), m = AnalyzeTopology(mujoco.result.mesh);
+  EXPECT_TRUE(m.closed_manifold()) << m.Describe();
+  EXPECT_EQ(m.genus, a.genus);
+  EXPECT_EQ(m.genus.size(), components);
+  EXPECT_NEAR(static_cast<double>(mujoco.result.samples.size()), static_cast<double>(analytic.samples.size()),
+              kSampleCountSpread * analytic.samples.size());
+  EXPECT_LE(test::HausdorffMeshToSurface(mujoco.result.mesh, shape), epsilon);
+  EXPECT_EQ(mujoco.stats.contacts, 0);
+  EXPECT_GT(mujoco.stats.min_clearance, 0.0);
+  EXPECT_EQ(mujoco.stats.verified_hits, mujoco.stats.hits);
+  EXPECT_LE(mujoco.stats.max_hit_disagreement, kPrimitiveHitTolerance);
+  std::printf("  analytic N %zu, MuJoCo N %zu, probes %lld, %.2f s, min clearance %.4f m, max hit error %.2e m\n",
+              analytic.samples.size(), mujoco.result.samples.size(),
+              static_cast<long long>(mujoco.result.costs.probes), mujoco.seconds, mujoco.stats.min_clearance,
+              mujoco.stats.max_hit_disagreement);
+}
+
+TEST_F(MujocoTest, SpherePrimitiveGivesAnEquivalentMesh) {
+  const Scenario analytic = Load("sphere");
+  auto device = Analytic(analytic);
+  const ProbeResult expected = Probe(*device, analytic.probe);
+  ExpectEquivalentRun(expected, RunMujoco(AsMujoco(analytic, {Primitive("sphere", "sphere", {1.0})})),
+                      device->shape(), analytic.probe.epsilon, 1);
+}
+
+TEST_F(MujocoTest, TwoSpherePrimitivesGiveAnEquivalentMesh) {
+  const Scenario analytic = Load("two_spheres");
+  auto device = Analytic(analytic);
+  const ProbeResult expected = Probe(*device, analytic.probe);
+  ExpectEquivalentRun(expected,
+                      RunMujoco(AsMujoco(analytic, {Primitive("right", "sphere", {0.5}, Vec3(0.8, 0, 0)),
+                                                    Primitive("left", "sphere", {0.5}, Vec3(-0.8, 0, 0))})),
+                      device->shape(), analytic.probe.epsilon, 2);
+}
+
+// A tessellated object: the output is a mesh of the tessellation, so compare with S within the
+// tessellation's own error plus the algorithm's epsilon.
+void ExpectFaithfulMeshRun(const Scenario& s, double resolution, const std::vector<int>& genus) {
+  Scenario mj = AsMujoco(s, {Tessellated("object", s.world.shape, resolution)});
+  const Run run = RunMujoco(mj);
+  ASSERT_EQ(run.result.status, RunStatus::kConverged) << run.result.message;
+  const MeshTopology topo = AnalyzeTopology(run.result.mesh);
+  EXPECT_TRUE(topo.closed_manifold()) << topo.Describe();
+  std::vector<int> got = topo.genus;
+  std::sort(got.begin(), got.end());
+  EXPECT_EQ(got, genus) << topo.Describe();
+  EXPECT_EQ(run.stats.contacts, 0);
+  EXPECT_GT(run.stats.min_clearance, 0.0);
+  EXPECT_GT(run.stats.collision_pieces, 1);
+  // Hits lie on the tessellation: within its chord error of S (resolution^2 / (2 * smallest curvature radius)).
+  const double chord = resolution * resolution / (2.0 * s.probe.epsilon_s);
+  EXPECT_LE(run.stats.max_hit_disagreement, chord);
+  const auto shape = ImplicitShape::Compile(s.world.shape);
+  const double h = test::HausdorffMeshToSurface(run.result.mesh, *shape);
+  EXPECT_LE(h, s.probe.epsilon + chord);
+  std::printf("  samples %zu facets %lld probes %lld, %.2f s: pieces %d (slab %.2e m), casts %lld (%.1f us each), "
+              "motion %.2f m (%.1f ms/m), min clearance %.4f m, max hit error %.2e m, Hausdorff mesh->S %.4f m\n",
+              run.result.samples.size(), static_cast<long long>(run.result.costs.facets),
+              static_cast<long long>(run.result.costs.probes), run.seconds, run.stats.collision_pieces,
+              run.stats.collision_tolerance, static_cast<long long>(run.stats.casts),
+              1e6 * run.stats.cast_time_s / run.stats.casts, run.stats.motion_length,
+              1e3 * run.stats.move_time_s / std::max(run.stats.motion_length, 1e-9), run.stats.min_clearance,
+              run.stats.max_hit_disagreement, h);
+}
+
+TEST_F(MujocoTest, TessellatedTorusRunsEndToEnd) { ExpectFaithfulMeshRun(Load("torus"), 0.03, {1}); }
+
+TEST_F(MujocoTest, TessellatedEllipsoidRunsEndToEnd) {
+  ExpectFaithfulMeshRun(Load("ellipsoid", {"epsilon=0.1"}), 0.02, {0});
+}
+
+TEST_F(MujocoTest, TessellatedTwoSpheresRunEndToEnd) { ExpectFaithfulMeshRun(Load("two_spheres"), 0.03, {0, 0}); }
+
+}  // namespace
+}  // namespace shapeprobe::sim
