@@ -23,12 +23,16 @@ std::string DlError() {
   return e ? e : "unknown dlopen error";
 }
 
+// libmujoco loads its OpenGL function pointers once per process from the backend library: that library must
+// stay loaded after the first context, so handles of a backend in use are never closed (see Keep()).
 struct DlCloser {
   void operator()(void* handle) const {
     if (handle) dlclose(handle);
   }
 };
 using DlHandle = std::unique_ptr<void, DlCloser>;
+
+void Keep(DlHandle* handle) { handle->release(); }
 
 }  // namespace
 
@@ -47,13 +51,17 @@ struct OffscreenGlContext::Impl {
   OsmesaDestroyContextFn osmesa_destroy = nullptr;
   std::vector<unsigned char> osmesa_buffer;
 
+  // The EGL display stays initialised (eglTerminate would invalidate the GL state libmujoco keeps).
   ~Impl() {
     if (context != EGL_NO_CONTEXT) {
       egl_make_current(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
       egl_destroy_context(display, context);
     }
-    if (display != EGL_NO_DISPLAY) egl_terminate(display);
     if (osmesa != nullptr) osmesa_destroy(osmesa);
+    if (!backend.empty()) {
+      Keep(&egl_local);
+      Keep(&library);
+    }
   }
 
   // Returns "" on success, else why EGL surfaceless did not work.

@@ -32,7 +32,7 @@ namespace fs = std::filesystem;
 
 constexpr int kWidth = 320;
 constexpr int kHeight = 240;
-constexpr int kColourTolerance = 40;     // [0..255] per channel: "the same colour" after shading / blending
+constexpr int kColourTolerance = 40;     // [0..255] per channel: shading and blending of the same colour
 constexpr int kSearchRadius = 3;         // [px] around a projected point
 constexpr double kMinBeamCoverage = 0.8; // [-] fraction of points along the beam that must show its colour
 constexpr int kBackgroundDifference = 30;  // [0..255] sum over channels: a pixel "differs" from another
@@ -61,9 +61,10 @@ bool Near(const Image& image, double column, double row, const std::function<boo
   return false;
 }
 
+// The beam's yellow (kBeamRgba) after shading: bright, red and green alike, little blue. The background is a
+// blue-grey gradient, the object grey, the facets red, the samples blue: none of them passes.
 bool BeamColoured(const uint8_t* p) {
-  return std::abs(p[0] - 255 * kBeamRgba[0]) < kColourTolerance && std::abs(p[1] - 255 * kBeamRgba[1]) < 2 * kColourTolerance &&
-         p[2] < 255 * kBeamRgba[2] + 2 * kColourTolerance;
+  return p[0] > 140 && p[1] > 0.6 * p[0] && p[1] < p[0] + kColourTolerance && p[2] < 0.5 * p[0];
 }
 bool RedDominant(const uint8_t* p) { return p[0] > p[1] + 50 && p[0] > p[2] + 50; }
 bool BlueDominant(const uint8_t* p) { return p[2] > p[0] + 50 && p[2] > p[1] + 30; }
