@@ -28,6 +28,7 @@ endfunction()
 shapeprobe_test_area(core CGAL::CGAL)
 shapeprobe_test_area(sim yaml-cpp)
 shapeprobe_test_area(apps nlohmann_json::nlohmann_json)
+shapeprobe_test_area(bench shapeprobe_benchsuite nlohmann_json::nlohmann_json)
 if(TARGET shapeprobe_mujoco)
   shapeprobe_test_area(mujoco shapeprobe_mujoco)
 endif()
@@ -35,3 +36,13 @@ endif()
 # core must not know MuJoCo or yaml-cpp (shared/DESIGN.md): enforced on every test run.
 add_test(NAME core_includes_no_mujoco_or_yaml
          COMMAND ${CMAKE_COMMAND} -DDIR=${PROJECT_SOURCE_DIR}/core -P ${CMAKE_CURRENT_SOURCE_DIR}/check_core_includes.cmake)
+
+# Issue 8: CI regresses the costs of bench/ci_suite.yaml against the committed bench/baseline.json on every
+# submission (exit 5 and a per-entry diff on a regression; rebaseline command in the baseline's header).
+if(TARGET shapeprobe)
+  add_test(NAME bench_check_ci_suite
+           COMMAND $<TARGET_FILE:shapeprobe> bench bench/ci_suite.yaml --check bench/baseline.json
+                   --out ${CMAKE_CURRENT_BINARY_DIR}/bench_check_ci_suite
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(bench_check_ci_suite PROPERTIES TIMEOUT 300)
+endif()
