@@ -420,7 +420,13 @@ std::string CheckReport::Text() const {
           << key << "  " << d.before << " -> " << d.after << (d.detail.empty() ? "" : "  (" + d.detail + ")") << "\n";
     }
   }
-  const size_t unchanged = entries_checked >= order.size() ? entries_checked - order.size() : 0;
+  size_t changed_run = 0;  // entries of the run with a difference (baseline-only entries are not in the run)
+  for (const std::string& name : order) {
+    changed_run += std::any_of(differences.begin(), differences.end(), [&name](const Difference& d) {
+      return d.entry == name && !(d.key == "entry" && d.after == "-");
+    });
+  }
+  const size_t unchanged = entries_checked - std::min(entries_checked, changed_run);
   out << "  " << entries_checked << " entries checked, " << unchanged << " unchanged, " << regressions()
       << " regression" << (regressions() == 1 ? "" : "s") << " in " << entries_regressed << " entr"
       << (entries_regressed == 1 ? "y" : "ies") << ", " << improvements() << " improvement"

@@ -1,0 +1,56 @@
+# The suite CI checks on every submission (tests/CMakeLists.txt: bench_check_ci_suite) against
+# bench/baseline.json. Every reference shape at a coarse epsilon where it converges, the paper's strategy as
+# the reference and nearest + shortest beside it; each entry runs in seconds, the whole suite well under a
+# minute on one core. Rebaseline (from the repository root) after an intended change of costs:
+#   build/apps/shapeprobe bench bench/ci_suite.yaml --update-baseline bench/baseline.json
+name: ci
+entries:
+  - {name: sphere_0.2, scenario: ../scenarios/sphere.yaml, overrides: [epsilon=0.2]}
+  - name: sphere_0.2_nearest_shortest
+    scenario: ../scenarios/sphere.yaml
+    overrides: [epsilon=0.2]
+    strategy: {order: nearest_within_factor, planner: shortest_known_free}
+  - {name: ellipsoid_0.15, scenario: ../scenarios/ellipsoid.yaml, overrides: [epsilon=0.15]}
+  - {name: torus_0.2, scenario: ../scenarios/torus.yaml, overrides: [epsilon=0.2]}
+  - {name: torus_0.15, scenario: ../scenarios/torus.yaml, overrides: [epsilon=0.15]}
+  - name: torus_0.15_nearest_shortest
+    scenario: ../scenarios/torus.yaml
+    overrides: [epsilon=0.15]
+    strategy: {order: nearest_within_factor, planner: shortest_known_free}
+  - name: ellipsoid_0.15_nearest_shortest
+    scenario: ../scenarios/ellipsoid.yaml
+    overrides: [epsilon=0.15]
+    strategy: {order: nearest_within_factor, planner: shortest_known_free}
+  - {name: torus_0.1, scenario: ../scenarios/torus.yaml, overrides: [epsilon=0.1]}
+  - name: torus_0.1_nearest_shortest
+    scenario: ../scenarios/torus.yaml
+    overrides: [epsilon=0.1]
+    strategy: {order: nearest_within_factor, planner: shortest_known_free}
+  - name: torus_0.15_nearest
+    scenario: ../scenarios/torus.yaml
+    overrides: [epsilon=0.15]
+    strategy: {order: nearest_within_factor}
+  - name: torus_0.15_shortest
+    scenario: ../scenarios/torus.yaml
+    overrides: [epsilon=0.15]
+    strategy: {planner: shortest_known_free}
+  - {name: two_spheres_0.2, scenario: ../scenarios/two_spheres.yaml, overrides: [epsilon=0.2]}
+  - {name: genus2_0.2, scenario: ../scenarios/genus2.yaml, overrides: [epsilon=0.2]}
+  - name: genus2_0.2_nearest_shortest
+    scenario: ../scenarios/genus2.yaml
+    overrides: [epsilon=0.2]
+    strategy: {order: nearest_within_factor, planner: shortest_known_free}
+  - {name: tanglecube_0.2, scenario: ../scenarios/tanglecube.yaml, overrides: [epsilon=0.2]}
+  - name: tanglecube_0.2_nearest_shortest
+    scenario: ../scenarios/tanglecube.yaml
+    overrides: [epsilon=0.2]
+    strategy: {order: nearest_within_factor, planner: shortest_known_free}
+  - {name: chair_0.35, scenario: ../scenarios/chair.yaml, overrides: [epsilon=0.35]}
+  - name: chair_0.35_nearest_shortest
+    scenario: ../scenarios/chair.yaml
+    overrides: [epsilon=0.35]
+    strategy: {order: nearest_within_factor, planner: shortest_known_free}
+  - {name: hidden_three, scenario: ../scenarios/hidden_three.yaml}
+  - {name: narrow_gap, scenario: ../scenarios/narrow_gap.yaml}
+  - {name: sphere_and_torus, scenario: ../scenarios/sphere_and_torus.yaml}
+  - {name: blobby_0.1, scenario: ../scenarios/blobby.yaml, overrides: [epsilon=0.1]}
