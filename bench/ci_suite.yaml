@@ -1,7 +1,9 @@
 # The suite CI checks on every submission (tests/CMakeLists.txt: bench_check_ci_suite) against
 # bench/baseline.json. Every reference shape at a coarse epsilon where it converges, the paper's strategy as
-# the reference and nearest + shortest beside it; each entry runs in seconds, the whole suite well under a
-# minute on one core. Rebaseline (from the repository root) after an intended change of costs:
+# the reference and nearest + shortest beside it, and the MuJoCo gantry (kinematic) on two primitives; each
+# entry runs in seconds, the whole suite in ~20 s on one core. scenarios/ holds no MuJoCo scenario yet, so the
+# two MuJoCo ones live in bench/scenarios/ (a tessellated torus took 170 s: too slow for CI).
+# Rebaseline (from the repository root) after an intended change of costs:
 #   build/apps/shapeprobe bench bench/ci_suite.yaml --update-baseline bench/baseline.json
 name: ci
 entries:
@@ -54,3 +56,5 @@ entries:
   - {name: narrow_gap, scenario: ../scenarios/narrow_gap.yaml}
   - {name: sphere_and_torus, scenario: ../scenarios/sphere_and_torus.yaml}
   - {name: blobby_0.1, scenario: ../scenarios/blobby.yaml, overrides: [epsilon=0.1]}
+  - {name: mujoco_sphere, scenario: scenarios/mujoco_sphere.yaml}
+  - {name: mujoco_ellipsoid, scenario: scenarios/mujoco_ellipsoid.yaml}

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -324,6 +325,8 @@ CheckReport CheckAgainstBaseline(const SuiteResult& result, const Baseline& base
   for (const EntryResult& e : result.entries) {
     ++report.entries_checked;
     seen.insert(e.name);
+    report.descriptions[e.name] = std::filesystem::path(e.scenario).stem().string() + ", " + e.world + ", eps " +
+                                  G(e.epsilon) + ", " + e.strategy;
     const auto it = by_name.find(e.name);
     if (it == by_name.end()) {
       add(K::kRegression, e.name, "entry", "-", "present", "not in the baseline: rebaseline to add it");
@@ -410,7 +413,9 @@ std::string CheckReport::Text() const {
       improved |= d.kind == Difference::Kind::kImprovement;
     }
     entries_regressed += regressed;
-    out << "  " << name << ": " << (regressed ? "REGRESSED" : improved ? "improved" : "changed") << "\n";
+    const auto description = descriptions.find(name);
+    out << "  " << name << (description == descriptions.end() ? "" : " (" + description->second + ")") << ": "
+        << (regressed ? "REGRESSED" : improved ? "improved" : "changed") << "\n";
     for (const Difference& d : differences) {
       if (d.entry != name) continue;
       const char* tag = d.kind == Difference::Kind::kRegression ? "worse" : d.kind == Difference::Kind::kImprovement ? "better" : "note";

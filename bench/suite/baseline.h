@@ -22,6 +22,7 @@
 // compilers and libms (see kDefaultTolerance).
 #pragma once
 
+#include <map>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -108,6 +109,8 @@ struct CheckReport {
   std::string command;  ///< from the baseline: how to regenerate it
   size_t entries_checked = 0;
   std::vector<Difference> differences;  ///< grouped by entry in suite order, then baseline-only entries
+  /// entry name -> "scenario stem, world, eps E, strategy" for the diff's headings.
+  std::map<std::string, std::string> descriptions;
   int regressions() const;
   int improvements() const;
   bool passed() const { return regressions() == 0; }

@@ -174,7 +174,7 @@ TEST(Check, WorsenedStrategyFailsWithADiffNamingTheScenarioAndTheCost) {
     ASSERT_NE(d, nullptr) << e.name << "\n" << text;
     EXPECT_EQ(d->kind, Difference::Kind::kRegression) << text;
     // The line of the diff names the cost, both values and the relative growth.
-    const std::regex line(e.name + ": REGRESSED[\\s\\S]*worse +displacement\\.total +[0-9.]+ -> [0-9.]+ +\\(\\+[0-9.]+%");
+    const std::regex line(e.name + " \\([^)]*\\): REGRESSED[\\s\\S]*worse +displacement\\.total +[0-9.]+ -> [0-9.]+ +\\(\\+[0-9.]+%");
     EXPECT_TRUE(std::regex_search(text, line)) << e.name << "\n" << text;
   }
   // The torus entry also loses its strategy: reported as an entry change.
@@ -199,7 +199,7 @@ TEST(Check, TopologyChangeFails) {
   EXPECT_EQ(genus->after, "[1]");
   ASSERT_NE(Find(report, "two_spheres_0.25", "topology.closed"), nullptr) << report.Text();
   EXPECT_EQ(report.regressions(), 2) << report.Text();
-  EXPECT_TRUE(Contains(report.Text(), "torus_0.25_ns: REGRESSED")) << report.Text();
+  EXPECT_TRUE(Contains(report.Text(), "torus_0.25_ns (torus, analytic, eps 0.25, nearest_shortest): REGRESSED")) << report.Text();
 }
 
 TEST(Check, ImprovementsAreReportedAndPass) {
@@ -440,7 +440,7 @@ TEST(BenchCommand, UpdateThenCheckPassesAndATamperedBaselineExitsFive) {
   WriteFile(baseline, j.dump(2));
   o = Shapeprobe("bench " + suite + " --out " + (dir / "c").string() + " --check " + baseline);
   EXPECT_EQ(o.code, 5) << o.output;
-  EXPECT_TRUE(Contains(o.output, "sphere_0.3: REGRESSED")) << o.output;
+  EXPECT_TRUE(Contains(o.output, "sphere_0.3 (sphere, analytic, eps 0.3, paper): REGRESSED")) << o.output;
   EXPECT_TRUE(Contains(o.output, "displacement.total")) << o.output;
   EXPECT_TRUE(Contains(ReadAll(dir / "c" / kCheckFile), "FAILED"));
 }
