@@ -178,6 +178,9 @@ struct Prober::Impl {
   mutable std::vector<int> search_parent;
   mutable std::vector<uint32_t> search_stamp;
   mutable uint32_t search_id = 0;
+  // Planner::kShortestKnownFree also moves lazily: DETECT_ACCESS visits vertices in the paper's order, but
+  // the device travels (along known free segments) only to where a ray must physically be cast.
+  bool lazy_motion = false;
   // RefineOrder::kNearestWithinFactor: bad balls bucketed on a grid by centre.
   std::unordered_map<int64_t, std::vector<BallEntry>> ball_grid;
   double grid_cell = 1.0;
@@ -195,6 +198,7 @@ struct Prober::Impl {
     components.resize(opt.interior_points.size());
     attempted.assign(components.size(), false);
     grid_cell = opt.omega.CircumRadius() / 16.0;
+    lazy_motion = opt.planner == Planner::kShortestKnownFree;
     for (size_t k = 0; k < components.size(); ++k) components[k].name = opt.interior_points[k].name;
   }
 
@@ -534,6 +538,7 @@ struct Prober::Impl {
       if (other >= 0) return other;
     }
     if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
+    else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
     const RayHit hit = Cast(g.dir);
     r.cast = true;
     r.origin = g.origin;
@@ -586,7 +591,7 @@ struct Prober::Impl {
       if (stack.back().next == 4) {
         const int child = stack.back().node;
         stack.pop_back();
-        if (!stack.empty()) {  // MOVE the probing device from v back to v_start
+        if (!stack.empty() && !lazy_motion) {  // MOVE the probing device from v back to v_start
           const int parent = stack.back().node;
           if (nodes[parent].outside) {
             MoveAlong({nodes[child].pos, nodes[child].anchor}, TrajectoryEvent::Motion::kDetection);
@@ -610,12 +615,12 @@ struct Prober::Impl {
       // v becomes active: it is inside Omega (else it would be a root) and the free edge reaches it.
       nodes[nb].prev = id;
       if (!nodes[id].outside) AddFreeEdge(id, nb);
-      if (nodes[id].outside) {
-        nodes[nb].anchor = g.origin;
-        GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
+      if (nodes[id].outside) nodes[nb].anchor = g.origin;
+      if (!lazy_motion) {  // MOVE the probing device from v_start to v
+        if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
+        MoveAlong({device.position(), nodes[nb].pos}, TrajectoryEvent::Motion::kDetection);
+        device_node = nb;
       }
-      MoveAlong({device.position(), nodes[nb].pos}, TrajectoryEvent::Motion::kDetection);
-      device_node = nb;
       stack.push_back({nb, 0});
     }
   }
@@ -670,7 +675,7 @@ struct Prober::Impl {
       const int mirror = nb->index(c);
       const SideGeometry g = Side(w, mirror);
       if (g.finite_facet && g.meets_omega && Answer(nodes[w].side[mirror], g) == 1) continue;  // not free
-      if (!nodes[w].outside) GoToNode(w, TrajectoryEvent::Motion::kPositioning);
+      if (!nodes[w].outside && !lazy_motion) GoToNode(w, TrajectoryEvent::Motion::kPositioning);
       else pending_positioning = true;
       DetectAccess(w);
       pending_positioning = false;
@@ -1091,6 +1096,35 @@ struct Prober::Impl {
     return label;
   }
 
+  static double PointTriangleDistance(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+    // Closest point on a triangle (Ericson, Real-Time Collision Detection, 5.1.5).
+    const Vec3 ab = b - a, ac = c - a, ap = p - a;
+    const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+    if (d1 <= 0 && d2 <= 0) return ap.norm();
+    const Vec3 bp = p - b;
+    const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+    if (d3 >= 0 && d4 <= d3) return bp.norm();
+    const double vc = d1 * d4 - d3 * d2;
+    if (vc <= 0 && d1 >= 0 && d3 <= 0) return (p - (a + ab * (d1 / (d1 - d3)))).norm();
+    const Vec3 cp = p - c;
+    const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+    if (d6 >= 0 && d5 <= d6) return cp.norm();
+    const double vb = d5 * d2 - d1 * d6;
+    if (vb <= 0 && d2 >= 0 && d6 <= 0) return (p - (a + ac * (d2 / (d2 - d6)))).norm();
+    const double va = d3 * d6 - d5 * d4;
+    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
+      return (p - (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))))).norm();
+    const double denom = 1.0 / (va + vb + vc);
+    return (p - (a + ab * (vb * denom) + ac * (vc * denom))).norm();
+  }
+
+  static double DistanceToMesh(const Vec3& p, const TriMesh& mesh) {
+    double best = kInf;
+    for (const auto& t : mesh.triangles)
+      best = std::min(best, PointTriangleDistance(p, mesh.vertices[t[0]], mesh.vertices[t[1]], mesh.vertices[t[2]]));
+    return best;
+  }
+
   // Which components are meshed (Section 6, (C1) and (C2)), with per-component counts from the mesh.
   std::vector<ComponentReport> EvaluateComponents(const TriMesh& mesh, const std::vector<int>& sample_index) const {
     std::vector<ComponentReport> reports = components;
@@ -1119,6 +1153,9 @@ struct Prober::Impl {
       // (C1) alone can report a component that holds orphan samples but no facets (shared/DESIGN.md).
       const int mesh_vertex = sample_to_mesh[nearest->info().sample];
       r.meshed = r.c2 || (r.c1 && mesh_vertex >= 0);
+      // Under A1 a point of O lies in the region bounded by Del^v or within epsilon of it (Lemma 6.2):
+      // farther outside, it is in no object at all.
+      if (!r.c2 && r.meshed && DistanceToMesh(o, mesh) > opt.epsilon) r.meshed = false;
       if (r.meshed && r.run < 0) r.run = component_run;
       r.samples = r.facets = 0;
       r.genus = -1;

@@ -61,13 +61,26 @@ struct ShapeCase {
 
 std::ostream& operator<<(std::ostream& out, const ShapeCase& c) { return out << c.name << "@" << c.epsilon; }
 
-class ReferenceShapes : public ::testing::TestWithParam<ShapeCase> {};
+// Issue 9: every guarantee must hold under every strategy.
+struct Strategy {
+  std::string name;
+  RefineOrder order;
+  Planner planner;
+};
+const Strategy kStrategies[] = {{"paper", RefineOrder::kLargestFirst, Planner::kPaper},
+                                {"nearest", RefineOrder::kNearestWithinFactor, Planner::kPaper},
+                                {"shortest", RefineOrder::kLargestFirst, Planner::kShortestKnownFree},
+                                {"fast", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree}};
+
+class ReferenceShapes : public ::testing::TestWithParam<std::tuple<ShapeCase, Strategy>> {};
 
 // Closed, edge- and vertex-manifold, consistently and outwardly oriented, right genus per component, every
 // vertex on S, two-sided Hausdorff distance <= epsilon, E a 2 epsilon-sample; no contact with S.
 TEST_P(ReferenceShapes, OutputIsAFaithfulMesh) {
-  const ShapeCase& c = GetParam();
+  const ShapeCase& c = std::get<0>(GetParam());
   World w = LoadWorld(c.name, c.epsilon);
+  w.scenario.probe.order = std::get<1>(GetParam()).order;
+  w.scenario.probe.planner = std::get<1>(GetParam()).planner;
   const ProbeResult r = Probe(*w.device, w.scenario.probe);
   ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
   const MeshTopology topo = AnalyzeTopology(r.mesh);
@@ -93,25 +106,31 @@ TEST_P(ReferenceShapes, OutputIsAFaithfulMesh) {
 
 INSTANTIATE_TEST_SUITE_P(
     Analytic, ReferenceShapes,
-    ::testing::Values(ShapeCase{"sphere", 0.3, {0}}, ShapeCase{"sphere", 0.15, {0}},
+    ::testing::Combine(::testing::Values(ShapeCase{"sphere", 0.3, {0}}, ShapeCase{"sphere", 0.15, {0}},
                       ShapeCase{"ellipsoid", 0.12, {0}}, ShapeCase{"ellipsoid", 0.08, {0}},
                       ShapeCase{"torus", 0.2, {1}}, ShapeCase{"torus", 0.12, {1}},
                       ShapeCase{"two_spheres", 0.15, {0, 0}}, ShapeCase{"genus2", 0.15, {2}},
                       ShapeCase{"genus2", 0.1, {2}}, ShapeCase{"tanglecube", 0.2, {5}},
                       ShapeCase{"tanglecube", 0.15, {5}}, ShapeCase{"chair", 0.35, {3}},
                       ShapeCase{"chair", 0.25, {3}}),
-    [](const ::testing::TestParamInfo<ShapeCase>& info) {
-      std::string eps = std::to_string(static_cast<int>(std::lround(info.param.epsilon * 1000)));
-      return info.param.name + "_eps" + eps;
+                       ::testing::ValuesIn(kStrategies)),
+    [](const ::testing::TestParamInfo<std::tuple<ShapeCase, Strategy>>& info) {
+      const ShapeCase& c = std::get<0>(info.param);
+      std::string eps = std::to_string(static_cast<int>(std::lround(c.epsilon * 1000)));
+      return c.name + "_eps" + eps + "_" + std::get<1>(info.param).name;
     });
 
 // Section 4.2: P1 (every active vertex's stored path is free and reaches outside Omega) re-verified against
 // the world during the run; at the end P2 (no free edge joins an active and an inactive vertex) and
 // Del^v = Del_|S(E) by brute force on every dual edge (end of Section 4.3).
-TEST(Prober, InvariantsHoldDuringAndAfterTheRun) {
+class Invariants : public ::testing::TestWithParam<Strategy> {};
+
+TEST_P(Invariants, HoldDuringAndAfterTheRun) {
   World w = LoadWorld("torus", 0.2);
   ProbeOptions opt = w.scenario.probe;
   opt.check_invariants = true;
+  opt.order = GetParam().order;
+  opt.planner = GetParam().planner;
   Prober prober(*w.device, opt);
   ASSERT_TRUE(prober.Initialize());
   int steps = 0;
@@ -142,6 +161,9 @@ TEST(Prober, InvariantsHoldDuringAndAfterTheRun) {
   EXPECT_EQ(missed_visible, 0) << "restricted facets with an active dual vertex missing from Del^v";
 }
 
+INSTANTIATE_TEST_SUITE_P(AllStrategies, Invariants, ::testing::ValuesIn(kStrategies),
+                         [](const ::testing::TestParamInfo<Strategy>& info) { return info.param.name; });
+
 // With epsilon < 0.05 epsilon_s the end of Section 4.3 proves Del^v = Del_|S(E): checked by brute force on
 // every dual edge.
 TEST(Prober, DelVEqualsRestrictedDelaunayInTheTheoryRange) {
@@ -160,8 +182,10 @@ TEST(Prober, DelVEqualsRestrictedDelaunayInTheTheoryRange) {
 }
 
 // Replaying the executed trajectory against the world finds no segment that crosses or touches S.
-TEST(Prober, TrajectoryIsFree) {
+TEST_P(Invariants, TrajectoryIsFree) {
   World w = LoadWorld("two_spheres", 0.2);
+  w.scenario.probe.order = GetParam().order;
+  w.scenario.probe.planner = GetParam().planner;
   const ProbeResult r = Probe(*w.device, w.scenario.probe);
   ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
   int moves = 0;
@@ -231,6 +255,17 @@ TEST(ProberBadInput, InteriorPointOutsideTheObjectIsInvalidInput) {
   const ProbeResult r = Probe(*w.device, opt);
   EXPECT_EQ(r.status, RunStatus::kInvalidInput);
   EXPECT_NE(r.message.find("not inside the object"), std::string::npos) << r.message;
+}
+
+// A point just outside the object, where the first ray still hits S before reaching it: only the finished
+// mesh can tell that it lies in no object.
+TEST(ProberBadInput, InteriorPointJustOutsideTheObjectIsInvalidInput) {
+  World w = LoadWorld("sphere", 0.2);
+  ProbeOptions opt = w.scenario.probe;
+  opt.interior_points[0].point = Vec3(0, 0, 1.3);
+  const ProbeResult r = Probe(*w.device, opt);
+  EXPECT_EQ(r.status, RunStatus::kInvalidInput) << r.message;
+  EXPECT_NE(r.message.find("sphere"), std::string::npos) << r.message;
 }
 
 TEST(ProberBadInput, OmegaThatDoesNotContainTheObjectIsADeviceFault) {
