@@ -63,6 +63,8 @@ void ProbeOptions::Validate() const {
   if (budgets.max_samples < 0 || budgets.max_probes < 0 || budgets.max_displacement < 0 ||
       budgets.max_wall_time_s < 0)
     fail("budgets must be >= 0 (0 = unlimited)");
+  if (!(clearance >= 0.0) || !std::isfinite(clearance))
+    fail("clearance must be >= 0 (got " + std::to_string(clearance) + ")");
   if (!(order_factor >= 1.0)) fail("strategy.order_factor must be >= 1 (got " + std::to_string(order_factor) + ")");
 }
 
@@ -557,6 +559,30 @@ struct Prober::Impl {
     return 0;
   }
 
+  // A head of radius `clearance` may enter the far vertex of this free edge: S is not within the clearance
+  // ahead of it along the edge (casting the edge's ray from here if only its other end had answered), and
+  // its empty Delaunay ball is wider than the clearance.
+  bool HasClearance(int id, int i, const SideGeometry& g) {
+    const Node& far = nodes[g.neighbor];
+    const Cell fc = far.cell;
+    if ((far.pos - ToVec(fc->vertex(0)->point())).norm() <= 2.0 * opt.clearance) return false;
+    SideRecord& r = nodes[id].side[i];
+    if (!r.cast || r.origin != g.origin || r.dir != g.dir) {
+      if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
+      else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
+      const RayHit hit = Cast(g.dir);
+      r.cast = true;
+      r.origin = g.origin;
+      r.dir = g.dir;
+      r.hit = hit.hit;
+      r.t_hit = hit.hit ? hit.distance : 0.0;
+      r.free_to = hit.hit ? hit.distance : max_range;
+      r.point = hit.point;
+      ++r.version;
+    }
+    return r.free_to >= g.length + 2.0 * opt.clearance;
+  }
+
   void AddFreeEdge(int a, int b) {
     if (opt.planner != Planner::kShortestKnownFree || a == b) return;
     std::vector<int>& la = free_adj[a];
@@ -612,6 +638,7 @@ struct Prober::Impl {
       if (Resolve(id, i, g) == 1) continue;  // the dual facet is in Del^v
       const int nb = g.neighbor;
       if (nodes[nb].prev >= 0) continue;
+      if (opt.clearance > 0.0 && !HasClearance(id, i, g)) continue;
       // v becomes active: it is inside Omega (else it would be a root) and the free edge reaches it.
       nodes[nb].prev = id;
       if (!nodes[id].outside) AddFreeEdge(id, nb);

@@ -52,6 +52,10 @@ struct ProbeOptions {
   RefineOrder order = RefineOrder::kLargestFirst;
   Planner planner = Planner::kPaper;
   double order_factor = 2.0;  ///< kNearestWithinFactor: take the nearest bad ball of radius >= max/factor
+  /// Head clearance [m], >= 0: a Voronoi vertex is entered only when the ray along the edge that reaches it
+  /// stays free for this distance beyond it, and its empty ball is wider than this. 0 for a point probe;
+  /// the app sets the device's head radius (plus a margin). A heuristic: lateral clearance is not measured.
+  double clearance = 0.0;
   bool record_trajectory = true;
   bool check_invariants = false;  ///< expensive O(n) checks after every insertion (tests)
   /// Called now and then with the state of the run (never from another thread).
