@@ -43,6 +43,9 @@ MeshTopology AnalyzeTopology(const TriMesh& mesh);
 /// Signed volume enclosed by a closed mesh (positive when oriented outward) [m^3].
 double SignedVolume(const TriMesh& mesh);
 
+/// Distance from p to the closed triangle (a, b, c) [m]; degenerate triangles allowed.
+double PointTriangleDistance(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
+
 /// Splits a mesh into its connected components (by shared edges), vertices re-indexed.
 std::vector<TriMesh> SplitComponents(const TriMesh& mesh);
 

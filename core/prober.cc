@@ -358,6 +358,17 @@ struct Prober::Impl {
     return g;
   }
 
+  void Record(SideRecord* r, const SideGeometry& g, const RayHit& hit) const {
+    r->cast = true;
+    r->origin = g.origin;
+    r->dir = g.dir;
+    r->hit = hit.hit;
+    r->t_hit = hit.hit ? hit.distance : 0.0;
+    r->free_to = hit.hit ? hit.distance : max_range;
+    r->point = hit.point;
+    ++r->version;
+  }
+
   // What a record says of the current edge: +1 hit within, 0 free, -1 unknown.
   static int Answer(const SideRecord& r, const SideGeometry& g) {
     if (!r.cast || r.origin != g.origin || r.dir != g.dir) return -1;
@@ -541,15 +552,7 @@ struct Prober::Impl {
     }
     if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
     else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
-    const RayHit hit = Cast(g.dir);
-    r.cast = true;
-    r.origin = g.origin;
-    r.dir = g.dir;
-    r.hit = hit.hit;
-    r.t_hit = hit.hit ? hit.distance : 0.0;
-    r.free_to = hit.hit ? hit.distance : max_range;
-    r.point = hit.point;
-    ++r.version;
+    Record(&r, g, Cast(g.dir));
     if (r.hit && r.t_hit <= g.length) {
       const double radius = BallRadius(g, r.point);
       if (radius > opt.epsilon) PushBall(BallEntry{radius, id, i, r.version, ball_seq++});
@@ -570,15 +573,7 @@ struct Prober::Impl {
     if (!r.cast || r.origin != g.origin || r.dir != g.dir) {
       if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
       else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
-      const RayHit hit = Cast(g.dir);
-      r.cast = true;
-      r.origin = g.origin;
-      r.dir = g.dir;
-      r.hit = hit.hit;
-      r.t_hit = hit.hit ? hit.distance : 0.0;
-      r.free_to = hit.hit ? hit.distance : max_range;
-      r.point = hit.point;
-      ++r.version;
+      Record(&r, g, Cast(g.dir));
     }
     return r.free_to >= g.length + 2.0 * opt.clearance;
   }
@@ -1123,32 +1118,10 @@ struct Prober::Impl {
     return label;
   }
 
-  static double PointTriangleDistance(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
-    // Closest point on a triangle (Ericson, Real-Time Collision Detection, 5.1.5).
-    const Vec3 ab = b - a, ac = c - a, ap = p - a;
-    const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-    if (d1 <= 0 && d2 <= 0) return ap.norm();
-    const Vec3 bp = p - b;
-    const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-    if (d3 >= 0 && d4 <= d3) return bp.norm();
-    const double vc = d1 * d4 - d3 * d2;
-    if (vc <= 0 && d1 >= 0 && d3 <= 0) return (p - (a + ab * (d1 / (d1 - d3)))).norm();
-    const Vec3 cp = p - c;
-    const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-    if (d6 >= 0 && d5 <= d6) return cp.norm();
-    const double vb = d5 * d2 - d1 * d6;
-    if (vb <= 0 && d2 >= 0 && d6 <= 0) return (p - (a + ac * (d2 / (d2 - d6)))).norm();
-    const double va = d3 * d6 - d5 * d4;
-    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
-      return (p - (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))))).norm();
-    const double denom = 1.0 / (va + vb + vc);
-    return (p - (a + ab * (vb * denom) + ac * (vc * denom))).norm();
-  }
-
   static double DistanceToMesh(const Vec3& p, const TriMesh& mesh) {
     double best = kInf;
     for (const auto& t : mesh.triangles)
-      best = std::min(best, PointTriangleDistance(p, mesh.vertices[t[0]], mesh.vertices[t[1]], mesh.vertices[t[2]]));
+      best = std::min(best, shapeprobe::PointTriangleDistance(p, mesh.vertices[t[0]], mesh.vertices[t[1]], mesh.vertices[t[2]]));
     return best;
   }
 

@@ -302,13 +302,18 @@ MoveReport AnalyticDevice::DoMove(const Polyline& path, Vec3* reached) {
       }
     } else {
       // Clearance statistic, cheap on the hot path: outside object_bound the distance to the bound (a lower
-      // bound of the distance to S), else the first-order estimate |f| / |grad f| at the lowest point.
+      // bound of the distance to S), else the distance to the foot point of the lowest point (an upper bound,
+      // exact when the projection lands on the closest part of S), or the full estimate when it fails.
       const Vec3 q = a + t_lowest * u;
       const double outside = options_.object_bound ? options_.object_bound->SignedDistance(q) : 0.0;
       double clearance = outside;
       if (!(outside > 0.0)) {
-        const double g = shape_->Gradient(q).norm();
-        clearance = g > 0.0 ? std::abs(shape_->Value(q)) / g : 0.0;
+        Vec3 foot;
+        if (shape_->FootPoint(q, q, &foot)) {
+          clearance = (q - foot).norm();
+        } else {  // a degenerate gradient (the centre of a torus): the full estimate, rarely needed
+          clearance = std::abs(DistanceWithin(q, options_.feature_size));
+        }
       }
       stats_.min_clearance = std::min(stats_.min_clearance, clearance);
     }

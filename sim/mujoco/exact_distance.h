@@ -5,11 +5,9 @@
 #pragma once
 
 #include "core/geometry.h"
+#include "core/mesh.h"  // PointTriangleDistance
 
 namespace shapeprobe::sim {
-
-/// Distance from p to the triangle (a, b, c) [m] (closest point by Voronoi regions of the triangle).
-double PointTriangleDistance(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
 
 /// Signed distance from p to the ellipsoid with semi-axes `axes` (> 0) centred at the origin, aligned with
 /// the axes [m]: exact (bisection on the Lagrange parameter to machine precision) outside; inside, the

@@ -41,7 +41,7 @@ double HausdorffSurfaceToMesh(const std::vector<Vec3>& surface_samples, const Tr
 /// for e >= this, when the samples are dense. @pre points is not empty.
 double MaxDistanceToSampleSet(const std::vector<Vec3>& surface_samples, const std::vector<Vec3>& points);
 
-/// Euclidean distance from p to the closed triangle (a, b, c) [m]; degenerate triangles are handled.
-double PointTriangleDistance(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
+/// Distance from p to a triangle (core/mesh.h), used by the Hausdorff measures.
+using shapeprobe::PointTriangleDistance;
 
 }  // namespace shapeprobe::test
