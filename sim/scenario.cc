@@ -313,6 +313,26 @@ MujocoObjectSpec ReadMujocoObject(const YamlNode& node, const std::string& path,
   return o;
 }
 
+// world.mujoco.limits: {velocity: [5 numbers > 0], acceleration: [5 numbers > 0]}, joints x, y, z, pan, tilt.
+void ReadJointLimits(const YamlNode& node, const std::string& path, MujocoWorldSpec& mj) {
+  MapReader m(node, path, {"velocity", "acceleration"});
+  static constexpr int kJoints = 5;
+  auto read = [&](const char* key, const char* units) {
+    const std::string allowed = std::string("5 numbers > 0 for the joints x, y, z, pan, tilt ") + units;
+    const YamlNode& list = m.Require(key, allowed);
+    std::vector<double> values = internal::ReadNumberList(list, m.Child(key), allowed);
+    if (values.size() != kJoints)
+      internal::Fail(list, m.Child(key), "expected 5 numbers, got " + std::to_string(values.size()), allowed);
+    const auto& items = internal::ReadSequence(list, m.Child(key), allowed);
+    for (size_t j = 0; j < values.size(); ++j)
+      if (!(values[j] > 0.0) || !std::isfinite(values[j]))
+        internal::Fail(items[j], IndexPath(m.Child(key), j), "out of range: " + FormatDouble(values[j]), allowed);
+    return values;
+  };
+  mj.velocity_limits = read("velocity", "[m/s, m/s, m/s, rad/s, rad/s]");
+  mj.acceleration_limits = read("acceleration", "[m/s^2, m/s^2, m/s^2, rad/s^2, rad/s^2]");
+}
+
 WorldSpec ReadWorld(const YamlNode& node, const std::string& path, const fs::path& folder) {
   MapReader m(node, path, {"type", "shape", "reach", "mujoco"});
   WorldSpec w;
@@ -329,10 +349,12 @@ WorldSpec ReadWorld(const YamlNode& node, const std::string& path, const fs::pat
       w.shape = ReadShape(*s, m.Child("shape"));
       w.has_shape = true;
     }
-    MapReader mj(m.Require("mujoco", "a map with objects, mode, step"), m.Child("mujoco"), {"mode", "step", "objects"});
+    MapReader mj(m.Require("mujoco", "a map with objects, mode, step, limits"), m.Child("mujoco"),
+                 {"mode", "step", "objects", "limits"});
     if (const YamlNode* mode = mj.Find("mode"))
       w.mujoco.mode = internal::ReadEnum(*mode, mj.Child("mode"), {"kinematic", "dynamic"}) == 0 ? "kinematic" : "dynamic";
     if (const YamlNode* step = mj.Find("step")) w.mujoco.step = internal::ReadNonNegative(*step, mj.Child("step"));
+    if (const YamlNode* limits = mj.Find("limits")) ReadJointLimits(*limits, mj.Child("limits"), w.mujoco);
     const std::string allowed = "a sequence of at least one object {name, type, ...}";
     const YamlNode& objects = mj.Require("objects", allowed);
     const auto& items = internal::ReadSequence(objects, mj.Child("objects"), allowed);
@@ -399,6 +421,9 @@ Json ResolvedJson(const Scenario& s) {
     Json mj;
     mj["mode"] = s.world.mujoco.mode;
     mj["step"] = s.world.mujoco.step;
+    if (!s.world.mujoco.velocity_limits.empty())
+      mj["limits"] = Json{{"velocity", s.world.mujoco.velocity_limits},
+                          {"acceleration", s.world.mujoco.acceleration_limits}};
     Json objects = Json::array();
     for (const auto& o : s.world.mujoco.objects) {
       Json jo;

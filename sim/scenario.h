@@ -27,6 +27,11 @@ struct MujocoWorldSpec {
   std::vector<MujocoObjectSpec> objects;
   std::string mode = "kinematic";  ///< kinematic | dynamic
   double step = 0.0;               ///< kinematic pose step [m]; 0: half the head radius
+  /// Dynamic mode's per-joint limits in joint order x, y, z, pan, tilt (issue 6): 5 values each, > 0, or
+  /// empty for the defaults of sim/mujoco/dynamic_executor.h. [m/s, m/s, m/s, rad/s, rad/s]
+  std::vector<double> velocity_limits;
+  /// [m/s^2, m/s^2, m/s^2, rad/s^2, rad/s^2]
+  std::vector<double> acceleration_limits;
 };
 
 struct WorldSpec {

@@ -314,6 +314,36 @@ TEST(Scenario, MujocoObjectsAreChecked) {
               ":2:3", "world.mujoco", "missing required key");
 }
 
+TEST(Scenario, MujocoJointLimitsAreChecked) {
+  const std::string base =
+      "world:\n"
+      "  type: mujoco\n"
+      "  mujoco:\n"
+      "    mode: dynamic\n"
+      "    limits: {velocity: [0.5, 0.5, 0.4, 3, 3], acceleration: [2, 2, 1, 10, 12]}\n"
+      "    objects:\n"
+      "      - {name: ball, type: sphere, size: [0.5]}\n"
+      "omega: {ball: {center: [0, 0, 0], radius: 2}}\n"
+      "interior_points: [{name: ball, point: [0, 0, 0]}]\n"
+      "epsilon: 0.5\n"
+      "epsilon_s: 0.2\n";
+  const Scenario s = LoadScenario(WriteScenario(base));
+  EXPECT_EQ(s.world.mujoco.velocity_limits, (std::vector<double>{0.5, 0.5, 0.4, 3, 3}));
+  EXPECT_EQ(s.world.mujoco.acceleration_limits, (std::vector<double>{2, 2, 1, 10, 12}));
+  EXPECT_NE(s.resolved_json.find("\"limits\""), std::string::npos);
+  EXPECT_TRUE(LoadScenario(WriteScenario(Replace(base, "    limits: {velocity: [0.5, 0.5, 0.4, 3, 3], acceleration: "
+                                                       "[2, 2, 1, 10, 12]}\n", "")))
+                  .world.mujoco.velocity_limits.empty());
+  ExpectError(Replace(base, "[0.5, 0.5, 0.4, 3, 3]", "[0.5, 0.5, 3, 3]"), ":5:24", "world.mujoco.limits.velocity",
+              "expected 5 numbers, got 4");
+  ExpectError(Replace(base, "[2, 2, 1, 10, 12]", "[2, 2, 0, 10, 12]"), ":5:68", "world.mujoco.limits.acceleration[2]",
+              "out of range: 0");
+  ExpectError(Replace(base, ", acceleration: [2, 2, 1, 10, 12]", ""), ":5:13", "world.mujoco.limits.acceleration",
+              "missing required key");
+  ExpectError(Replace(base, "{velocity:", "{jerk: 1, velocity:"), ":5:14", "world.mujoco.limits.jerk",
+              "unknown key");
+}
+
 TEST(Scenario, EmptyFileIsRejected) {
   ExpectError("", ":1:1", "", "the scenario is empty");
   ExpectError("# nothing but a comment\n\n", ":1:1", "", "the scenario is empty");
