@@ -168,6 +168,7 @@ MujocoDevice::MujocoDevice(MujocoWorld world, std::vector<std::shared_ptr<const 
   stats_.min_clearance = stats_.clearance_range;
   stats_.collision_pieces = world_.collision_pieces();
   stats_.collision_tolerance = world_.collision_tolerance();
+  if (options_.dynamic) dynamic_ = std::make_unique<DynamicExecutor>(&world_, options_.dynamic_options);
 }
 
 MujocoDevice::~MujocoDevice() = default;
@@ -175,7 +176,7 @@ MujocoDevice::~MujocoDevice() = default;
 std::vector<std::pair<std::string, double>> MujocoDevice::Metrics() const {
   const MujocoDeviceStats& s = stats_;
   auto d = [](int64_t v) { return static_cast<double>(v); };
-  return {
+  std::vector<std::pair<std::string, double>> out = {
       {"mujoco.moves", d(s.moves)},
       {"mujoco.poses", d(s.poses)},
       {"mujoco.motion_length", s.motion_length},
@@ -198,6 +199,18 @@ std::vector<std::pair<std::string, double>> MujocoDevice::Metrics() const {
       {"mujoco.time.verify_s", s.verify_time_s},
       {"mujoco.time.build_s", s.build_time_s},
   };
+  if (dynamic_) {
+    const DynamicStats& ds = dynamic_->stats();
+    out.insert(out.end(), {{"mujoco.robot_time_s", ds.robot_time_s},
+                           {"mujoco.dynamic.steps", d(ds.steps)},
+                           {"mujoco.dynamic.tracking_error_max", ds.tracking_error_max},
+                           {"mujoco.dynamic.tracking_error_rms", ds.tracking_error_rms()},
+                           {"mujoco.dynamic.angle_tracking_error_max", ds.angle_tracking_error_max},
+                           {"mujoco.dynamic.path_deviation_max", ds.path_deviation_max},
+                           {"mujoco.dynamic.settle_time_s", ds.settle_time_s},
+                           {"mujoco.time.dynamic_s", ds.wall_time_s}});
+  }
+  return out;
 }
 
 ContactSummary MujocoDevice::PoseAndCollide(const Vec3& p) {
@@ -225,6 +238,12 @@ void MujocoDevice::DoReset(const Vec3& start) {
                      "' at " + Format(start);
   }
   TakeMujocoWarnings();  // none expected; a warning here would be reported by the next move's checks
+  if (dynamic_) {
+    dynamic_->Reset();
+    if (pending_fault_.empty() && !dynamic_->infeasible().empty()) {
+      pending_fault_ = "dynamic mode: " + dynamic_->infeasible();
+    }
+  }
 }
 
 MoveReport MujocoDevice::DoMove(const Polyline& path, Vec3* reached) {
@@ -240,6 +259,7 @@ MoveReport MujocoDevice::DoMove(const Polyline& path, Vec3* reached) {
     *reached = position();
     return {false, "device fault: " + pending_fault_};
   }
+  if (dynamic_) return DynamicMove(path, reached);
   Vec3 current = path.front();
   for (size_t i = 1; i < path.size(); ++i) {
     const Vec3 a = path[i - 1], b = path[i];
@@ -278,13 +298,50 @@ MoveReport MujocoDevice::DoMove(const Polyline& path, Vec3* reached) {
   return {};
 }
 
+MoveReport MujocoDevice::DynamicMove(const Polyline& path, Vec3* reached) {
+  for (size_t i = 1; i < path.size(); ++i) {
+    const std::string why = world_.Unreachable(path[i]);
+    if (!why.empty()) {
+      *reached = path.front();
+      return {false, "device fault: " + why + " (vertex " + std::to_string(i) + " of the move)"};
+    }
+  }
+  const ExecutionReport run = dynamic_->Move(path);
+  stats_.poses += run.poses;
+  stats_.piece_only_contacts += run.piece_only_contacts;
+  stats_.motion_length += run.length;
+  stats_.min_clearance = std::min(stats_.min_clearance, run.min_clearance);
+  if (run.contact.contacts > 0) ++stats_.contacts;
+  if (!run.ok) {
+    *reached = run.origin;
+    return {false, "device fault: " + run.fault};
+  }
+  *reached = path.back();  // settled within DynamicOptions::settle_position of it
+  return {};
+}
+
 RayHit MujocoDevice::DoCast(const Vec3& origin, const Vec3& dir) {
   const Clock::time_point start = Clock::now();
-  world_.SetDirection(dir);
-  world_.UpdateKinematics();
+  double pose_tolerance = kPoseTolerance * (1.0 + origin.norm());
+  if (dynamic_) {
+    // Settled within the settle tolerances; a failure is reported by the next move (a cast has no fault).
+    const ExecutionReport run = dynamic_->Orient(dir);
+    stats_.poses += run.poses;
+    stats_.min_clearance = std::min(stats_.min_clearance, run.min_clearance);
+    if (run.contact.contacts > 0) ++stats_.contacts;
+    if (!run.ok) {
+      if (pending_fault_.empty()) pending_fault_ = run.fault;
+      stats_.cast_time_s += SecondsSince(start);
+      return RayHit{};
+    }
+    pose_tolerance = std::sqrt(3.0) * dynamic_->options().settle_position + kPoseTolerance * (1.0 + origin.norm());
+  } else {
+    world_.SetDirection(dir);
+    world_.UpdateKinematics();
+  }
   const Vec3 actual_origin = world_.LaserOrigin();
   const Vec3 actual_dir = world_.LaserDirection();
-  if ((actual_origin - origin).norm() > kPoseTolerance * (1.0 + origin.norm())) {
+  if ((actual_origin - origin).norm() > pose_tolerance) {
     Fail("turning the head moved the laser origin from " + Format(origin) + " to " + Format(actual_origin));
   }
   if (1.0 - actual_dir.dot(dir) > kDirectionTolerance) {
@@ -392,9 +449,8 @@ std::unique_ptr<ProbeDevice> MakeMujocoDevice(const Scenario& scenario) {
     throw std::invalid_argument(where + ": world.type: MakeMujocoDevice needs a mujoco world");
   }
   const MujocoWorldSpec& mj = scenario.world.mujoco;
-  if (mj.mode != "kinematic") {
-    throw std::invalid_argument(where + ": world.mujoco.mode: '" + mj.mode +
-                                "' is not available (allowed: kinematic; dynamic mode is issue 6)");
+  if (mj.mode != "kinematic" && mj.mode != "dynamic") {
+    throw std::invalid_argument(where + ": world.mujoco.mode: '" + mj.mode + "' (allowed: kinematic, dynamic)");
   }
   if (!(scenario.device.head_radius > 0.0)) {
     throw std::invalid_argument(where + ": device.head_radius: must be > 0 [m] in a MuJoCo world (the head is a "
@@ -407,6 +463,7 @@ std::unique_ptr<ProbeDevice> MakeMujocoDevice(const Scenario& scenario) {
   spec.gantry.omega = probe.omega;
   spec.gantry.standoff = probe.standoff;
   spec.gantry.head_radius = scenario.device.head_radius;
+  spec.actuators = mj.mode == "dynamic";
 
   std::shared_ptr<const ImplicitShape> world_shape;
   if (scenario.world.has_shape) world_shape = ImplicitShape::Compile(scenario.world.shape);
@@ -484,6 +541,11 @@ std::unique_ptr<ProbeDevice> MakeMujocoDevice(const Scenario& scenario) {
   options.max_range = scenario.device.max_range > 0.0 ? scenario.device.max_range
                                                       : 2.0 * probe.omega.Inflated(probe.standoff).CircumRadius();
   options.step = mj.step;
+  options.dynamic = mj.mode == "dynamic";
+  if (!mj.velocity_limits.empty()) {
+    options.dynamic_options.limits.velocity = Eigen::Map<const Eigen::VectorXd>(mj.velocity_limits.data(), 5);
+    options.dynamic_options.limits.acceleration = Eigen::Map<const Eigen::VectorXd>(mj.acceleration_limits.data(), 5);
+  }
   if (options.step > 0.5 * scenario.device.head_radius) {
     throw std::invalid_argument(where + ": world.mujoco.step: " + std::to_string(options.step) +
                                 " exceeds half the head radius (" + std::to_string(0.5 * scenario.device.head_radius) +

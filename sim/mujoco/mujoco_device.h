@@ -24,6 +24,7 @@
 
 #include "core/probe_device.h"
 #include "sim/implicit_shape.h"
+#include "sim/mujoco/dynamic_executor.h"
 #include "sim/mujoco/mujoco_world.h"
 #include "sim/scenario.h"
 
@@ -32,6 +33,10 @@ namespace shapeprobe::sim {
 struct MujocoDeviceOptions {
   double max_range = 1.0;  ///< [m], > 0
   double step = 0.0;       ///< kinematic pose step [m]; 0: half the head radius; at most half the head radius
+  /// Dynamic mode (issue 6, sim/mujoco/dynamic_executor.h): moves and casts tracked in MuJoCo's dynamics;
+  /// the world needs SceneSpec::actuators. Metrics add robot time (mujoco.robot_time_s) and tracking.
+  bool dynamic = false;
+  DynamicOptions dynamic_options;
   /// @throws std::invalid_argument naming the field and its allowed range.
   void Validate(double head_radius) const;
 };
@@ -74,6 +79,8 @@ class MujocoDevice : public ProbeDevice {
   MujocoWorld& world() { return world_; }
   const MujocoDeviceOptions& options() const { return options_; }
   double step() const { return step_; }
+  /// The dynamic-mode executor; null in kinematic mode.
+  const DynamicExecutor* dynamic() const { return dynamic_.get(); }
 
   /// Ground truth for an implicit shape: disagreement = |f| / |grad f| at the hit, f evaluated at p - offset.
   static std::shared_ptr<const Truth> ImplicitTruth(std::shared_ptr<const ImplicitShape> shape,
@@ -96,13 +103,15 @@ class MujocoDevice : public ProbeDevice {
  private:
   /// Poses the head at `p`, collides; returns the contact summary and records clearance.
   ContactSummary PoseAndCollide(const Vec3& p);
+  MoveReport DynamicMove(const Polyline& path, Vec3* reached);
   void Verify(const Vec3& origin, const Vec3& dir, const LaserReading& reading);
 
   MujocoWorld world_;
   std::vector<std::shared_ptr<const Truth>> truths_;
   MujocoDeviceOptions options_;
   double step_ = 0.0;
-  std::string pending_fault_;  // set by Reset at a pose in contact; reported by the next Move
+  std::string pending_fault_;  // set by Reset at a pose in contact (or a failed dynamic cast); reported by the next Move
+  std::unique_ptr<DynamicExecutor> dynamic_;
   MujocoDeviceStats stats_;
 };
 

@@ -222,8 +222,13 @@ std::string SceneMjcf(const SceneSpec& spec, const GantryLayout& g, const std::v
     << "        </body>\n"
     << "      </body>\n"
     << "    </body>\n"
-    << "  </worldbody>\n"
-    << "  <sensor><rangefinder name=\"laser_range\" site=\"laser\"/></sensor>\n"
+    << "  </worldbody>\n";
+  if (spec.actuators) {
+    x << "  <actuator>\n";
+    for (const char* joint : kJointNames) x << "    <motor name=\"" << joint << "\" joint=\"" << joint << "\"/>\n";
+    x << "  </actuator>\n";
+  }
+  x << "  <sensor><rangefinder name=\"laser_range\" site=\"laser\"/></sensor>\n"
     << "</mujoco>\n";
   return x.str();
 }

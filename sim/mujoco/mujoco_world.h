@@ -68,6 +68,8 @@ struct SceneSpec {
   /// Flatness of the collision pieces of mesh objects [m]; 0: max(head radius, 0.02 Omega's circumradius).
   /// It only sets how many pieces MuJoCo tests (contact is decided on the exact triangles).
   double decomposition_tolerance = 0.0;
+  /// Dynamic mode (issue 6): a motor (gear 1, unlimited) on each gantry joint. Off: the MJCF is unchanged.
+  bool actuators = false;
 };
 
 /// Role of a geom in the scene.
