@@ -5,8 +5,6 @@
 
 #if SHAPEPROBE_HAS_MUJOCO
 #include "sim/mujoco/mujoco_device.h"
-// MuJoCo headers stay inside sim/mujoco; this one C function of MuJoCo's API is all the app needs.
-extern "C" int mj_version(void);
 #endif
 
 namespace shapeprobe::apps {
@@ -34,8 +32,7 @@ std::unique_ptr<ProbeDevice> MakeDevice(const sim::Scenario& scenario) {
 std::string MujocoVersionFor(const sim::Scenario& scenario) {
 #if SHAPEPROBE_HAS_MUJOCO
   if (scenario.world.type == sim::WorldSpec::Type::kMujoco) {
-    const int v = mj_version();  // 100 * major + 10 * minor + patch
-    return std::to_string(v / 100) + "." + std::to_string(v / 10 % 10) + "." + std::to_string(v % 10);
+    return sim::MujocoVersion();
   }
 #endif
   return "";

@@ -124,4 +124,7 @@ class MujocoDevice : public ProbeDevice {
 ///         MujocoError / MeshIoError naming the file that failed to load.
 std::unique_ptr<ProbeDevice> MakeMujocoDevice(const Scenario& scenario);
 
+/// The version of the MuJoCo library loaded at run time, "major.minor.patch" (e.g. "2.2.2").
+std::string MujocoVersion();
+
 }  // namespace shapeprobe::sim

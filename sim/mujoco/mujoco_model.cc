@@ -78,4 +78,10 @@ MujocoModel MujocoModel::Load(const std::string& xml, const std::string& scene_n
   return out;
 }
 
+// Declared in mujoco_device.h (the header the app includes); defined here, next to the rest of the C API.
+std::string MujocoVersion() {
+  const int v = mj_version();  // 100 * major + 10 * minor + patch
+  return std::to_string(v / 100) + "." + std::to_string(v / 10 % 10) + "." + std::to_string(v % 10);
+}
+
 }  // namespace shapeprobe::sim
