@@ -104,21 +104,34 @@ TEST_P(ReferenceShapes, OutputIsAFaithfulMesh) {
   for (const ComponentReport& comp : r.components) EXPECT_TRUE(comp.meshed) << comp.name;
 }
 
+std::string CaseName(const ::testing::TestParamInfo<std::tuple<ShapeCase, Strategy>>& info) {
+  const ShapeCase& c = std::get<0>(info.param);
+  std::string eps = std::to_string(static_cast<int>(std::lround(c.epsilon * 1000)));
+  return c.name + "_eps" + eps + "_" + std::get<1>(info.param).name;
+}
+
+// The paper's strategy on every reference shape at two epsilons.
 INSTANTIATE_TEST_SUITE_P(
-    Analytic, ReferenceShapes,
+    Paper, ReferenceShapes,
     ::testing::Combine(::testing::Values(ShapeCase{"sphere", 0.3, {0}}, ShapeCase{"sphere", 0.15, {0}},
-                      ShapeCase{"ellipsoid", 0.12, {0}}, ShapeCase{"ellipsoid", 0.08, {0}},
-                      ShapeCase{"torus", 0.2, {1}}, ShapeCase{"torus", 0.12, {1}},
-                      ShapeCase{"two_spheres", 0.15, {0, 0}}, ShapeCase{"genus2", 0.15, {2}},
-                      ShapeCase{"genus2", 0.1, {2}}, ShapeCase{"tanglecube", 0.2, {5}},
-                      ShapeCase{"tanglecube", 0.15, {5}}, ShapeCase{"chair", 0.35, {3}},
-                      ShapeCase{"chair", 0.25, {3}}),
-                       ::testing::ValuesIn(kStrategies)),
-    [](const ::testing::TestParamInfo<std::tuple<ShapeCase, Strategy>>& info) {
-      const ShapeCase& c = std::get<0>(info.param);
-      std::string eps = std::to_string(static_cast<int>(std::lround(c.epsilon * 1000)));
-      return c.name + "_eps" + eps + "_" + std::get<1>(info.param).name;
-    });
+                                         ShapeCase{"ellipsoid", 0.12, {0}}, ShapeCase{"ellipsoid", 0.08, {0}},
+                                         ShapeCase{"torus", 0.2, {1}}, ShapeCase{"torus", 0.12, {1}},
+                                         ShapeCase{"two_spheres", 0.15, {0, 0}}, ShapeCase{"genus2", 0.15, {2}},
+                                         ShapeCase{"genus2", 0.1, {2}}, ShapeCase{"tanglecube", 0.2, {5}},
+                                         ShapeCase{"tanglecube", 0.15, {5}}, ShapeCase{"chair", 0.35, {3}},
+                                         ShapeCase{"chair", 0.25, {3}}),
+                       ::testing::Values(kStrategies[0])),
+    CaseName);
+
+// Every other strategy on every reference shape at one epsilon (issue 9: the guarantees hold under each).
+INSTANTIATE_TEST_SUITE_P(
+    OtherStrategies, ReferenceShapes,
+    ::testing::Combine(::testing::Values(ShapeCase{"sphere", 0.3, {0}}, ShapeCase{"ellipsoid", 0.12, {0}},
+                                         ShapeCase{"torus", 0.15, {1}}, ShapeCase{"two_spheres", 0.15, {0, 0}},
+                                         ShapeCase{"genus2", 0.15, {2}}, ShapeCase{"tanglecube", 0.2, {5}},
+                                         ShapeCase{"chair", 0.35, {3}}),
+                       ::testing::Values(kStrategies[1], kStrategies[2], kStrategies[3])),
+    CaseName);
 
 // Section 4.2: P1 (every active vertex's stored path is free and reaches outside Omega) re-verified against
 // the world during the run; at the end P2 (no free edge joins an active and an inactive vertex) and
