@@ -11,6 +11,10 @@
 //   shapeprobe_bench [--scenarios DIR] [--shapes torus,sphere] [--eps 0.2,0.1] [--strategy paper,nearest]
 //                    [--csv out.csv] [--json out.json] [--markdown out.md]
 // Progress goes to stderr; the markdown table to stdout (or --markdown).
+//
+//   shapeprobe_bench --mujoco-compare scenarios/mujoco_ellipsoid.yaml,scenarios/mujoco_torus.yaml [--set ...]
+// Issue 5: each MuJoCo scenario run twice, in MuJoCo and in the analytic world of its world.shape (same probe
+// options, same head radius), with wall time per probe and per metre of motion in each world.
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -40,6 +44,9 @@
 #include "sim/implicit_shape.h"
 #include "sim/scenario.h"
 #include "sim/tessellate.h"
+#if SHAPEPROBE_HAS_MUJOCO
+#include "sim/mujoco/mujoco_device.h"
+#endif
 
 namespace shapeprobe::bench {
 namespace {
@@ -507,6 +514,129 @@ std::string FindScenario(const std::string& dir, const std::string& shape) {
                            ".yaml and .yml; --scenarios DIR sets the folder)");
 }
 
+// ---------------------------------------------------------------------------------------------------------
+// --mujoco-compare
+
+/// Forwards to a device and times its moves and casts (the analytic device keeps no such split).
+class TimedDevice : public ProbeDevice {
+ public:
+  explicit TimedDevice(ProbeDevice& inner) : inner_(inner) {}
+  double move_s = 0.0, cast_s = 0.0, motion_m = 0.0;
+  int64_t casts = 0;
+
+ protected:
+  void DoReset(const Vec3& start) override { inner_.Reset(start); }
+  MoveReport DoMove(const Polyline& path, Vec3* reached) override {
+    const auto start = std::chrono::steady_clock::now();
+    MoveReport r = inner_.Move(path);
+    move_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    *reached = inner_.position();
+    // A move that stopped ends the run; its partial length is left out.
+    if (r.ok) {
+      for (size_t i = 1; i < path.size(); ++i) motion_m += (path[i] - path[i - 1]).norm();
+    }
+    return r;
+  }
+  RayHit DoCast(const Vec3& /*origin: the inner device's position*/, const Vec3& dir) override {
+    const auto start = std::chrono::steady_clock::now();
+    RayHit h = inner_.Cast(dir);
+    cast_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    ++casts;
+    return h;
+  }
+  double DoMaxRange() const override { return inner_.max_range(); }
+  double DoHeadRadius() const override { return inner_.head_radius(); }
+
+ private:
+  ProbeDevice& inner_;
+};
+
+struct CompareRow {
+  std::string scenario, world, status;
+  int64_t samples = 0, probes = 0;
+  double motion_m = 0.0, wall_s = 0.0, build_s = 0.0, us_per_probe = 0.0, ms_per_m = 0.0;
+  int64_t contacts = -1;
+  double min_clearance = -1.0;
+};
+
+std::string StatusName(RunStatus s) {
+  switch (s) {
+    case RunStatus::kConverged: return "converged";
+    case RunStatus::kBudgetExhausted: return "budget_exhausted";
+    case RunStatus::kDeviceFault: return "device_fault";
+    case RunStatus::kInvalidInput: return "invalid_input";
+  }
+  return "?";
+}
+
+int MujocoCompare(const std::vector<std::string>& paths, const std::vector<std::string>& overrides) {
+#if SHAPEPROBE_HAS_MUJOCO
+  std::vector<CompareRow> rows;
+  for (const std::string& path : paths) {
+    const sim::Scenario s = sim::LoadScenario(path, overrides);
+    if (s.world.type != sim::WorldSpec::Type::kMujoco || !s.world.has_shape) {
+      throw std::invalid_argument(s.path + ": --mujoco-compare needs a mujoco world with world.shape (the analytic twin)");
+    }
+    s.probe.Validate();
+    for (const bool mujoco : {false, true}) {
+      CompareRow row;
+      row.scenario = s.name;
+      row.world = mujoco ? "mujoco" : "analytic";
+      const auto start = std::chrono::steady_clock::now();
+      std::unique_ptr<ProbeDevice> device;
+      if (mujoco) {
+        device = sim::MakeMujocoDevice(s);
+      } else {
+        sim::AnalyticDeviceOptions o;
+        o.max_range = s.device.max_range > 0.0 ? s.device.max_range
+                                               : 2.0 * s.probe.omega.Inflated(s.probe.standoff).CircumRadius();
+        o.head_radius = s.device.head_radius;
+        o.feature_size = s.probe.epsilon_s;
+        o.object_bound = s.probe.omega;
+        device = std::make_unique<sim::AnalyticDevice>(sim::ImplicitShape::Compile(s.world.shape), o);
+      }
+      row.build_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      TimedDevice timed(*device);
+      ProbeOptions probe = s.probe;
+      probe.record_trajectory = false;
+      const ProbeResult r = Probe(timed, probe);
+      row.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      row.status = StatusName(r.status);
+      row.samples = static_cast<int64_t>(r.samples.size());
+      row.probes = r.costs.probes;
+      row.motion_m = timed.motion_m;
+      row.us_per_probe = timed.casts > 0 ? 1e6 * timed.cast_s / timed.casts : 0.0;
+      row.ms_per_m = timed.motion_m > 0.0 ? 1e3 * timed.move_s / timed.motion_m : 0.0;
+      if (auto* mj = dynamic_cast<sim::MujocoDevice*>(device.get())) {
+        row.contacts = mj->stats().contacts;
+        row.min_clearance = mj->stats().min_clearance;
+      }
+      std::fprintf(stderr, "%s %s: %s N=%lld %.2f s\n", row.scenario.c_str(), row.world.c_str(), row.status.c_str(),
+                   static_cast<long long>(row.samples), row.wall_s);
+      rows.push_back(row);
+    }
+  }
+  std::printf("| scenario | world | status | N | probes | motion [m] | wall [s] | build [s] | per probe [us] | "
+              "per metre [ms] | contacts | min clearance [m] |\n");
+  std::printf("| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
+  for (const CompareRow& r : rows) {
+    std::printf("| %s | %s | %s | %lld | %lld | %.1f | %.2f | %.2f | %.1f | %.2f | %s | %s |\n", r.scenario.c_str(),
+                r.world.c_str(), r.status.c_str(), static_cast<long long>(r.samples),
+                static_cast<long long>(r.probes), r.motion_m, r.wall_s, r.build_s, r.us_per_probe, r.ms_per_m,
+                r.contacts < 0 ? "-" : std::to_string(r.contacts).c_str(),
+                r.min_clearance < 0 ? "-" : std::to_string(r.min_clearance).c_str());
+  }
+  std::printf("\nper probe: wall time of one ray (MuJoCo: orientation, rangefinder, object ray, ground-truth check); "
+              "per metre: wall time of device motion per metre of the laser origin's path (MuJoCo: a pose with "
+              "collision every half head radius).\n");
+  return 0;
+#else
+  (void)paths;
+  (void)overrides;
+  throw std::invalid_argument("--mujoco-compare: this shapeprobe_bench was built without MuJoCo");
+#endif
+}
+
 int Main(int argc, char** argv) {
   BenchOptions bench;
   std::string shapes, epsilons, strategies;
@@ -527,6 +657,10 @@ int Main(int argc, char** argv) {
   app.add_option("--csv", bench.csv_path, "write the table as CSV");
   app.add_option("--json", bench.json_path, "write every record as JSON");
   app.add_option("--markdown", bench.markdown_path, "write the markdown table here instead of stdout");
+  std::string mujoco_compare;
+  app.add_option("--mujoco-compare", mujoco_compare,
+                 "comma-separated MuJoCo scenario files: each in MuJoCo and in its analytic twin, time per probe "
+                 "and per metre");
   CLI11_PARSE(app, argc, argv);
   if (peer_only) bench.probe = false;
 
@@ -538,6 +672,7 @@ int Main(int argc, char** argv) {
     }
     return out;
   };
+  if (!mujoco_compare.empty()) return MujocoCompare(split(mujoco_compare), bench.overrides);
   if (!shapes.empty()) bench.shapes = split(shapes);
   if (!epsilons.empty()) {
     bench.epsilons.clear();
