@@ -555,8 +555,8 @@ struct CompareRow {
   std::string scenario, world, status;
   int64_t samples = 0, probes = 0;
   double motion_m = 0.0, wall_s = 0.0, build_s = 0.0, us_per_probe = 0.0, ms_per_m = 0.0;
-  int64_t contacts = -1;
-  double min_clearance = -1.0;
+  int64_t contacts = -1;       ///< MuJoCo only; -1 in the analytic world
+  double min_clearance = 0.0;  ///< [m], MuJoCo only (negative: penetration)
 };
 
 std::string StatusName(RunStatus s) {
@@ -624,7 +624,7 @@ int MujocoCompare(const std::vector<std::string>& paths, const std::vector<std::
                 r.world.c_str(), r.status.c_str(), static_cast<long long>(r.samples),
                 static_cast<long long>(r.probes), r.motion_m, r.wall_s, r.build_s, r.us_per_probe, r.ms_per_m,
                 r.contacts < 0 ? "-" : std::to_string(r.contacts).c_str(),
-                r.min_clearance < 0 ? "-" : std::to_string(r.min_clearance).c_str());
+                r.contacts < 0 ? "-" : std::to_string(r.min_clearance).c_str());
   }
   std::printf("\nper probe: wall time of one ray (MuJoCo: orientation, rangefinder, object ray, ground-truth check); "
               "per metre: wall time of device motion per metre of the laser origin's path (MuJoCo: a pose with "
