@@ -302,17 +302,22 @@ MoveReport AnalyticDevice::DoMove(const Polyline& path, Vec3* reached) {
       }
     } else {
       // Clearance statistic, cheap on the hot path: outside object_bound the distance to the bound (a lower
-      // bound of the distance to S), else the distance to the foot point of the lowest point (an upper bound,
-      // exact when the projection lands on the closest part of S), or the full estimate when it fails.
+      // bound of the distance to S).
       const Vec3 q = a + t_lowest * u;
       const double outside = options_.object_bound ? options_.object_bound->SignedDistance(q) : 0.0;
       double clearance = outside;
       if (!(outside > 0.0)) {
+        // First-order estimate |f| / |grad f|; near S (below half the feature size, where the statistic
+        // matters) refined to the distance to the lowest point's foot point; where the gradient vanishes (the
+        // centre of a torus) the full estimate.
+        const double f = shape_->Value(q);
+        const double g = shape_->Gradient(q).norm();
         Vec3 foot;
-        if (shape_->FootPoint(q, q, &foot)) {
-          clearance = (q - foot).norm();
-        } else {  // a degenerate gradient (the centre of a torus): the full estimate, rarely needed
+        if (!(g > 1e-12 * (1.0 + std::abs(f)))) {
           clearance = std::abs(DistanceWithin(q, options_.feature_size));
+        } else {
+          clearance = std::abs(f) / g;
+          if (clearance < 0.5 * options_.feature_size && shape_->FootPoint(q, q, &foot)) clearance = (q - foot).norm();
         }
       }
       stats_.min_clearance = std::min(stats_.min_clearance, clearance);

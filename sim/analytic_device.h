@@ -38,7 +38,8 @@ struct AnalyticDeviceStats {
   int64_t segments = 0;       ///< polyline segments executed (the one that stopped included)
   double length = 0.0;        ///< executed path length [m] (up to the stop point of a failed move)
   /// Smallest distance estimate from the laser origin to S seen along executed paths [m] (for a point probe:
-  /// the distance to the foot point of each segment's point of smallest f; for a head: the distance
+  /// at each segment's point of smallest f, |f| / |grad f|, refined to the foot-point distance below half the
+  /// feature size; for a head: the distance
   /// estimate at every checked sample; outside object_bound the distance to the bound stands in, a lower
   /// bound).
   double min_clearance = std::numeric_limits<double>::infinity();
