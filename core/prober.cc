@@ -1099,16 +1099,16 @@ struct Prober::Impl {
     }
     int next = 1;
     auto flood = [&](Cell seed, int id) {
-      std::vector<Cell> todo{seed};
+      std::vector<Cell> frontier{seed};
       label[seed] = id;
-      while (!todo.empty()) {
-        const Cell c = todo.back();
-        todo.pop_back();
+      while (!frontier.empty()) {
+        const Cell c = frontier.back();
+        frontier.pop_back();
         for (int i = 0; i < 4; ++i) {
           const Cell nb = c->neighbor(i);
           if (label[nb] >= 0 || FacetInDelV(Dt::Facet(c, i), nullptr, nullptr)) continue;
           label[nb] = id;
-          todo.push_back(nb);
+          frontier.push_back(nb);
         }
       }
     };
@@ -1253,18 +1253,18 @@ struct Prober::Impl {
     dt.incident_cells(p, std::back_inserter(around));
     std::unordered_map<Cell, bool> in_cell;
     for (Cell c : around) in_cell[c] = true;
-    std::vector<int> todo;
+    std::vector<int> frontier;
     std::unordered_map<int, bool> seen;
     for (Cell c : around) {
       const int id = c->info().node;
       if (nodes[id].prev >= 0 && !nodes[id].outside) {
-        todo.push_back(id);
+        frontier.push_back(id);
         seen[id] = true;
       }
     }
     const Vec3 pp = ToVec(p->point());
-    for (size_t k = 0; k < todo.size(); ++k) {
-      const int id = todo[k];
+    for (size_t k = 0; k < frontier.size(); ++k) {
+      const int id = frontier[k];
       const Node& n = nodes[id];
       if ((n.pos - o).norm() < (n.pos - pp).norm()) return id;
       for (int i = 0; i < 4; ++i) {
@@ -1276,7 +1276,7 @@ struct Prober::Impl {
         if (!g.finite_facet || !g.meets_omega || Answer(n.side[i], g) != 0) continue;
         if (nodes[w].prev < 0) continue;  // P2: a free edge from an active vertex leads to an active one
         seen[w] = true;
-        todo.push_back(w);
+        frontier.push_back(w);
       }
     }
     return -1;
