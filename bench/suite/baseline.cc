@@ -63,12 +63,6 @@ std::string FormatValue(double value, CostKind kind) {
   return buffer;
 }
 
-std::string GenusText(const std::vector<int>& genus) {
-  std::string out = "[";
-  for (size_t i = 0; i < genus.size(); ++i) out += (i ? "," : "") + std::to_string(genus[i]);
-  return out + "]";
-}
-
 std::string G(double value) {
   char buffer[32];
   std::snprintf(buffer, sizeof(buffer), "%.6g", value);
@@ -141,6 +135,13 @@ class Reader {
 };
 
 }  // namespace
+
+std::string GenusText(const std::vector<int>& genus) {
+  std::string out = "[";
+  for (size_t i = 0; i < genus.size(); ++i) out += (i ? "," : "") + std::to_string(genus[i]);
+  return out + "]";
+}
+
 
 std::vector<BaselineCost> CheckedCosts(const EntryResult& e) {
   const Costs& c = e.costs;

@@ -122,4 +122,7 @@ struct CheckReport {
 CheckReport CheckAgainstBaseline(const SuiteResult& result, const Baseline& baseline,
                                  const std::string& baseline_path = "baseline");
 
+/// "[g1,g2,...]": the genus list of an output mesh as the table and the check print it.
+std::string GenusText(const std::vector<int>& genus);
+
 }  // namespace shapeprobe::bench

@@ -1,5 +1,7 @@
 #include "bench/suite/report.h"
 
+#include "bench/suite/baseline.h"  // GenusText
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -28,12 +30,6 @@ std::string Full(double value) {
   char buffer[48];
   std::snprintf(buffer, sizeof(buffer), "%.17g", value);
   return buffer;
-}
-
-std::string GenusText(const std::vector<int>& genus) {
-  std::string out = "[";
-  for (size_t i = 0; i < genus.size(); ++i) out += (i ? "," : "") + std::to_string(genus[i]);
-  return out + "]";
 }
 
 std::string Stem(const std::string& path) { return fs::path(path).stem().string(); }
