@@ -16,7 +16,15 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-constexpr double kDefaultTrackingFraction = 0.125;  // tracking tolerance / head radius
+constexpr double kDefaultTrackingFraction = 0.25;  // tracking tolerance / head radius (issue 6: at most 1/4)
+// Automatic bandwidth (DynamicOptions::bandwidth_hz = 0): from kMinAutoBandwidthHz up by kAutoBandwidthFactor
+// until the predicted error is within kAutoBandwidthMargin of the tolerances, at most wn dt = kMaxBandwidthStep.
+constexpr double kMinAutoBandwidthHz = 8.0;
+constexpr double kAutoBandwidthFactor = 1.25;
+constexpr double kAutoBandwidthMargin = 0.5;
+constexpr double kMaxBandwidthStep = 0.4;
+// [m], [rad] roundoff allowed on top of the settle tolerances when a reading is attributed to the commanded ray.
+constexpr double kReadRoundoff = 1e-12;
 constexpr int kPrismatic = 3;                        // x, y, z come first
 
 [[noreturn]] void Fail(const std::string& what) {
@@ -61,11 +69,14 @@ void DynamicOptions::Validate() const {
       throw std::invalid_argument(msg.str());
     }
   };
-  positive("bandwidth_hz", bandwidth_hz, "[Hz]");
+  if (!(bandwidth_hz >= 0.0) || !std::isfinite(bandwidth_hz)) {
+    throw std::invalid_argument("DynamicOptions.bandwidth_hz = " + std::to_string(bandwidth_hz) +
+                                " (allowed: 0 (the lowest that meets the tracking tolerance) or > 0 [Hz])");
+  }
   positive("damping_ratio", damping_ratio, "");
   if (!(tracking_tolerance >= 0.0) || !std::isfinite(tracking_tolerance)) {
     throw std::invalid_argument("DynamicOptions.tracking_tolerance = " + std::to_string(tracking_tolerance) +
-                                " (allowed: 0 (an eighth of the head radius) or > 0 [m])");
+                                " (allowed: 0 (a quarter of the head radius) or > 0 [m])");
   }
   positive("angle_tracking_tolerance", angle_tracking_tolerance, "[rad]");
   positive("settle_position", settle_position, "[m]");
@@ -96,32 +107,75 @@ DynamicExecutor::DynamicExecutor(MujocoWorld* world, const DynamicOptions& optio
   const double head_radius = world_->layout().head_radius;
   tracking_tolerance_ = options_.tracking_tolerance > 0.0 ? options_.tracking_tolerance
                                                           : kDefaultTrackingFraction * head_radius;
-  gains_ = controllers::GainsFromBandwidth(5, 2.0 * std::numbers::pi * options_.bandwidth_hz, options_.damping_ratio);
   settle_.position = (Eigen::VectorXd(5) << Eigen::Vector3d::Constant(options_.settle_position),
                       Eigen::Vector2d::Constant(options_.settle_angle))
                          .finished();
   settle_.velocity = Eigen::VectorXd::Constant(5, options_.settle_velocity);
   settle_.Validate();
 
-  // Limits the controller cannot follow: each joint's nominal loop over moves across its whole range.
+  // Limits the controller cannot follow: each joint's nominal loop over moves across its whole range; the
+  // laser origin's error is the norm of the x, y, z errors (each bounded by its prediction).
   const double dt = m->opt.timestep;
-  for (int j = 0; j < 5 && infeasible_.empty(); ++j) {
-    const int joint = mj_name2id(m, mjOBJ_JOINT, kGantryJointNames[j]);
-    const double range = m->jnt_range[2 * joint + 1] - m->jnt_range[2 * joint];
-    const double tolerance = j < kPrismatic ? tracking_tolerance_ : options_.angle_tracking_tolerance;
-    const double predicted = controllers::PredictTrackingError(options_.limits.velocity[j],
-                                                               options_.limits.acceleration[j], gains_.kp[j],
-                                                               gains_.kd[j], dt, range);
-    if (!(predicted <= tolerance)) {
-      std::ostringstream msg;
-      msg << "joint " << kGantryJointNames[j] << ": its limits (velocity " << options_.limits.velocity[j] << " "
-          << Unit(j) << "/s, acceleration " << options_.limits.acceleration[j] << " " << Unit(j)
-          << "/s^2) cannot be followed by the " << options_.bandwidth_hz << " Hz computed-torque loop at the "
-          << dt * 1e3 << " ms step: predicted tracking error " << predicted << " " << Unit(j)
-          << " exceeds the tracking tolerance " << tolerance << " " << Unit(j)
-          << " (lower the acceleration limit)";
-      infeasible_ = msg.str();
+  struct Prediction {
+    double origin = 0.0;          // [m] norm of the x, y, z predictions
+    std::array<double, 5> joint{};  // [m | rad]
+  };
+  auto predict = [&](double hz) {
+    Prediction p;
+    const controllers::TrackingGains g = controllers::GainsFromBandwidth(1, 2.0 * std::numbers::pi * hz,
+                                                                         options_.damping_ratio);
+    for (int j = 0; j < 5; ++j) {
+      const int joint = mj_name2id(m, mjOBJ_JOINT, kGantryJointNames[j]);
+      const double range = m->jnt_range[2 * joint + 1] - m->jnt_range[2 * joint];
+      p.joint[j] = controllers::PredictTrackingError(options_.limits.velocity[j], options_.limits.acceleration[j],
+                                                     g.kp[0], g.kd[0], dt, range);
+      if (j < kPrismatic) p.origin += p.joint[j] * p.joint[j];
     }
+    p.origin = std::sqrt(p.origin);
+    return p;
+  };
+  auto meets = [&](const Prediction& p, double fraction) {
+    if (!(p.origin <= fraction * tracking_tolerance_)) return false;
+    for (int j = kPrismatic; j < 5; ++j)
+      if (!(p.joint[j] <= fraction * options_.angle_tracking_tolerance)) return false;
+    return true;
+  };
+  bandwidth_hz_ = options_.bandwidth_hz;
+  Prediction predicted;
+  if (bandwidth_hz_ > 0.0) {
+    predicted = predict(bandwidth_hz_);
+  } else {
+    const double max_hz = kMaxBandwidthStep / (2.0 * std::numbers::pi * dt);
+    for (double hz = kMinAutoBandwidthHz;; hz *= kAutoBandwidthFactor) {
+      bandwidth_hz_ = std::min(hz, max_hz);
+      predicted = predict(bandwidth_hz_);
+      if (meets(predicted, kAutoBandwidthMargin) || bandwidth_hz_ >= max_hz) break;
+    }
+  }
+  gains_ = controllers::GainsFromBandwidth(5, 2.0 * std::numbers::pi * bandwidth_hz_, options_.damping_ratio);
+  if (!meets(predicted, 1.0)) {
+    int worst = 0;  // the joint farthest over its share of the tolerance
+    double worst_ratio = -1.0;
+    for (int j = 0; j < 5; ++j) {
+      const double ratio = predicted.joint[j] / (j < kPrismatic ? tracking_tolerance_ : options_.angle_tracking_tolerance);
+      if (ratio > worst_ratio) {
+        worst_ratio = ratio;
+        worst = j;
+      }
+    }
+    std::ostringstream msg;
+    msg << "joint " << kGantryJointNames[worst] << ": its limits (velocity " << options_.limits.velocity[worst] << " "
+        << Unit(worst) << "/s, acceleration " << options_.limits.acceleration[worst] << " " << Unit(worst)
+        << "/s^2) cannot be followed by the " << bandwidth_hz_ << " Hz computed-torque loop at the " << dt * 1e3
+        << " ms step: predicted tracking error " << predicted.joint[worst] << " " << Unit(worst);
+    if (worst < kPrismatic) {
+      msg << " (laser origin " << predicted.origin << " m over x, y, z) exceeds the tracking tolerance "
+          << tracking_tolerance_ << " m";
+    } else {
+      msg << " exceeds the tracking tolerance " << options_.angle_tracking_tolerance << " rad";
+    }
+    msg << " (lower the acceleration limit)";
+    infeasible_ = msg.str();
   }
   reference_ = Eigen::VectorXd::Zero(5);
   Reset();
@@ -156,6 +210,37 @@ ExecutionReport DynamicExecutor::Orient(const Vec3& dir) {
   target[4] = std::atan2(-dir.z(), horizontal);
   const Vec3 origin = world_->layout().center + Vec3(reference_.head<3>());
   return Execute(controllers::Reorientation(reference_, target, options_.limits), Polyline{origin});
+}
+
+LaserReading DynamicExecutor::ReadAtCommandedPose() {
+  mjData* d = world_->model().data();
+  const Vec3 settled_origin = world_->LaserOrigin();
+  const Vec3 settled_dir = world_->LaserDirection();
+  std::array<mjtNum, 5> settled{};
+  for (int j = 0; j < 5; ++j) {
+    settled[j] = d->qpos[qpos_adr_[j]];
+    d->qpos[qpos_adr_[j]] = reference_[j];
+  }
+  world_->UpdateKinematics();
+  const Vec3 origin = world_->LaserOrigin();
+  const Vec3 dir = world_->LaserDirection();
+  const double origin_error = (settled_origin - origin).norm();
+  const double angle_error = std::atan2(settled_dir.cross(dir).norm(), settled_dir.dot(dir));
+  const double origin_bound = std::sqrt(3.0) * options_.settle_position + kReadRoundoff * (1.0 + origin.norm());
+  const double angle_bound = std::sqrt(2.0) * options_.settle_angle + kReadRoundoff;
+  if (!(origin_error <= origin_bound) || !(angle_error <= angle_bound)) {
+    std::ostringstream msg;
+    msg << "reading at the commanded pose, but the settled laser origin is " << origin_error << " m (allowed "
+        << origin_bound << ") and the beam " << angle_error << " rad (allowed " << angle_bound
+        << ") from it: the head was not settled";
+    Fail(msg.str());
+  }
+  stats_.read_origin_error_max = std::max(stats_.read_origin_error_max, origin_error);
+  stats_.read_angle_error_max = std::max(stats_.read_angle_error_max, angle_error);
+  const LaserReading reading = world_->Read();
+  for (int j = 0; j < 5; ++j) d->qpos[qpos_adr_[j]] = settled[j];
+  world_->UpdateKinematics();  // the kinematics of the physical state again
+  return reading;
 }
 
 ExecutionReport DynamicExecutor::Execute(const controllers::JointTrajectory& traj, const Polyline& cartesian) {

@@ -11,6 +11,14 @@
 // After the reference stops, the robot holds it until the settle criterion holds; only then does a move end
 // or the rangefinder get read.
 //
+// Tolerances follow the head: the laser origin may stray from the planned point by at most the tracking
+// tolerance, by default a quarter of the head radius (issue 6's bound on the deviation from the planned free
+// path, which the tracking error bounds from above; contact is checked exactly at every step on its own). The
+// default bandwidth is the lowest that meets it: the nominal loop of each joint is simulated at its limits
+// (PredictTrackingError), the x, y, z predictions are combined as a Euclidean norm (a diagonal move lags on
+// all three at once), and the bandwidth rises from 8 Hz until that norm is within half the tolerance, up to
+// wn dt = 0.4 (semi-implicit Euler loses the critically damped loop's stability at wn dt = 2 (sqrt 2 - 1)).
+//
 // Faults (a returned report, never an exception, never a silent reset): head-object contact; tracking error
 // above the tolerance (names the joint); no settling within the settle time (names the joint); NaN or a
 // MuJoCo warning (MuJoCo would reset the state); limits the controller cannot follow within the tracking
@@ -39,9 +47,11 @@ struct DynamicOptions {
   /// Per-joint limits, order x, y, z, pan, tilt [m/s, rad/s], [m/s^2, rad/s^2].
   controllers::JointLimits limits{(Eigen::VectorXd(5) << 0.5, 0.5, 0.5, 3.0, 3.0).finished(),
                                   (Eigen::VectorXd(5) << 2.0, 2.0, 2.0, 10.0, 10.0).finished()};
-  double bandwidth_hz = 8.0;    ///< closed-loop natural frequency wn / 2 pi of every joint [Hz], > 0
+  /// Closed-loop natural frequency wn / 2 pi of every joint [Hz]; 0: the lowest that meets the tracking
+  /// tolerance (see the header comment), else > 0.
+  double bandwidth_hz = 0.0;
   double damping_ratio = 1.0;   ///< zeta, > 0
-  /// Largest allowed |planned - actual| laser origin during a move [m]; 0: an eighth of the head radius.
+  /// Largest allowed |planned - actual| laser origin during a move [m]; 0: a quarter of the head radius.
   double tracking_tolerance = 0.0;
   double angle_tracking_tolerance = 0.01;  ///< largest allowed pan / tilt tracking error [rad], > 0
   double settle_position = 1e-6;  ///< settled: each of x, y, z within this of the target [m], > 0
@@ -64,6 +74,10 @@ struct DynamicStats {
   double angle_tracking_error_max = 0.0; ///< largest pan / tilt tracking error [rad]
   double path_deviation_max = 0.0;       ///< largest distance of the laser origin from the planned polyline [m]
   double settle_time_s = 0.0;            ///< robot time spent settling [s]
+  /// Largest distance of the settled laser origin / angle of the settled beam from the commanded ones at a
+  /// reading (ReadAtCommandedPose) [m], [rad].
+  double read_origin_error_max = 0.0;
+  double read_angle_error_max = 0.0;
   double wall_time_s = 0.0;              ///< wall time of the stepping [s]
 };
 
@@ -93,10 +107,29 @@ class DynamicExecutor {
   ExecutionReport Move(const Polyline& path);
   /// Turns the head so the laser points along unit `dir` (pan kept when dir is vertical), origin kept.
   ExecutionReport Orient(const Vec3& dir);
+  /// The laser reading of the ray the robot was commanded to (the commanded joint values), taken once the
+  /// head has settled on it: what the device reports as the answer to a cast.
+  ///
+  /// Why not the ray of the settled pose: the settle criterion leaves the laser origin up to sqrt(3)
+  /// settle_position and the beam up to sqrt(2) settle_angle from the commanded ray (1.7e-6 m, 1.4e-6 rad by
+  /// default), far below the rangefinder's own accuracy on meshes (~3e-6 m) and the head radius, but not
+  /// zero: read there, a sample lies up to ~1e-5 m off the commanded ray, and on degenerate inputs (a sphere:
+  /// every sample cospherical) such last-digit differences flip the core's exact predicates, so dynamic mode
+  /// would mesh differently from kinematic mode for no physical reason. A rangefinder on a real robot is
+  /// read against its encoders' pose in the same way: the reading is attributed to the commanded ray only
+  /// because, and only when, the settled pose is within the stated tolerance of it. That is checked here
+  /// (always on: Orient / Move returned settled), and the residual is recorded (read_origin_error_max,
+  /// read_angle_error_max). With it, a dynamic run asks and answers bitwise the questions of the kinematic run.
+  /// @pre the last Orient / Move returned ok (the head is settled on the reference).
+  LaserReading ReadAtCommandedPose();
 
   const DynamicStats& stats() const { return stats_; }
   const DynamicOptions& options() const { return options_; }
   double tracking_tolerance() const { return tracking_tolerance_; }
+  /// The bandwidth in use [Hz] (options().bandwidth_hz, or the one chosen when that is 0).
+  double bandwidth_hz() const { return bandwidth_hz_; }
+  /// Where the robot was last told to be: x, y, z [m] (laser origin - layout().center), pan, tilt [rad].
+  const Eigen::VectorXd& reference() const { return reference_; }
 
  private:
   // Tracks `traj`, whose first 3 joints follow `cartesian` (the planned polyline of the laser origin).
@@ -105,6 +138,7 @@ class DynamicExecutor {
   MujocoWorld* world_;
   DynamicOptions options_;
   double tracking_tolerance_ = 0.0;
+  double bandwidth_hz_ = 0.0;
   controllers::TrackingGains gains_;
   controllers::SettleCriterion settle_;
   std::array<int, 5> qpos_adr_{};

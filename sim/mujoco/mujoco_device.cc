@@ -208,6 +208,10 @@ std::vector<std::pair<std::string, double>> MujocoDevice::Metrics() const {
                            {"mujoco.dynamic.angle_tracking_error_max", ds.angle_tracking_error_max},
                            {"mujoco.dynamic.path_deviation_max", ds.path_deviation_max},
                            {"mujoco.dynamic.settle_time_s", ds.settle_time_s},
+                           {"mujoco.dynamic.bandwidth_hz", dynamic_->bandwidth_hz()},
+                           {"mujoco.dynamic.tracking_tolerance", dynamic_->tracking_tolerance()},
+                           {"mujoco.dynamic.read_origin_error_max", ds.read_origin_error_max},
+                           {"mujoco.dynamic.read_angle_error_max", ds.read_angle_error_max},
                            {"mujoco.time.dynamic_s", ds.wall_time_s}});
   }
   return out;
@@ -347,7 +351,9 @@ RayHit MujocoDevice::DoCast(const Vec3& origin, const Vec3& dir) {
   if (1.0 - actual_dir.dot(dir) > kDirectionTolerance) {
     Fail("laser axis " + Format(actual_dir) + " differs from the commanded direction " + Format(dir));
   }
-  const LaserReading reading = world_.Read();
+  // Dynamic mode: the reading of the commanded ray, attributed to it because the head settled within the
+  // stated tolerance of it (DynamicExecutor::ReadAtCommandedPose says why; it checks and records the residual).
+  const LaserReading reading = dynamic_ ? dynamic_->ReadAtCommandedPose() : world_.Read();
   std::vector<std::string> warnings = TakeMujocoWarnings();
   if (!warnings.empty()) throw MujocoError("MuJoCo warning during a cast: " + warnings.front());
   ++stats_.casts;

@@ -6,16 +6,15 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <string>
 
 #include "core/mesh.h"
 #include "core/prober.h"
-#include "sim/implicit_shape.h"
 #include "sim/mujoco/dynamic_executor.h"
 #include "sim/mujoco/mujoco_device.h"
 #include "sim/scenario.h"
-#include "support/surface_sampling.h"
 #include "tests/mujoco/mujoco_fixture.h"
 
 namespace shapeprobe::sim {
@@ -25,8 +24,6 @@ using testing::MujocoTest;
 
 constexpr double kHeadRadius = 0.01;                 // [m]
 constexpr double kDeviationBound = 0.25 * kHeadRadius;  // [m] issue 6: executed vs planned path
-// [m] a dynamic sample vs the kinematic one: the settle tolerances (1e-6 m, 1e-6 rad over < 4 m of beam).
-constexpr double kSameSampleTolerance = 1e-5;
 
 Scenario Load(const std::string& name, std::vector<std::string> overrides = {}) {
   return LoadScenario(std::string(SHAPEPROBE_SOURCE_DIR) + "/scenarios/" + name + ".yaml", overrides);
@@ -110,40 +107,104 @@ Both RunBothModes(const Scenario& kinematic_scenario, const Scenario& dynamic_sc
   return b;
 }
 
-// A non-degenerate primitive: the settled poses differ from the kinematic ones by at most the settle
-// tolerances, which changes no decision of the core: same samples (to that), same mesh, same probes.
+// A non-degenerate primitive: readings attributed to the commanded rays once the head settled within the
+// settle tolerances of them: the same samples, mesh, probes and displacement as kinematic mode, bitwise.
 TEST_F(MujocoTest, DynamicEllipsoidGivesTheKinematicRun) {
   const Scenario s = Load("ellipsoid", {"epsilon=0.3"});
   const std::vector<double> size = {1.0, 0.6, 0.4};  // scenarios/ellipsoid.yaml's semi-axes [m]
   const Both b = RunBothModes(AsMujoco(s, "kinematic", "ellipsoid", size), AsMujoco(s, "dynamic", "ellipsoid", size));
   ASSERT_EQ(b.dynamic.result.samples.size(), b.kinematic.result.samples.size());
-  EXPECT_LE(b.worst_sample, kSameSampleTolerance);
+  EXPECT_EQ(b.worst_sample, 0.0);
   EXPECT_EQ(b.dynamic.result.mesh.triangles, b.kinematic.result.mesh.triangles);
   EXPECT_EQ(b.dynamic.result.costs.probes, b.kinematic.result.costs.probes);
-  EXPECT_NEAR(b.dynamic.result.costs.displacement_total, b.kinematic.result.costs.displacement_total,
-              kSameSampleTolerance);
+  EXPECT_EQ(b.dynamic.result.costs.displacement_total, b.kinematic.result.costs.displacement_total);
 }
 
-// The sphere is degenerate (all samples cospherical): rays that differ in the last bits flip the core's
-// choices (tests/mujoco/end_to_end_test.cc, SpherePrimitiveGivesAnEquivalentMesh), and a settled pose is
-// 1e-7 m from the commanded one. The runs must agree while they ask the same questions and end in faithful
-// meshes of the same topology.
-TEST_F(MujocoTest, DynamicSphereGivesAnEquivalentRun) {
-  constexpr double kSampleCountSpread = 0.1;  // relative difference of N allowed between the two runs
-  constexpr int kSameInitialization = 4;      // the initial samples are the same questions in both modes
+// The sphere is degenerate (all samples cospherical): rays that differ in the last bits flip the core's exact
+// predicates (tests/mujoco/end_to_end_test.cc, SpherePrimitiveGivesAnEquivalentMesh). A reading taken on the
+// settled pose (up to 1.7e-6 m and 1.4e-6 rad off the commanded ray) gave 94 samples against kinematic mode's
+// 98; attributed to the commanded ray (DynamicExecutor::ReadAtCommandedPose) it gives the same run, bitwise.
+TEST_F(MujocoTest, DynamicSphereGivesTheKinematicRun) {
   const Scenario s = Load("sphere", {"epsilon=0.3"});
   const Both b = RunBothModes(AsMujoco(s, "kinematic", "sphere", {1.0}), AsMujoco(s, "dynamic", "sphere", {1.0}));
-  for (int i = 0; i < kSameInitialization; ++i) {
-    EXPECT_LE((b.dynamic.result.samples.at(i) - b.kinematic.result.samples.at(i)).norm(), kSameSampleTolerance);
-  }
-  const MeshTopology k = AnalyzeTopology(b.kinematic.result.mesh), d = AnalyzeTopology(b.dynamic.result.mesh);
-  EXPECT_TRUE(d.closed_manifold()) << d.Describe();
-  EXPECT_EQ(d.genus, k.genus);
-  EXPECT_NEAR(static_cast<double>(b.dynamic.result.samples.size()),
-              static_cast<double>(b.kinematic.result.samples.size()),
-              kSampleCountSpread * b.kinematic.result.samples.size());
-  const auto unit_sphere = ImplicitShape::Compile(s.world.shape);
-  EXPECT_LE(test::HausdorffMeshToSurface(b.dynamic.result.mesh, *unit_sphere), s.probe.epsilon);
+  ASSERT_EQ(b.dynamic.result.samples.size(), b.kinematic.result.samples.size());
+  EXPECT_EQ(b.worst_sample, 0.0);
+  EXPECT_EQ(b.dynamic.result.mesh.triangles, b.kinematic.result.mesh.triangles);
+  EXPECT_EQ(b.dynamic.result.costs.probes, b.kinematic.result.costs.probes);
+  EXPECT_EQ(b.dynamic.result.costs.displacement_total, b.kinematic.result.costs.displacement_total);
+  // The physical beam was really elsewhere, within the settle tolerances (DynamicOptions defaults).
+  const DynamicOptions defaults;
+  EXPECT_GT(b.dynamic.dynamic.read_origin_error_max, 0.0);
+  EXPECT_LE(b.dynamic.dynamic.read_origin_error_max, std::sqrt(3.0) * defaults.settle_position);
+  EXPECT_LE(b.dynamic.dynamic.read_angle_error_max, std::sqrt(2.0) * defaults.settle_angle);
+}
+
+// A 1 mm head (scenarios/mujoco_torus.yaml, the bench scenarios): the default tracking tolerance is a quarter of
+// the head radius and the default bandwidth is raised until the predicted error meets it; a long diagonal move at
+// the velocity and acceleration limits (x, y, z lag at once) then stays within it.
+constexpr double kSmallHead = 0.001;  // [m]
+
+SceneSpec SmallHeadScene() {
+  SceneSpec spec;
+  spec.name = "small_head";
+  spec.gantry.omega.radius = 0.5;
+  spec.gantry.standoff = 0.1;
+  spec.gantry.head_radius = kSmallHead;
+  spec.actuators = true;
+  SceneObject o;
+  o.name = "ball";
+  o.kind = SceneObject::Kind::kSphere;
+  o.size = {0.05};
+  o.pos = Vec3(0.3, -0.3, 0.0);  // [m] 0.42 m from the diagonal the tours below run on
+  spec.objects.push_back(o);
+  return spec;
+}
+
+// Moves along the cube diagonal, clear of the ball: every segment moves x, y and z by the same amount, once
+// by the length at which the velocity and acceleration limits bind together (the largest lag of the
+// minimum-jerk profile, controllers::PredictTrackingError) and once far enough for the velocity limit to bind.
+Polyline DiagonalTour(const MujocoWorld& world, const DynamicOptions& o) {
+  const double v = o.limits.velocity[0], a = o.limits.acceleration[0];  // x, y, z share them
+  const double both = controllers::kMinimumJerkPeakAcceleration * v * v /
+                      (controllers::kMinimumJerkPeakVelocity * controllers::kMinimumJerkPeakVelocity * a);
+  const double c = 0.3;  // [m] per axis from the centre: inside the workspace (Omega radius 0.5 + 0.1)
+  const Vec3 start = world.layout().center + Vec3::Constant(c);
+  return {start, start - Vec3::Constant(both), start - Vec3::Constant(2.0 * c), start};
+}
+
+TEST_F(MujocoTest, SmallHeadDefaultsMeetTheirOwnTrackingTolerance) {
+  MujocoWorld world(SmallHeadScene());
+  DynamicExecutor exec(&world, DynamicOptions{});
+  EXPECT_EQ(exec.infeasible(), "");
+  EXPECT_EQ(exec.tracking_tolerance(), 0.25 * kSmallHead);
+  EXPECT_GT(exec.bandwidth_hz(), 8.0);  // the 8 Hz loop does not meet 0.25 mm with margin at these limits
+  const Polyline tour = DiagonalTour(world, exec.options());
+  world.SetOrigin(tour.front());
+  world.UpdateKinematics();
+  exec.Reset();
+  const ExecutionReport run = exec.Move(tour);
+  ASSERT_TRUE(run.ok) << run.fault;
+  EXPECT_LE(exec.stats().tracking_error_max, exec.tracking_tolerance());
+  EXPECT_LE(exec.stats().path_deviation_max, 0.25 * kSmallHead);
+  EXPECT_GT(exec.stats().tracking_error_max, 0.0);
+}
+
+// The x, y, z errors add up on a diagonal move: a tolerance that each joint's prediction meets alone but their
+// norm does not is refused before motion, and rightly so: the same loop, executed anyway, faults mid-move.
+TEST_F(MujocoTest, SmallHeadTrackingCheckCombinesTheGantryAxes) {
+  MujocoWorld world(SmallHeadScene());
+  DynamicOptions o;
+  o.bandwidth_hz = 8.0;
+  o.tracking_tolerance = 0.125 * kSmallHead;  // the old default (an eighth)
+  DynamicExecutor exec(&world, o);
+  EXPECT_NE(exec.infeasible().find("over x, y, z"), std::string::npos) << exec.infeasible();
+  const Polyline tour = DiagonalTour(world, exec.options());
+  world.SetOrigin(tour.front());
+  world.UpdateKinematics();
+  exec.Reset();
+  const ExecutionReport run = exec.Move(tour);
+  EXPECT_FALSE(run.ok);
+  EXPECT_NE(run.fault.find("above the tracking tolerance"), std::string::npos) << run.fault;
 }
 
 TEST_F(MujocoTest, ImpossibleLimitsAreADeviceFaultNamingTheJointBeforeAnyMotion) {
