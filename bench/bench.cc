@@ -15,6 +15,11 @@
 //   shapeprobe_bench --mujoco-compare scenarios/mujoco_ellipsoid.yaml,scenarios/mujoco_torus.yaml [--set ...]
 // Issue 5: each MuJoCo scenario run twice, in MuJoCo and in the analytic world of its world.shape (same probe
 // options, same head radius), with wall time per probe and per metre of motion in each world.
+//
+//   shapeprobe_bench --dynamic scenarios/mujoco_ellipsoid.yaml,bench/scenarios/mujoco_sphere.yaml [--set ...]
+// Issue 6: each MuJoCo scenario run in kinematic and in dynamic mode (world.mujoco.mode), with the dynamic
+// run's robot time (motion, re-orientation, settling), wall time, real-time factor, tracking error, worst
+// deviation from the planned path, contacts, and whether it gave the kinematic run's samples and mesh.
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -637,6 +642,89 @@ int MujocoCompare(const std::vector<std::string>& paths, const std::vector<std::
 #endif
 }
 
+// ---------------------------------------------------------------------------------------------------------
+// --dynamic
+
+struct DynamicRow {
+  std::string scenario, status;
+  int64_t samples = 0, kinematic_samples = 0;
+  bool same_run = false;        ///< same samples (bitwise, in order) and the same mesh as kinematic mode
+  double kinematic_wall_s = 0.0, wall_s = 0.0;
+  std::map<std::string, double> metrics;  ///< the dynamic device's mujoco.* metrics
+  double metric(const std::string& key) const {
+    const auto it = metrics.find(key);
+    return it == metrics.end() ? NAN : it->second;
+  }
+};
+
+int DynamicBench(const std::vector<std::string>& paths, const std::vector<std::string>& overrides) {
+#if SHAPEPROBE_HAS_MUJOCO
+  std::vector<DynamicRow> rows;
+  int failures = 0;
+  for (const std::string& path : paths) {
+    sim::Scenario s = sim::LoadScenario(path, overrides);
+    if (s.world.type != sim::WorldSpec::Type::kMujoco) {
+      throw std::invalid_argument(s.path + ": --dynamic needs a mujoco world");
+    }
+    s.probe.Validate();
+    s.probe.record_trajectory = false;
+    DynamicRow row;
+    row.scenario = s.name;
+    ProbeResult kinematic;
+    for (const std::string mode : {"kinematic", "dynamic"}) {
+      s.world.mujoco.mode = mode;
+      const auto start = std::chrono::steady_clock::now();
+      std::unique_ptr<ProbeDevice> device = sim::MakeMujocoDevice(s);
+      ProbeResult r = Probe(*device, s.probe);
+      const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      std::fprintf(stderr, "%s %s: %s N=%zu %.2f s%s%s\n", s.name.c_str(), mode.c_str(), StatusName(r.status).c_str(),
+                   r.samples.size(), wall, r.message.empty() ? "" : " -- ", r.message.c_str());
+      if (mode == "kinematic") {
+        row.kinematic_wall_s = wall;
+        row.kinematic_samples = static_cast<int64_t>(r.samples.size());
+        kinematic = std::move(r);
+        continue;
+      }
+      row.wall_s = wall;
+      row.status = StatusName(r.status);
+      row.samples = static_cast<int64_t>(r.samples.size());
+      row.same_run = r.samples == kinematic.samples && r.mesh.triangles == kinematic.mesh.triangles;
+      for (const auto& [key, value] : dynamic_cast<sim::MujocoDevice&>(*device).Metrics()) row.metrics[key] = value;
+      failures += r.status != RunStatus::kConverged && r.status != RunStatus::kBudgetExhausted;
+    }
+    rows.push_back(row);
+  }
+  std::printf("| scenario | status | N | same run as kinematic | robot time [s] | motion / reorient / settle [s] | "
+              "wall [s] (kinematic) | real-time factor | tracking max / RMS [m] | tolerance [m] | bandwidth [Hz] | "
+              "path deviation max [m] | contacts | min clearance [m] |\n");
+  std::printf("| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
+  for (const DynamicRow& r : rows) {
+    const double robot = r.metric("mujoco.robot_time_s");
+    const double reorient = r.metric("mujoco.dynamic.reorientation_time_s");
+    const double settle = r.metric("mujoco.dynamic.settle_time_s");
+    std::printf("| %s | %s | %lld | %s | %.1f | %.1f / %.1f / %.1f | %.2f (%.2f) | %.0f | %.3g / %.3g | %.3g | %.1f | "
+                "%.3g | %.0f | %.3g |\n",
+                r.scenario.c_str(), r.status.c_str(), static_cast<long long>(r.samples),
+                r.same_run ? "yes" : ("no (kinematic N = " + std::to_string(r.kinematic_samples) + ")").c_str(), robot,
+                robot - reorient, reorient, settle, r.wall_s, r.kinematic_wall_s, r.wall_s > 0.0 ? robot / r.wall_s : 0.0,
+                r.metric("mujoco.dynamic.tracking_error_max"), r.metric("mujoco.dynamic.tracking_error_rms"),
+                r.metric("mujoco.dynamic.tracking_tolerance"), r.metric("mujoco.dynamic.bandwidth_hz"),
+                r.metric("mujoco.dynamic.path_deviation_max"), r.metric("mujoco.contacts"),
+                r.metric("mujoco.min_clearance"));
+  }
+  std::printf("\nrobot time: simulated time of all moves and head re-orientations, settling included (motion = moves "
+              "with their settling, reorient = re-orientations with theirs, settle = all settling); wall: the whole "
+              "dynamic run (build, core, physics); real-time factor = robot time / wall time; tracking: laser "
+              "origin vs its planned point at each 2 ms step; path deviation: its distance from the planned "
+              "polyline; same run: identical samples (bitwise) and mesh as the kinematic run.\n");
+  return failures == 0 ? 0 : 1;
+#else
+  (void)paths;
+  (void)overrides;
+  throw std::invalid_argument("--dynamic: this shapeprobe_bench was built without MuJoCo");
+#endif
+}
+
 int Main(int argc, char** argv) {
   BenchOptions bench;
   std::string shapes, epsilons, strategies;
@@ -661,6 +749,10 @@ int Main(int argc, char** argv) {
   app.add_option("--mujoco-compare", mujoco_compare,
                  "comma-separated MuJoCo scenario files: each in MuJoCo and in its analytic twin, time per probe "
                  "and per metre");
+  std::string dynamic;
+  app.add_option("--dynamic", dynamic,
+                 "comma-separated MuJoCo scenario files: each in kinematic and dynamic mode, robot time, wall time, "
+                 "real-time factor, tracking error, path deviation, contacts");
   CLI11_PARSE(app, argc, argv);
   if (peer_only) bench.probe = false;
 
@@ -673,6 +765,7 @@ int Main(int argc, char** argv) {
     return out;
   };
   if (!mujoco_compare.empty()) return MujocoCompare(split(mujoco_compare), bench.overrides);
+  if (!dynamic.empty()) return DynamicBench(split(dynamic), bench.overrides);
   if (!shapes.empty()) bench.shapes = split(shapes);
   if (!epsilons.empty()) {
     bench.epsilons.clear();

@@ -209,7 +209,10 @@ ExecutionReport DynamicExecutor::Orient(const Vec3& dir) {
   if (horizontal > 0.0) target[3] = std::atan2(dir.y(), dir.x());
   target[4] = std::atan2(-dir.z(), horizontal);
   const Vec3 origin = world_->layout().center + Vec3(reference_.head<3>());
-  return Execute(controllers::Reorientation(reference_, target, options_.limits), Polyline{origin});
+  const double before = stats_.robot_time_s;
+  ExecutionReport out = Execute(controllers::Reorientation(reference_, target, options_.limits), Polyline{origin});
+  stats_.reorientation_time_s += stats_.robot_time_s - before;
+  return out;
 }
 
 LaserReading DynamicExecutor::ReadAtCommandedPose() {

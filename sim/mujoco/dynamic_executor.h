@@ -74,6 +74,7 @@ struct DynamicStats {
   double angle_tracking_error_max = 0.0; ///< largest pan / tilt tracking error [rad]
   double path_deviation_max = 0.0;       ///< largest distance of the laser origin from the planned polyline [m]
   double settle_time_s = 0.0;            ///< robot time spent settling [s]
+  double reorientation_time_s = 0.0;     ///< robot time of the head re-orientations, settling included [s]
   /// Largest distance of the settled laser origin / angle of the settled beam from the commanded ones at a
   /// reading (ReadAtCommandedPose) [m], [rad].
   double read_origin_error_max = 0.0;
