@@ -19,6 +19,7 @@ using Clock = std::chrono::steady_clock;
 constexpr double kDefaultTrackingFraction = 0.25;  // tracking tolerance / head radius (issue 6: at most 1/4)
 // Automatic bandwidth (DynamicOptions::bandwidth_hz = 0): from kMinAutoBandwidthHz up by kAutoBandwidthFactor
 // until the predicted error is within kAutoBandwidthMargin of the tolerances, at most wn dt = kMaxBandwidthStep.
+constexpr double kDefaultBlendFraction = 0.25;  // blend deviation / tracking tolerance
 constexpr double kMinAutoBandwidthHz = 8.0;
 constexpr double kAutoBandwidthFactor = 1.25;
 constexpr double kAutoBandwidthMargin = 0.5;
@@ -79,6 +80,10 @@ void DynamicOptions::Validate() const {
                                 " (allowed: 0 (a quarter of the head radius) or > 0 [m])");
   }
   positive("angle_tracking_tolerance", angle_tracking_tolerance, "[rad]");
+  if (!(blend_deviation >= 0.0) || !std::isfinite(blend_deviation)) {
+    throw std::invalid_argument("DynamicOptions.blend_deviation = " + std::to_string(blend_deviation) +
+                                " (allowed: 0 (a quarter of the tracking tolerance) or > 0 [m])");
+  }
   positive("settle_position", settle_position, "[m]");
   positive("settle_angle", settle_angle, "[rad]");
   positive("settle_velocity", settle_velocity, "[m/s | rad/s]");
@@ -107,6 +112,9 @@ DynamicExecutor::DynamicExecutor(MujocoWorld* world, const DynamicOptions& optio
   const double head_radius = world_->layout().head_radius;
   tracking_tolerance_ = options_.tracking_tolerance > 0.0 ? options_.tracking_tolerance
                                                           : kDefaultTrackingFraction * head_radius;
+  blend_deviation_ = !options_.blend                   ? 0.0
+                     : options_.blend_deviation > 0.0 ? options_.blend_deviation
+                                                      : kDefaultBlendFraction * tracking_tolerance_;
   settle_.position = (Eigen::VectorXd(5) << Eigen::Vector3d::Constant(options_.settle_position),
                       Eigen::Vector2d::Constant(options_.settle_angle))
                          .finished();
@@ -198,7 +206,10 @@ ExecutionReport DynamicExecutor::Move(const Polyline& path) {
     if (i > 0) q.head<3>() = path[i] - center;  // the first vertex is where the robot was told to be
     joints.push_back(q);
   }
-  return Execute(controllers::TimeParameterize(joints, options_.limits), path);
+  // Blending is checked on the reference sampled four times per control step.
+  return Execute(controllers::TimeParameterizeBlended(joints, options_.limits, blend_deviation_,
+                                                      0.25 * world_->model().model()->opt.timestep),
+                 path);
 }
 
 ExecutionReport DynamicExecutor::Orient(const Vec3& dir) {
@@ -359,6 +370,13 @@ ExecutionReport DynamicExecutor::Execute(const controllers::JointTrajectory& tra
       msg << "dynamic mode: joint " << kGantryJointNames[worst] << " lags its reference by "
           << std::abs(ref.q[worst] - q[worst]) << " m (laser origin " << error << " m from the planned "
           << Format(planned) << "), above the tracking tolerance " << tracking_tolerance_ << " m, at robot time " << t
+          << " s of the trajectory";
+      return stop(msg.str());
+    }
+    if (deviation > tracking_tolerance_) {
+      std::ostringstream msg;
+      msg << "dynamic mode: the laser origin " << Format(origin) << " is " << deviation
+          << " m from the planned path, above the tolerance " << tracking_tolerance_ << " m, at robot time " << t
           << " s of the trajectory";
       return stop(msg.str());
     }

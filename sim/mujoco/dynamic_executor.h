@@ -19,8 +19,13 @@
 // all three at once), and the bandwidth rises from 8 Hz until that norm is within half the tolerance, up to
 // wn dt = 0.4 (semi-implicit Euler loses the critically damped loop's stability at wn dt = 2 (sqrt 2 - 1)).
 //
+// Robot time is mostly stops: a move's polyline (the core's shell arcs come in steps of a tenth of Omega's
+// circumradius) is blended at its corners, the reference within a quarter of the tracking tolerance of the
+// polyline, so the executed path stays within the tolerance when the tracking error is within its predicted
+// half: the deviation from the planned path is checked at every step against the tracking tolerance.
+//
 // Faults (a returned report, never an exception, never a silent reset): head-object contact; tracking error
-// above the tolerance (names the joint); no settling within the settle time (names the joint); NaN or a
+// or deviation from the planned path above the tolerance (names the joint); no settling within the settle time (names the joint); NaN or a
 // MuJoCo warning (MuJoCo would reset the state); limits the controller cannot follow within the tracking
 // tolerance, found before anything moves by simulating each joint's nominal closed loop
 // (PredictTrackingError) at construction: infeasible() names the joint and why.
@@ -54,6 +59,11 @@ struct DynamicOptions {
   /// Largest allowed |planned - actual| laser origin during a move [m]; 0: a quarter of the head radius.
   double tracking_tolerance = 0.0;
   double angle_tracking_tolerance = 0.01;  ///< largest allowed pan / tilt tracking error [rad], > 0
+  /// Moves pass near the vertices of their polyline without stopping (controllers::TimeParameterizeBlended):
+  /// the reference stays within blend_deviation of the planned polyline, and the executed laser origin within
+  /// the tracking tolerance of it (a fault otherwise). Off: rest at every vertex, the path followed exactly.
+  bool blend = true;
+  double blend_deviation = 0.0;  ///< [m]; 0: a quarter of the tracking tolerance; >= 0
   double settle_position = 1e-6;  ///< settled: each of x, y, z within this of the target [m], > 0
   double settle_angle = 1e-6;     ///< settled: pan and tilt within this of the target [rad], > 0
   double settle_velocity = 1e-5;  ///< settled: every joint slower than this [m/s | rad/s], > 0
@@ -127,6 +137,8 @@ class DynamicExecutor {
   const DynamicStats& stats() const { return stats_; }
   const DynamicOptions& options() const { return options_; }
   double tracking_tolerance() const { return tracking_tolerance_; }
+  /// Largest distance of a move's reference from its polyline [m] (0 without blending).
+  double blend_deviation() const { return blend_deviation_; }
   /// The bandwidth in use [Hz] (options().bandwidth_hz, or the one chosen when that is 0).
   double bandwidth_hz() const { return bandwidth_hz_; }
   /// Where the robot was last told to be: x, y, z [m] (laser origin - layout().center), pan, tilt [rad].
@@ -140,6 +152,7 @@ class DynamicExecutor {
   DynamicOptions options_;
   double tracking_tolerance_ = 0.0;
   double bandwidth_hz_ = 0.0;
+  double blend_deviation_ = 0.0;
   controllers::TrackingGains gains_;
   controllers::SettleCriterion settle_;
   std::array<int, 5> qpos_adr_{};

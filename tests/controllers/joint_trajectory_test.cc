@@ -1,6 +1,7 @@
 // Minimum-jerk time parameterisation: limits honoured, endpoints and vertices exact, the path followed.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <stdexcept>
@@ -115,6 +116,50 @@ TEST(JointTrajectory, ReorientationMovesOnlyTheJointsThatDiffer) {
     EXPECT_EQ(s.qd.head<3>().norm(), 0.0);
   }
   EXPECT_EQ(traj.Sample(traj.duration()).q, to);
+}
+
+// An arc of the kind the core plans along the standoff shell (steps of 0.15 m on a 1.6 m circle), pan and tilt
+// fixed: blended, it keeps within the limits and within max_deviation of the polyline, and takes less time.
+TEST(JointTrajectory, BlendedCornersKeepLimitsAndDeviationAndSaveTime) {
+  constexpr double kRadius = 1.6, kStep = 0.15;  // [m]
+  constexpr double kMaxDeviation = 2.5e-4;         // [m] a quarter of a 1 mm head's tracking tolerance
+  constexpr double kCheckStep = 5e-4;              // [s] the executor's: a quarter of the 2 ms step
+  constexpr double kBlendSlack = 1e-3;             // relative: peaks between the blending's check samples
+  constexpr double kRequiredSaving = 0.2;          // the arc takes at least this fraction less time
+  std::vector<Eigen::VectorXd> arc;
+  for (int i = 0; i <= 12; ++i) {
+    const double a = i * kStep / kRadius;
+    arc.push_back((Eigen::VectorXd(5) << kRadius * std::cos(a), kRadius * std::sin(a), 0.3, 1.0, -0.5).finished());
+  }
+  const JointLimits limits{(Eigen::VectorXd(5) << 0.5, 0.5, 0.5, 3.0, 3.0).finished(),
+                           (Eigen::VectorXd(5) << 2.0, 2.0, 2.0, 10.0, 10.0).finished()};
+  const JointTrajectory rest = TimeParameterize(arc, limits);
+  const JointTrajectory blended = TimeParameterizeBlended(arc, limits, kMaxDeviation, kCheckStep);
+  blended.CheckInvariants();
+  EXPECT_LT(blended.duration(), (1.0 - kRequiredSaving) * rest.duration());
+  EXPECT_EQ(blended.Sample(0.0).q, arc.front());
+  EXPECT_EQ(blended.Sample(blended.duration()).q, arc.back());
+  EXPECT_EQ(blended.Sample(blended.duration()).qd.norm(), 0.0);
+  double deviation = 0.0;
+  for (double t = 0.0; t <= blended.duration(); t += kSampleStep) {
+    const JointState s = blended.Sample(t);
+    for (int j = 0; j < 5; ++j) {
+      ASSERT_LE(std::abs(s.qd[j]), limits.velocity[j] * (1.0 + kBlendSlack)) << "joint " << j << " t " << t;
+      ASSERT_LE(std::abs(s.qdd[j]), limits.acceleration[j] * (1.0 + kBlendSlack)) << "joint " << j << " t " << t;
+    }
+    EXPECT_EQ(s.q.tail<3>(), arc.front().tail<3>());
+    double nearest = INFINITY;
+    for (size_t i = 0; i + 1 < arc.size(); ++i) {
+      const Eigen::VectorXd d = arc[i + 1] - arc[i];
+      const double u = std::clamp((s.q - arc[i]).dot(d) / d.squaredNorm(), 0.0, 1.0);
+      nearest = std::min(nearest, (s.q - arc[i] - u * d).norm());
+    }
+    deviation = std::max(deviation, nearest);
+  }
+  EXPECT_LE(deviation, kMaxDeviation * (1.0 + kBlendSlack));
+  EXPECT_GT(deviation, 0.1 * kMaxDeviation);  // the corners are really cut
+  // No deviation allowed: the rest-to-rest trajectory.
+  EXPECT_EQ(TimeParameterizeBlended(arc, limits, 0.0, kCheckStep).times(), rest.times());
 }
 
 TEST(JointTrajectory, InvalidInputsNameTheField) {
