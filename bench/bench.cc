@@ -32,6 +32,7 @@
 #include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -650,6 +651,7 @@ struct DynamicRow {
   int64_t samples = 0, kinematic_samples = 0;
   bool same_run = false;        ///< same samples (bitwise, in order) and the same mesh as kinematic mode
   double kinematic_wall_s = 0.0, wall_s = 0.0;
+  double cpu_s = 0.0;  ///< processor time of the dynamic run [s] (wall time on a loaded machine is not)
   std::map<std::string, double> metrics;  ///< the dynamic device's mujoco.* metrics
   double metric(const std::string& key) const {
     const auto it = metrics.find(key);
@@ -674,9 +676,11 @@ int DynamicBench(const std::vector<std::string>& paths, const std::vector<std::s
     for (const std::string mode : {"kinematic", "dynamic"}) {
       s.world.mujoco.mode = mode;
       const auto start = std::chrono::steady_clock::now();
+      const std::clock_t cpu_start = std::clock();
       std::unique_ptr<ProbeDevice> device = sim::MakeMujocoDevice(s);
       ProbeResult r = Probe(*device, s.probe);
       const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      const double cpu = static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
       std::fprintf(stderr, "%s %s: %s N=%zu %.2f s%s%s\n", s.name.c_str(), mode.c_str(), StatusName(r.status).c_str(),
                    r.samples.size(), wall, r.message.empty() ? "" : " -- ", r.message.c_str());
       if (mode == "kinematic") {
@@ -686,6 +690,7 @@ int DynamicBench(const std::vector<std::string>& paths, const std::vector<std::s
         continue;
       }
       row.wall_s = wall;
+      row.cpu_s = cpu;
       row.status = StatusName(r.status);
       row.samples = static_cast<int64_t>(r.samples.size());
       row.same_run = r.samples == kinematic.samples && r.mesh.triangles == kinematic.mesh.triangles;
@@ -695,18 +700,19 @@ int DynamicBench(const std::vector<std::string>& paths, const std::vector<std::s
     rows.push_back(row);
   }
   std::printf("| scenario | status | N | same run as kinematic | robot time [s] | motion / reorient / settle [s] | "
-              "wall [s] (kinematic) | real-time factor | tracking max / RMS [m] | tolerance [m] | bandwidth [Hz] | "
-              "path deviation max [m] | contacts | min clearance [m] |\n");
-  std::printf("| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
+              "wall [s] (kinematic) | CPU [s] | real-time factor wall / CPU | tracking max / RMS [m] | tolerance [m] | "
+              "bandwidth [Hz] | path deviation max [m] | contacts | min clearance [m] |\n");
+  std::printf("| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
   for (const DynamicRow& r : rows) {
     const double robot = r.metric("mujoco.robot_time_s");
     const double reorient = r.metric("mujoco.dynamic.reorientation_time_s");
     const double settle = r.metric("mujoco.dynamic.settle_time_s");
-    std::printf("| %s | %s | %lld | %s | %.1f | %.1f / %.1f / %.1f | %.2f (%.2f) | %.0f | %.3g / %.3g | %.3g | %.1f | "
-                "%.3g | %.0f | %.3g |\n",
+    std::printf("| %s | %s | %lld | %s | %.1f | %.1f / %.1f / %.1f | %.2f (%.2f) | %.2f | %.0f / %.0f | %.3g / %.3g | "
+                "%.3g | %.1f | %.3g | %.0f | %.3g |\n",
                 r.scenario.c_str(), r.status.c_str(), static_cast<long long>(r.samples),
                 r.same_run ? "yes" : ("no (kinematic N = " + std::to_string(r.kinematic_samples) + ")").c_str(), robot,
-                robot - reorient, reorient, settle, r.wall_s, r.kinematic_wall_s, r.wall_s > 0.0 ? robot / r.wall_s : 0.0,
+                robot - reorient, reorient, settle, r.wall_s, r.kinematic_wall_s, r.cpu_s,
+                r.wall_s > 0.0 ? robot / r.wall_s : 0.0, r.cpu_s > 0.0 ? robot / r.cpu_s : 0.0,
                 r.metric("mujoco.dynamic.tracking_error_max"), r.metric("mujoco.dynamic.tracking_error_rms"),
                 r.metric("mujoco.dynamic.tracking_tolerance"), r.metric("mujoco.dynamic.bandwidth_hz"),
                 r.metric("mujoco.dynamic.path_deviation_max"), r.metric("mujoco.contacts"),
@@ -714,9 +720,10 @@ int DynamicBench(const std::vector<std::string>& paths, const std::vector<std::s
   }
   std::printf("\nrobot time: simulated time of all moves and head re-orientations, settling included (motion = moves "
               "with their settling, reorient = re-orientations with theirs, settle = all settling); wall: the whole "
-              "dynamic run (build, core, physics); real-time factor = robot time / wall time; tracking: laser "
-              "origin vs its planned point at each 2 ms step; path deviation: its distance from the planned "
-              "polyline; same run: identical samples (bitwise) and mesh as the kinematic run.\n");
+              "dynamic run (build, core, physics), CPU: its processor time; real-time factor = robot time / wall "
+              "(or CPU) time; tracking: laser origin vs its planned point at each 2 ms step; path deviation: its "
+              "distance from the planned polyline; same run: identical samples (bitwise) and mesh as the kinematic "
+              "run.\n");
   return failures == 0 ? 0 : 1;
 #else
   (void)paths;
