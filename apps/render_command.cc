@@ -126,6 +126,8 @@ int Render(const RenderArgs& args) {
         std::fprintf(stderr, "shapeprobe render: warning: no scene.xml in the run directory: %s\n", e.what());
       }
     }
+    if (!replay->core_note().empty())
+      std::fprintf(stderr, "shapeprobe render: note: %s\n", replay->core_note().c_str());
     std::printf("rendered with %s\n", gl.backend().c_str());
 #else
     std::fprintf(stderr, "shapeprobe render: this shapeprobe was built without MuJoCo: only %s was written\n",

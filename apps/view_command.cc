@@ -1,5 +1,7 @@
-// `shapeprobe view RUN_DIR`: replays a run directory in a window (sim/mujoco/replay_viewer.h, issue 7).
-// Without a display it fails with a message and exit code 2.
+// `shapeprobe view RUN_DIR [--frames N [--screenshot PNG]]`: replays a run directory in a window
+// (sim/mujoco/replay_viewer.h, issue 7). Without a display it fails with a message and exit code 2. With
+// --frames the window plays the run over N frames and closes by itself (exit 0): for xvfb-run on CI.
+#include <cstdint>
 #include <cstdio>
 #include <exception>
 #include <memory>
@@ -16,7 +18,18 @@
 namespace shapeprobe::apps {
 namespace {
 
-int View(const std::string& run_dir) {
+struct ViewArgs {
+  std::string run_dir;
+  int64_t frames = 0;
+  std::string screenshot;
+};
+
+int View(const ViewArgs& args) {
+  const std::string& run_dir = args.run_dir;
+  if (args.frames < 0 || (!args.screenshot.empty() && args.frames == 0)) {
+    std::fprintf(stderr, "shapeprobe view: --frames must be >= 1 with --screenshot, and >= 0\n");
+    return kExitInvalidInput;
+  }
   try {
     // Check the run directory first: its errors are the user's to fix whether or not there is a display.
     const sim::RunData run = sim::LoadRunDirectory(run_dir);
@@ -32,7 +45,15 @@ int View(const std::string& run_dir) {
     return kExitInvalidInput;
   }
   try {
-    sim::RunReplayViewer(run_dir);
+    sim::ViewerOptions options;
+    options.frames = args.frames;
+    options.screenshot = args.screenshot;
+    const sim::ViewerReport report = sim::RunReplayViewer(run_dir, options);
+    if (args.frames > 0) {
+      std::printf("drew %lld frames at %d x %d px, ended at event %lld\n", static_cast<long long>(report.frames),
+                  report.width, report.height, static_cast<long long>(report.final_position));
+      if (!args.screenshot.empty()) std::printf("  %s\n", args.screenshot.c_str());
+    }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "shapeprobe view: %s\n", e.what());
     return kExitInvalidInput;
@@ -45,11 +66,14 @@ int View(const std::string& run_dir) {
 }
 
 const bool kRegistered = RegisterCommand(
-    {"view", "Replay a run directory in a window (space, +/-, arrows, home/end, 1-6 layers)", 40,
+    {"view", "Replay a run directory in a window (space, +/-, arrows, home/end, 1-7 layers)", 40,
      [](CLI::App& sub) {
-       auto run_dir = std::make_shared<std::string>();
-       sub.add_option("run_dir", *run_dir, "Run directory written by `shapeprobe run`")->required();
-       return [run_dir] { return View(*run_dir); };
+       auto args = std::make_shared<ViewArgs>();
+       sub.add_option("run_dir", args->run_dir, "Run directory written by `shapeprobe run`")->required();
+       sub.add_option("--frames", args->frames,
+                      "Play the run over N frames from start to end, then close the window (exit 0)");
+       sub.add_option("--screenshot", args->screenshot, "With --frames: write the last frame as this PNG");
+       return [args] { return View(*args); };
      }});
 
 }  // namespace

@@ -236,6 +236,7 @@ const char* Layers::Name(Layer layer) {
     case Layer::kFacets: return "facets";
     case Layer::kPaths: return "paths";
     case Layer::kObject: return "object";
+    case Layer::kVoronoi: return "voronoi";
   }
   return "?";
 }
@@ -249,7 +250,7 @@ std::string Layers::Describe() const {
   return s;
 }
 
-Replay::Replay(RunData run) : run_(std::move(run)) {
+Replay::Replay(RunData run, const ReplayOptions& options) : run_(std::move(run)) {
   const int64_t n = size();
   samples_before_.assign(n + 1, 0);
   probes_before_.assign(n + 1, 0);
@@ -288,19 +289,29 @@ Replay::Replay(RunData run) : run_(std::move(run)) {
          std::to_string(run_.samples.size()) + " samples (RunData not from LoadRunDirectory?)");
   }
   std::map<PointKey, int64_t> appears;
-  for (size_t k = 0; k < run_.samples.size(); ++k) appears.emplace(KeyOf(run_.samples[k]), sample_appears[k]);
+  std::map<PointKey, int> index;
+  for (size_t k = 0; k < run_.samples.size(); ++k) {
+    appears.emplace(KeyOf(run_.samples[k]), sample_appears[k]);
+    index.emplace(KeyOf(run_.samples[k]), static_cast<int>(k));
+  }
 
   const size_t facets = run_.mesh.triangles.size();
   facet_appears_.resize(facets);
   facet_radius_.resize(facets);
+  facet_samples_.resize(facets);
   for (size_t f = 0; f < facets; ++f) {
     const auto& t = run_.mesh.triangles[f];
     int64_t when = 0;
-    for (int v : t) {
+    for (int k = 0; k < 3; ++k) {
+      const int v = t[k];
       auto it = appears.find(KeyOf(run_.mesh.vertices.at(v)));
       if (it == appears.end()) Fail("Replay: mesh vertex " + std::to_string(v) + " is not a sample");
       when = std::max(when, it->second);
+      facet_samples_[f][k] = index.at(KeyOf(run_.mesh.vertices[v]));
     }
+    // Smallest first, keeping the mesh's outward orientation.
+    std::array<int, 3>& t3 = facet_samples_[f];
+    std::rotate(t3.begin(), std::min_element(t3.begin(), t3.end()), t3.end());
     facet_appears_[f] = when;
     facet_radius_[f] =
         Circumradius(run_.mesh.vertices[t[0]], run_.mesh.vertices[t[1]], run_.mesh.vertices[t[2]]);
@@ -309,6 +320,13 @@ Replay::Replay(RunData run) : run_(std::move(run)) {
   for (size_t f = 0; f < facets; ++f) facets_by_appearance_[f] = static_cast<int>(f);
   std::stable_sort(facets_by_appearance_.begin(), facets_by_appearance_.end(),
                    [this](int a, int b) { return facet_appears_[a] < facet_appears_[b]; });
+  if (options.rerun_core) history_ = std::make_unique<ReplayHistory>(run_);
+}
+
+std::string Replay::core_note() const {
+  if (!history_) return "Del^v approximated from the final mesh, no Voronoi graph (the core is not re-run)";
+  if (history_->available()) return "";
+  return "Del^v approximated from the final mesh, no Voronoi graph: " + history_->problem();
 }
 
 bool Replay::Step() {
@@ -373,12 +391,21 @@ ReplayState Replay::StateAt(int64_t position) const {
   if (position > 0 && run_.events[position - 1].kind == TrajectoryEvent::Kind::kMove) {
     s.current_path = run_.events[position - 1].path;
   }
-  for (int f : facets_by_appearance_) {
-    if (facet_appears_[f] > position) break;
-    s.facets.push_back(f);
-    if (facet_bad(f)) ++s.bad_facets;
+  if (history_ && history_->StateAt(position, &s.facets, &s.voronoi, &s.core_position)) {
+    s.core_exact = true;
+  } else {
+    for (int f : facets_by_appearance_) {
+      if (facet_appears_[f] > position) break;
+      ShownFacet shown;
+      shown.samples = facet_samples_[f];
+      shown.radius = facet_radius_[f];
+      shown.bad = facet_bad(f);
+      s.facets.push_back(shown);
+    }
+    std::sort(s.facets.begin(), s.facets.end(),
+              [](const ShownFacet& a, const ShownFacet& b) { return a.samples < b.samples; });
   }
-  std::sort(s.facets.begin(), s.facets.end());
+  for (const ShownFacet& f : s.facets) s.bad_facets += f.bad ? 1 : 0;
   return s;
 }
 

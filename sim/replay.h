@@ -6,16 +6,21 @@
 // Positions: a run has N trajectory events; position p in [0, N] means "the first p events have been
 // executed" (p = 0: before the first move, p = N: the end of the run).
 //
-// Facets: the run directory stores only the final mesh Del^v_|S(E) and the samples E. The facets shown at
-// position p are the final facets whose three vertices have all been inserted by then: an approximation of
-// Del^v_|S at that event (the true complex also held facets that later insertions destroyed). Colours follow
-// Section 7 of the paper: red for a facet circumscribed by a good ball, green for a bad one; here a facet is
-// bad when its circumradius exceeds epsilon (the circumradius is a lower bound on its Delaunay ball's radius,
-// so a facet marked bad is bad; at convergence no final facet is).
+// Facets and the Voronoi graph: the run directory stores only the final mesh and the samples; the core's
+// state at an intermediate position is re-derived by re-running the core against the run's probe log
+// (sim/replay_history.h): the true Del^v_|S(E) and the active part of the Voronoi graph after the last
+// completed step of the algorithm. When the run cannot be re-run (its scenario no longer loads, too many
+// samples, the re-run diverges) the facets fall back to an approximation, with a note (core_note()): the
+// final facets whose three vertices have all been inserted by then (the true complex also held facets that
+// later insertions destroyed), and no Voronoi graph. Colours follow Section 7 of the paper: red for a facet
+// circumscribed by a good ball, green for a bad one; a facet is bad when the radius of its surface Delaunay
+// ball (known when the re-run finds the logged hit at its centre) exceeds epsilon, else when its
+// circumradius does (a lower bound on that radius, so a facet marked bad is bad).
 #pragma once
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -23,6 +28,7 @@
 
 #include "core/mesh.h"
 #include "core/prober.h"
+#include "sim/replay_history.h"
 #include "sim/scenario.h"
 
 namespace shapeprobe::sim {
@@ -62,11 +68,12 @@ struct RunData {
 ///         corrupt input.
 RunData LoadRunDirectory(const std::string& dir);
 
-/// The layers a viewer draws; each can be toggled.
-enum class Layer { kGantry = 0, kBeam, kSamples, kFacets, kPaths, kObject };
-inline constexpr int kLayerCount = 6;
+/// The layers a viewer draws; each can be toggled. kVoronoi: the active part of the Voronoi graph.
+enum class Layer { kGantry = 0, kBeam, kSamples, kFacets, kPaths, kObject, kVoronoi };
+inline constexpr int kLayerCount = 7;
 
-/// Which layers are on (all by default). Keys 1..6 of the viewer toggle them in enum order.
+/// Which layers are on (all by default). Keys 1..7 of the viewer toggle them in enum order: 1 gantry,
+/// 2 beam, 3 samples, 4 facets, 5 paths, 6 object, 7 voronoi.
 class Layers {
  public:
   bool on(Layer layer) const { return on_[static_cast<int>(layer)]; }
@@ -74,13 +81,13 @@ class Layers {
   void Toggle(Layer layer) { Set(layer, !on(layer)); }
   /// Toggles the layer of viewer key '1' + index; returns false (nothing changes) for other keys.
   bool ToggleKey(char key);
-  /// "gantry", "beam", "samples", "facets", "paths", "object".
+  /// "gantry", "beam", "samples", "facets", "paths", "object", "voronoi".
   static const char* Name(Layer layer);
   /// "1 gantry [on]  2 beam [off] ..." for the on-screen help.
   std::string Describe() const;
 
  private:
-  std::array<bool, kLayerCount> on_{true, true, true, true, true, true};
+  std::array<bool, kLayerCount> on_{true, true, true, true, true, true, true};
 };
 
 /// The last probe's beam: origin to hit point, or to origin + max range along dir for a miss.
@@ -104,9 +111,16 @@ struct ReplayState {
   std::optional<Beam> beam;   ///< the last probe so far
   /// The path being executed: the last executed event's polyline when that event is a move, else empty.
   Polyline current_path;
-  /// Facets of the final mesh shown at this position (indices into RunData::mesh.triangles, ascending).
-  std::vector<int> facets;
-  int64_t bad_facets = 0;     ///< how many of `facets` are bad (circumradius > epsilon)
+  /// Del^v_|S(E) shown at this position (in a fixed order): the core's (core_exact) or the approximation.
+  std::vector<ShownFacet> facets;
+  int64_t bad_facets = 0;     ///< how many of `facets` are bad
+  /// The active part of the Voronoi graph (only when core_exact; the run's files cannot approximate it).
+  std::vector<ShownEdge> voronoi;
+  /// True: facets and voronoi are the core's state re-derived from the probe log.
+  bool core_exact = false;
+  /// core_exact: the position at which the shown step of the core completed (-1: before the first step,
+  /// during initialization: nothing shown yet).
+  int64_t core_position = -1;
 };
 
 /// Costs so far after a sample insertion (one point of the cost plot).
@@ -117,12 +131,20 @@ struct CostPoint {
   double displacement = 0.0;  ///< executed motion so far [m]
 };
 
+struct ReplayOptions {
+  /// Re-run the core for the true Del^v and Voronoi graph (sim/replay_history.h); false: the approximation.
+  bool rerun_core = true;
+};
+
 /// The event cursor over a loaded run, plus the per-facet data. Invariants (CheckInvariants): position in
-/// [0, size()], prefix counts non-decreasing and ending at the run's totals.
+/// [0, size()], prefix counts non-decreasing and ending at the run's totals. StateAt re-runs the core lazily
+/// (it is const but not thread-safe); not copyable or movable (the re-run refers to run()).
 class Replay {
  public:
   /// @pre `run` came from LoadRunDirectory (or is consistent in the same way).
-  explicit Replay(RunData run);
+  explicit Replay(RunData run, const ReplayOptions& options = {});
+  Replay(const Replay&) = delete;
+  Replay& operator=(const Replay&) = delete;
 
   const RunData& run() const { return run_; }
   /// Number of trajectory events N.
@@ -148,8 +170,15 @@ class Replay {
   /// The costs after every sample event, in order (the curves of `shapeprobe render`'s cost plot).
   std::vector<CostPoint> CostCurve() const;
 
-  /// Per facet of the final mesh: the position at which it appears (all three vertices inserted), its
-  /// circumradius [m] and whether it is bad (circumradius > epsilon).
+  /// Why facets are approximated and no Voronoi graph is shown, at some positions or all ("" when the
+  /// re-run reproduced every position asked for so far). The re-run is lazy: a divergence late in the run
+  /// shows here once a position beyond it was asked for.
+  std::string core_note() const;
+  /// The re-run of the core (nullptr with ReplayOptions::rerun_core false).
+  ReplayHistory* history() const { return history_.get(); }
+
+  /// Per facet of the final mesh (the approximation): the position at which it appears (all three vertices
+  /// inserted), its circumradius [m] and whether it is bad (circumradius > epsilon).
   int64_t facet_appears(int f) const { return facet_appears_.at(f); }
   double facet_circumradius(int f) const { return facet_radius_.at(f); }
   bool facet_bad(int f) const { return facet_radius_.at(f) > run_.epsilon; }
@@ -179,6 +208,8 @@ class Replay {
   std::vector<int64_t> facet_appears_;       // (facets) position at which each final facet appears
   std::vector<double> facet_radius_;         // (facets) circumradius [m]
   std::vector<int> facets_by_appearance_;    // facet indices sorted by appearance position
+  std::vector<std::array<int, 3>> facet_samples_;  // (facets) sample indices, ascending
+  std::unique_ptr<ReplayHistory> history_;   // the re-run of the core; lazily advanced by StateAt
 };
 
 /// Circumradius of the triangle abc [m] (infinity for a degenerate triangle).

@@ -16,6 +16,7 @@ ReplayDevice::ReplayDevice(std::vector<LoggedProbe> log, double max_range, doubl
 
 MoveReport ReplayDevice::DoMove(const Polyline& path, Vec3* reached) {
   *reached = path.back();
+  ++moves_;
   return MoveReport{};
 }
 

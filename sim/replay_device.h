@@ -28,6 +28,10 @@ class ReplayDevice : public ProbeDevice {
 
   /// Rays answered so far.
   int64_t answered() const { return next_; }
+  /// Moves executed so far (each is one move event of the recorded trajectory).
+  int64_t moved() const { return moves_; }
+  /// Rays in the log.
+  int64_t log_size() const { return static_cast<int64_t>(log_.size()); }
   /// True once a ray was asked that the log does not hold (a different origin or direction, or past its
   /// end): the replay diverged and every later answer is a miss.
   bool diverged() const { return diverged_; }
@@ -44,6 +48,7 @@ class ReplayDevice : public ProbeDevice {
   double max_range_;
   double head_radius_;
   int64_t next_ = 0;
+  int64_t moves_ = 0;
   bool diverged_ = false;
   std::string divergence_;
 };

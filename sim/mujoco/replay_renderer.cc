@@ -29,6 +29,8 @@ constexpr float kPathWidth = 1.0f;            // [px] paths before the last samp
 constexpr float kRecentPathWidth = 2.0f;      // [px] paths since the last sample
 constexpr float kCurrentPathWidth = 4.0f;     // [px]
 constexpr int kExtraGeoms = 64;
+constexpr int kMaxVoronoiSegments = 8000;     // Voronoi edges drawn; larger graphs are thinned evenly
+constexpr float kVoronoiWidth = 1.5f;         // [px]
 constexpr const char* kGoodMesh = "replay_facets_good";
 constexpr const char* kBadMesh = "replay_facets_bad";
 
@@ -146,17 +148,18 @@ struct ReplayRenderer::Impl {
     g->emission = emission;
   }
 
-  // Rewrites placeholder mesh `mesh` with the given facets of the final mesh (un-shared vertices, flat normals).
-  int FillMesh(int mesh, const TriMesh& final_mesh, const std::vector<int>& facets) {
+  // Rewrites placeholder mesh `mesh` with the given facets (un-shared vertices, flat normals); facets beyond
+  // the placeholder's capacity are not drawn.
+  int FillMesh(int mesh, const std::vector<Vec3>& samples, const std::vector<const ShownFacet*>& facets) {
     mjModel* m = scene.model();
     const int vadr = m->mesh_vertadr[mesh], fadr = m->mesh_faceadr[mesh];
     const int slots = std::min(m->mesh_facenum[mesh], m->mesh_vertnum[mesh] / 3);
     const int n = std::min<int>(slots, static_cast<int>(facets.size()));
     for (int j = 0; j < n; ++j) {
-      const auto& t = final_mesh.triangles[facets[j]];
-      const Vec3& a = final_mesh.vertices[t[0]];
-      const Vec3& b = final_mesh.vertices[t[1]];
-      const Vec3& c = final_mesh.vertices[t[2]];
+      const auto& t = facets[j]->samples;
+      const Vec3& a = samples[t[0]];
+      const Vec3& b = samples[t[1]];
+      const Vec3& c = samples[t[2]];
       Vec3 normal = (b - a).cross(c - a);
       if (normal.norm() > 0.0) normal.normalize();
       const Vec3* corner[3] = {&a, &b, &c};
@@ -177,7 +180,10 @@ struct ReplayRenderer::Impl {
 ReplayRenderer::ReplayRenderer(const Replay& replay) : replay_(replay), impl_(std::make_unique<Impl>()) {
   InstallMujocoHandlers();
   const RunData& run = replay.run();
-  const int facets = static_cast<int>(run.mesh.triangles.size());
+  // Placeholder capacity: the final mesh, or what an intermediate Del^v of the same samples plausibly holds
+  // (a closed surface has about 2 facets per sample).
+  const int facets = static_cast<int>(
+      std::max<size_t>(run.mesh.triangles.size(), replay.history() ? 2 * run.samples.size() + 64 : 0));
 
   // Scale and centre: Omega when the scenario is known, else the extent of everything the run touched.
   if (run.scenario) {
@@ -268,7 +274,7 @@ ReplayRenderer::ReplayRenderer(const Replay& replay) : replay_(replay), impl_(st
     return n;
   }();
   const int64_t extra = static_cast<int64_t>(run.samples.size()) + std::min<int64_t>(move_segments, kMaxPathSegments) +
-                        kMaxPathSegments + kExtraGeoms;
+                        kMaxPathSegments + kExtraGeoms + (replay.history() ? kMaxVoronoiSegments : 0);
   impl_->scn.reset(new mjvScene);
   mjv_defaultScene(impl_->scn.get());
   mjv_makeScene(m, impl_->scn.get(), static_cast<int>(m->ngeom + extra));
@@ -298,7 +304,7 @@ void ReplayRenderer::CreateGl(int offscreen_width, int offscreen_height) {
 void ReplayRenderer::OverlayText(const Replay& replay, const ReplayState& s, std::string* names,
                                  std::string* values, std::string* footer) {
   const RunData& run = replay.run();
-  *names = "run\nevent\nsamples\nprobes\ndisplacement\nfacets shown\nlast event";
+  *names = "run\nevent\nsamples\nprobes\ndisplacement\nfacets shown\nvoronoi edges\nlast event";
   std::string last = "-";
   if (s.position > 0) {
     const TrajectoryEvent& e = run.events[s.position - 1];
@@ -311,9 +317,19 @@ void ReplayRenderer::OverlayText(const Replay& replay, const ReplayState& s, std
   *values = run.name + " (" + run.status + (run.partial ? ", partial" : "") + ")\n" + std::to_string(s.position) +
             " / " + std::to_string(s.event_count) + "\n" + std::to_string(s.samples) + " / " +
             std::to_string(run.samples.size()) + "\n" + std::to_string(s.probes) + "\n" + Fixed(s.displacement, 3) +
-            " m\n" + std::to_string(s.facets.size()) + " (" + std::to_string(s.bad_facets) + " bad)\n" + last;
-  *footer = "facets: final-mesh facets whose vertices are all inserted (approximates Del^v at this event);\n"
-            "red: good ball, green: bad (circumradius > epsilon " + Fixed(run.epsilon, 4) + ")";
+            " m\n" + std::to_string(s.facets.size()) + " (" + std::to_string(s.bad_facets) + " bad)\n" +
+            (s.core_exact ? std::to_string(s.voronoi.size()) + " active" : std::string("-")) + "\n" + last;
+  if (s.core_exact) {
+    *footer = s.core_position < 0
+                  ? std::string("Del^v: the core is initializing (its first state is complete after initialization)")
+                  : "Del^v and active Voronoi graph (blue) of the core after event " +
+                        std::to_string(s.core_position) + " (re-run from the probe log)";
+  } else {
+    *footer = "facets: final-mesh facets whose vertices are all inserted (approximates Del^v at this event)";
+    const std::string why = replay.core_note();
+    if (!why.empty()) *footer += "\n" + why.substr(0, 160);
+  }
+  *footer += "\nred: good ball, green: bad (ball radius, else circumradius, > epsilon " + Fixed(run.epsilon, 4) + ")";
 }
 
 void ReplayRenderer::Draw(const ReplayState& s, const Layers& layers, int x, int y, int w, int h, bool window,
@@ -326,10 +342,10 @@ void ReplayRenderer::Draw(const ReplayState& s, const Layers& layers, int x, int
 
   // Facet meshes follow the position.
   if (I.uploaded_position != s.position) {
-    std::vector<int> good, bad;
-    for (int f : s.facets) (replay_.facet_bad(f) ? bad : good).push_back(f);
-    I.good_count = I.FillMesh(I.good_mesh, run.mesh, good);
-    I.bad_count = I.FillMesh(I.bad_mesh, run.mesh, bad);
+    std::vector<const ShownFacet*> good, bad;
+    for (const ShownFacet& f : s.facets) (f.bad ? bad : good).push_back(&f);
+    I.good_count = I.FillMesh(I.good_mesh, run.samples, good);
+    I.bad_count = I.FillMesh(I.bad_mesh, run.samples, bad);
     I.uploaded_position = s.position;
   }
 
@@ -385,6 +401,14 @@ void ReplayRenderer::Draw(const ReplayState& s, const Layers& layers, int x, int
   if (layers.on(Layer::kBeam) && s.beam) {
     I.Connector(mjGEOM_CAPSULE, kBeamRadius * scale_, s.beam->origin, s.beam->end,
                 s.beam->hit ? kBeamRgba : kMissBeamRgba, 0.8f);
+  }
+  if (layers.on(Layer::kVoronoi)) {
+    // The active part of the Voronoi graph in blue, as in the paper's figures (Section 7).
+    const size_t n = s.voronoi.size();
+    const size_t stride = std::max<size_t>(1, (n + kMaxVoronoiSegments - 1) / kMaxVoronoiSegments);
+    for (size_t k = 0; k < n; k += stride) {
+      I.Connector(mjGEOM_LINE, kVoronoiWidth, s.voronoi[k].a, s.voronoi[k].b, kVoronoiRgba, 0.0f);
+    }
   }
   if (s.has_device && !gantry) {
     static constexpr float kMarker[4] = {1.0f, 1.0f, 1.0f, 1.0f};
@@ -455,6 +479,11 @@ Image ReplayRenderer::RenderImage(const ReplayState& state, const Layers& layers
                       std::to_string(impl_->con->offHeight) + " px");
   }
   Draw(state, layers, 0, 0, w, h, false, text, "", caption);
+  return ReadPixels(w, h);
+}
+
+Image ReplayRenderer::ReadPixels(int w, int h) const {
+  if (!impl_->con) throw MujocoError("ReplayRenderer::ReadPixels before CreateGl");
   std::vector<unsigned char> bottom_up(3 * static_cast<size_t>(w) * h);
   mjr_readPixels(bottom_up.data(), nullptr, {0, 0, w, h}, impl_->con.get());
   Image image(w, h);

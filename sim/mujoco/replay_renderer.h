@@ -1,13 +1,14 @@
 // Draws a replay state (sim/replay.h) with MuJoCo's renderer: the run's world (object, gantry posed at the
 // device position and aimed along the last beam) from a generated MJCF, plus scene geoms added after
-// mjv_updateScene: the beam, the samples, the executed paths, and the facets through the mesh overlay trick of
+// mjv_updateScene: the beam, the samples, the executed paths, the active Voronoi graph (lines), and the
+// facets of Del^v (true or approximated, sim/replay.h) through the mesh overlay trick of
 // shared/notes/mujoco-2.2.2.md (two placeholder meshes, good and bad, whose triangles are rewritten and
 // re-uploaded when the shown facets change).
 //
 // Colours: object light grey and translucent (so the facets inside it show), facets red (good) / green (bad) as in
-// Section 7 of the paper, samples blue, beam yellow (orange when it missed), paths cyan (positioning), magenta
-// (detection), white (initialization); bright since the last sample, faint before; the move being executed
-// thick white.
+// Section 7 of the paper, the active Voronoi graph light blue (the paper's blue), samples blue, beam yellow
+// (orange when it missed), paths cyan (positioning), magenta (detection), white (initialization); bright since
+// the last sample, faint before; the move being executed thick white.
 //
 // Usage: construct (compiles the scene; no OpenGL needed), then with an OpenGL context current call
 // CreateGl() once and Draw() / RenderImage() per frame. Not copyable; one thread.
@@ -26,6 +27,7 @@ inline constexpr float kMissBeamRgba[4] = {1.0f, 0.45f, 0.0f, 0.8f};   ///< a be
 inline constexpr float kGoodFacetRgba[4] = {0.85f, 0.12f, 0.12f, 1.0f};
 inline constexpr float kBadFacetRgba[4] = {0.15f, 0.75f, 0.2f, 1.0f};
 inline constexpr float kSampleRgba[4] = {0.15f, 0.35f, 1.0f, 1.0f};
+inline constexpr float kVoronoiRgba[4] = {0.35f, 0.6f, 1.0f, 1.0f};  ///< the active Voronoi graph
 
 /// Camera of the replay: orbiting the scene centre (Omega's centre).
 struct ReplayCamera {
@@ -60,6 +62,10 @@ class ReplayRenderer {
   /// @pre CreateGl(w', h') with w' >= w, h' >= h.
   Image RenderImage(const ReplayState& state, const Layers& layers, int w, int h, bool text = true,
                     const std::string& caption = "");
+
+  /// Reads the w x h px at the bottom left of the buffer the last Draw() rendered into (top row first).
+  /// @pre Draw() was called with a viewport of at least w x h.
+  Image ReadPixels(int w, int h) const;
 
   /// Pixel (column from the left, row from the top) of world point p in the last frame drawn, whose viewport
   /// was w x h. Returns false when p is behind the camera.

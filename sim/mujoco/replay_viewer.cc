@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <stdexcept>
 
+#include "sim/image.h"
 #include "sim/mujoco/mujoco_model.h"
 #include "sim/mujoco/replay_renderer.h"
 #include "sim/replay.h"
@@ -125,7 +126,7 @@ void OnKey(GLFWwindow* window, int key, int, int action, int mods) {
     case GLFW_KEY_ESCAPE:
     case GLFW_KEY_Q: TheGlfw().SetWindowShouldClose(window, GLFW_TRUE); break;
     default:
-      if (key >= GLFW_KEY_1 && key <= GLFW_KEY_6) r.layers().ToggleKey(static_cast<char>('1' + key - GLFW_KEY_1));
+      if (key >= GLFW_KEY_1 && key < GLFW_KEY_1 + kLayerCount) r.layers().ToggleKey(static_cast<char>('1' + key - GLFW_KEY_1));
   }
 }
 
@@ -165,7 +166,14 @@ std::string ViewerUnavailable() {
   return "";
 }
 
-void RunReplayViewer(const std::string& run_dir) {
+void ViewerOptions::Validate() const {
+  if (frames < 0) throw std::invalid_argument("viewer: frames must be >= 0 (got " + std::to_string(frames) + ")");
+  if (!screenshot.empty() && frames == 0)
+    throw std::invalid_argument("viewer: a screenshot needs frames > 0 (it is of the last frame)");
+}
+
+ViewerReport RunReplayViewer(const std::string& run_dir, const ViewerOptions& options) {
+  options.Validate();
   const std::string unavailable = ViewerUnavailable();
   if (!unavailable.empty()) throw std::runtime_error(unavailable);
   Replay replay(LoadRunDirectory(run_dir));
@@ -196,14 +204,21 @@ void RunReplayViewer(const std::string& run_dir) {
   glfw.SetScrollCallback(window, OnScroll);
   glfw.SetCursorPosCallback(window, OnCursor);
 
+  ViewerReport report;
   auto last = std::chrono::steady_clock::now();
   while (!glfw.WindowShouldClose(window)) {
     const auto now = std::chrono::steady_clock::now();
     const double dt = std::chrono::duration<double>(now - last).count();
     last = now;
-    const int64_t steps = v.playback.Advance(dt);
-    if (steps > 0) replay.Seek(replay.position() + steps);
-    if (replay.at_end() && v.playback.playing()) v.playback.Pause();
+    if (options.frames > 0) {
+      // Frame k of F shows position round(k N / (F - 1)): the first the start, the last the end.
+      const int64_t k = report.frames;
+      replay.Seek(options.frames == 1 ? replay.size() : (k * replay.size()) / (options.frames - 1));
+    } else {
+      const int64_t steps = v.playback.Advance(dt);
+      if (steps > 0) replay.Seek(replay.position() + steps);
+      if (replay.at_end() && v.playback.playing()) v.playback.Pause();
+    }
     int w = 0, h = 0;
     glfw.GetFramebufferSize(window, &w, &h);
     std::string help = std::string(v.playback.playing() ? "playing" : "paused") + " at " +
@@ -213,9 +228,17 @@ void RunReplayViewer(const std::string& run_dir) {
               "home/end  h help  q quit\nlayers: " + replay.layers().Describe();
     }
     renderer.Draw(replay.State(), replay.layers(), 0, 0, w, h, true, true, help);
+    ++report.frames;
+    report.width = w;
+    report.height = h;
+    const bool last_frame = options.frames > 0 && report.frames >= options.frames;
+    if (last_frame && !options.screenshot.empty()) WritePng(renderer.ReadPixels(w, h), options.screenshot);
     glfw.SwapBuffers(window);
     glfw.PollEvents();
+    if (last_frame) break;
   }
+  report.final_position = replay.position();
+  return report;
 }
 
 }  // namespace shapeprobe::sim

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -176,9 +177,18 @@ TEST_F(ReplayTest, FacetsAppearWhenTheirVerticesAreInsertedAndAreColouredByCircu
   // need d (position 9).
   EXPECT_EQ(replay.facet_appears(0), 5);
   for (int f = 1; f < 4; ++f) EXPECT_EQ(replay.facet_appears(f), 9);
+  // No scenario: the core cannot be re-run, so the facets are the approximation and there is no Voronoi graph.
+  EXPECT_NE(replay.core_note().find("approximated"), std::string::npos) << replay.core_note();
+  EXPECT_FALSE(replay.StateAt(5).core_exact);
+  EXPECT_TRUE(replay.StateAt(9).voronoi.empty());
   EXPECT_TRUE(replay.StateAt(4).facets.empty());
-  EXPECT_EQ(replay.StateAt(5).facets, std::vector<int>{0});
-  EXPECT_EQ(replay.StateAt(8).facets, std::vector<int>{0});
+  const std::array<int, 3> abc{0, 1, 2};  // samples a, b, c (E order), ascending
+  ASSERT_EQ(replay.StateAt(5).facets.size(), 1u);
+  EXPECT_EQ(replay.StateAt(5).facets[0].samples, abc);
+  ASSERT_EQ(replay.StateAt(8).facets.size(), 1u);
+  EXPECT_EQ(replay.StateAt(8).facets[0].samples, abc);
+  EXPECT_FALSE(replay.StateAt(8).facets[0].ball_known);
+  EXPECT_TRUE(replay.StateAt(8).facets[0].bad);
   // abc: equilateral with side sqrt(2): circumradius sqrt(2/3) = 0.8165 > epsilon 0.7: bad.
   EXPECT_NEAR(replay.facet_circumradius(0), std::sqrt(2.0 / 3.0), kTight);
   EXPECT_TRUE(replay.facet_bad(0));
@@ -235,7 +245,11 @@ TEST(Layers, ToggleByNameAndKey) {
   EXPECT_TRUE(layers.on(Layer::kBeam));
   EXPECT_TRUE(layers.ToggleKey('6'));
   EXPECT_FALSE(layers.on(Layer::kObject));
-  EXPECT_FALSE(layers.ToggleKey('7'));
+  EXPECT_TRUE(layers.ToggleKey('7'));
+  EXPECT_FALSE(layers.on(Layer::kVoronoi));
+  EXPECT_TRUE(layers.ToggleKey('7'));
+  EXPECT_TRUE(layers.on(Layer::kVoronoi));
+  EXPECT_FALSE(layers.ToggleKey('8'));
   EXPECT_FALSE(layers.ToggleKey('0'));
   EXPECT_FALSE(layers.ToggleKey('a'));
   layers.Set(Layer::kFacets, false);
@@ -243,6 +257,8 @@ TEST(Layers, ToggleByNameAndKey) {
   EXPECT_EQ(std::string(Layers::Name(Layer::kPaths)), "paths");
   EXPECT_NE(layers.Describe().find("4 facets [off]"), std::string::npos) << layers.Describe();
   EXPECT_NE(layers.Describe().find("1 gantry [on]"), std::string::npos) << layers.Describe();
+  EXPECT_NE(layers.Describe().find("7 voronoi [on]"), std::string::npos) << layers.Describe();
+  EXPECT_EQ(std::string(Layers::Name(Layer::kVoronoi)), "voronoi");
 }
 
 TEST(Playback, PlaysAtItsSpeedAndCarriesFractions) {
