@@ -31,6 +31,7 @@ constexpr float kCurrentPathWidth = 4.0f;     // [px]
 constexpr int kExtraGeoms = 64;
 constexpr int kMaxVoronoiSegments = 8000;     // Voronoi edges drawn; larger graphs are thinned evenly
 constexpr float kVoronoiWidth = 1.5f;         // [px]
+constexpr float kVoronoiEmission = 0.0f;      // [-] the scene lights lines about twice over already
 constexpr const char* kGoodMesh = "replay_facets_good";
 constexpr const char* kBadMesh = "replay_facets_bad";
 
@@ -322,8 +323,8 @@ void ReplayRenderer::OverlayText(const Replay& replay, const ReplayState& s, std
   if (s.core_exact) {
     *footer = s.core_position < 0
                   ? std::string("Del^v: the core is initializing (its first state is complete after initialization)")
-                  : "Del^v and active Voronoi graph (blue) of the core after event " +
-                        std::to_string(s.core_position) + " (re-run from the probe log)";
+                  : "Del^v and active Voronoi graph (blue): the core after event " +
+                        std::to_string(s.core_position) + " (re-run from the log)";
   } else {
     *footer = "facets: final-mesh facets whose vertices are all inserted (approximates Del^v at this event)";
     const std::string why = replay.core_note();
@@ -407,7 +408,9 @@ void ReplayRenderer::Draw(const ReplayState& s, const Layers& layers, int x, int
     const size_t n = s.voronoi.size();
     const size_t stride = std::max<size_t>(1, (n + kMaxVoronoiSegments - 1) / kMaxVoronoiSegments);
     for (size_t k = 0; k < n; k += stride) {
-      I.Connector(mjGEOM_LINE, kVoronoiWidth, s.voronoi[k].a, s.voronoi[k].b, kVoronoiRgba, 0.0f);
+      const int before = I.scn->ngeom;
+      I.Connector(mjGEOM_LINE, kVoronoiWidth, s.voronoi[k].a, s.voronoi[k].b, kVoronoiRgba, kVoronoiEmission);
+      if (I.scn->ngeom > before) I.scn->geoms[before].specular = 0.0f;  // no white sheen: the blue stays blue
     }
   }
   if (s.has_device && !gantry) {

@@ -27,7 +27,8 @@ inline constexpr float kMissBeamRgba[4] = {1.0f, 0.45f, 0.0f, 0.8f};   ///< a be
 inline constexpr float kGoodFacetRgba[4] = {0.85f, 0.12f, 0.12f, 1.0f};
 inline constexpr float kBadFacetRgba[4] = {0.15f, 0.75f, 0.2f, 1.0f};
 inline constexpr float kSampleRgba[4] = {0.15f, 0.35f, 1.0f, 1.0f};
-inline constexpr float kVoronoiRgba[4] = {0.35f, 0.6f, 1.0f, 1.0f};  ///< the active Voronoi graph
+/// The active Voronoi graph (lines come out about twice as bright: the scene lights them twice over).
+inline constexpr float kVoronoiRgba[4] = {0.12f, 0.24f, 0.5f, 1.0f};
 
 /// Camera of the replay: orbiting the scene centre (Omega's centre).
 struct ReplayCamera {

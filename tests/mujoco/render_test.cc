@@ -66,6 +66,11 @@ bool Near(const Image& image, double column, double row, const std::function<boo
 bool BeamColoured(const uint8_t* p) {
   return p[0] > 140 && p[1] > 0.6 * p[0] && p[1] < p[0] + kColourTolerance && p[2] < 0.5 * p[0];
 }
+// The active Voronoi graph's blue (kVoronoiRgba) on lines: bright blue, green about half of it, red lower.
+// Neither the background (grey-blue: green and red close to blue) nor the object, facets, beam or paths pass.
+bool VoronoiColoured(const uint8_t* p) {
+  return p[2] > 150 && p[1] > 0.3 * p[2] && p[1] < 0.65 * p[2] && p[0] < 0.45 * p[2];
+}
 bool RedDominant(const uint8_t* p) { return p[0] > p[1] + 50 && p[0] > p[2] + 50; }
 bool BlueDominant(const uint8_t* p) { return p[2] > p[0] + 50 && p[2] > p[1] + 30; }
 
@@ -208,6 +213,43 @@ TEST_F(RenderTest, ReconstructionAndSamplesAreVisibleAtTheEnd) {
   ASSERT_GT(tested, 10);
   // Samples on the far side are hidden by the near ones only where they overlap: most are visible.
   EXPECT_GE(shown, tested * 3 / 4) << shown << " of " << tested;
+}
+
+TEST_F(RenderTest, VoronoiGraphIsDrawnWhenOnAndVanishesWhenOff) {
+  const int64_t middle = replay_->size() / 2;
+  const ReplayState state = replay_->StateAt(middle);
+  ASSERT_TRUE(state.core_exact) << replay_->core_note();
+  ASSERT_GT(state.voronoi.size(), 20u);
+  Layers layers = Only({Layer::kVoronoi});
+  const Image on = Render(middle, layers);
+  layers.Toggle(Layer::kVoronoi);
+  const Image off = Render(middle, layers);
+  const auto count = [](const Image& image) {
+    int n = 0;
+    for (int y = 0; y < kHeight; ++y)
+      for (int x = 0; x < kWidth; ++x) n += VoronoiColoured(image.at(x, y)) ? 1 : 0;
+    return n;
+  };
+  EXPECT_GT(count(on), kWidth * kHeight / 200) << "too few pixels in the Voronoi colour";
+  EXPECT_EQ(count(off), 0) << "the Voronoi colour without the layer";
+  // The colour sits where the edges project: near the midpoints of the longer edges in view.
+  int inside = 0, covered = 0;
+  for (const ShownEdge& e : state.voronoi) {
+    double c0 = 0, r0 = 0, c1 = 0, r1 = 0, c = 0, r = 0;
+    if (!renderer_->Project(e.a, &c0, &r0) || !renderer_->Project(e.b, &c1, &r1)) continue;
+    if (std::hypot(c1 - c0, r1 - r0) < 4 * kSearchRadius) continue;
+    if (!renderer_->Project(0.5 * (e.a + e.b), &c, &r) || c < 0 || r < 0 || c >= kWidth || r >= kHeight) continue;
+    ++inside;
+    covered += Near(on, c, r, VoronoiColoured) ? 1 : 0;
+  }
+  ASSERT_GT(inside, 10);
+  EXPECT_GE(covered, kMinBeamCoverage * inside) << covered << " of " << inside << " edge midpoints show the colour";
+  // With every layer on, turning the graph off removes its pixels too.
+  Layers all;
+  const int with = count(Render(middle, all));
+  all.Toggle(Layer::kVoronoi);
+  const int without = count(Render(middle, all));
+  EXPECT_GT(with, 3 * without + 50) << with << " vs " << without;
 }
 
 TEST_F(RenderTest, LayersAndTextChangeTheImage) {
