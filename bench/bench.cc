@@ -695,6 +695,8 @@ int DynamicBench(const std::vector<std::string>& paths, const std::vector<std::s
       row.samples = static_cast<int64_t>(r.samples.size());
       row.same_run = r.samples == kinematic.samples && r.mesh.triangles == kinematic.mesh.triangles;
       for (const auto& [key, value] : dynamic_cast<sim::MujocoDevice&>(*device).Metrics()) row.metrics[key] = value;
+      std::fprintf(stderr, "%s dynamic: robot time %.1f s, CPU %.2f s, same run as kinematic: %s\n", s.name.c_str(),
+                   row.metric("mujoco.robot_time_s"), row.cpu_s, row.same_run ? "yes" : "no");
       failures += r.status != RunStatus::kConverged && r.status != RunStatus::kBudgetExhausted;
     }
     rows.push_back(row);
