@@ -26,6 +26,7 @@ class RecordingDevice : public ProbeDevice {
   RayHit DoCast(const Vec3& origin, const Vec3& dir) override;
   double DoMaxRange() const override { return inner_.max_range(); }
   double DoHeadRadius() const override { return inner_.head_radius(); }
+  std::vector<std::pair<std::string, double>> DoReport() const override { return inner_.Report(); }
 
  private:
   ProbeDevice& inner_;

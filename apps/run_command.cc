@@ -3,12 +3,15 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <exception>
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "apps/cli_common.h"
 #include "apps/command_registry.h"
@@ -41,6 +44,30 @@ struct RunArgs {
   ScenarioArgs scenario;
 };
 
+// The device's own measurements that a reader checks first: contacts, head clearance, hit disagreement.
+void PrintDeviceReport(const std::vector<std::pair<std::string, double>>& report) {
+  auto find = [&report](const std::string& name, double* value) {
+    for (const auto& [k, v] : report)
+      if (k == name) return *value = v, true;
+    return false;
+  };
+  std::string line;
+  double v = 0.0;
+  for (const char* world : {"mujoco", "analytic"}) {
+    const std::string w = world;
+    if (find(w + ".contacts", &v)) line += "contacts " + std::to_string(static_cast<long long>(v));
+    // MuJoCo measures the head's gap to the objects; the analytic world the laser origin's distance to S.
+    if (find(w + ".min_clearance", &v))
+      line += std::string(w == "mujoco" ? ", min head gap " : ", min distance of the laser origin to S ") +
+              (std::isfinite(v) ? Short(v) + " m" : std::string("not measured"));
+    if (find(w + ".guarded_stops", &v) && v > 0) line += ", guarded stops " + std::to_string(static_cast<long long>(v));
+    if (find(w + ".max_hit_disagreement", &v)) line += ", max hit disagreement " + Short(v) + " m";
+    if (find(w + ".self_occlusions", &v) && v > 0) line += ", self-occluded casts " + std::to_string(static_cast<long long>(v));
+    if (!line.empty()) break;
+  }
+  if (!line.empty()) std::printf("  device         %s\n", line.c_str());
+}
+
 void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunExtras& extras) {
   const Costs& c = r.costs;
   const std::string status = sim::RunStatusName(r, extras);
@@ -71,6 +98,11 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
     }
     std::printf("  components     %d/%zu meshed (%s)\n", meshed, r.components.size(), list.c_str());
   }
+  PrintDeviceReport(extras.device_report);
+  if (c.clearance_samples > 0 || c.guarded_stops > 0)
+    std::printf("  clearance      %lld samples inserted where the head could not pass; %lld moves turned back "
+                "by the guard\n",
+                static_cast<long long>(c.clearance_samples), static_cast<long long>(c.guarded_stops));
   std::printf("  time           %s s (core %s s, device %s s)\n", Short(extras.wall_time_s).c_str(),
               Short(c.time_core_s).c_str(), Short(c.time_device_s).c_str());
   std::printf("  output         %s\n", s.output_dir.c_str());
@@ -134,6 +166,7 @@ int Run(const RunArgs& args) {
     result.costs = recorder.RecordedCosts();
   }
   extras.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  extras.device_report = recorder.Report();
 
   try {
     sim::WriteRunDirectory(s.output_dir, s, result, extras);

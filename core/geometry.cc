@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -148,6 +149,24 @@ double PathLength(const Polyline& path) {
   double length = 0.0;
   for (size_t k = 1; k < path.size(); ++k) length += (path[k] - path[k - 1]).norm();
   return length;
+}
+
+Polyline ExecutedPrefix(const Polyline& path, const Vec3& reached) {
+  size_t best = 0;
+  double best_distance = std::numeric_limits<double>::infinity();
+  for (size_t i = 0; i + 1 < path.size(); ++i) {
+    const Vec3 ab = path[i + 1] - path[i];
+    const double len2 = ab.squaredNorm();
+    const double t = len2 > 0.0 ? std::clamp((reached - path[i]).dot(ab) / len2, 0.0, 1.0) : 0.0;
+    const double d = (path[i] + t * ab - reached).norm();
+    if (d < best_distance) {
+      best_distance = d;
+      best = i;
+    }
+  }
+  Polyline prefix(path.begin(), path.begin() + static_cast<std::ptrdiff_t>(best + 1));
+  if (prefix.back() != reached) prefix.push_back(reached);
+  return prefix;
 }
 
 }  // namespace shapeprobe

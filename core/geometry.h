@@ -49,4 +49,8 @@ Polyline ShellPath(const Omega& omega, double standoff, const Vec3& a, const Vec
 /// Length of a polyline [m].
 double PathLength(const Polyline& path);
 
+/// The part of `path` executed by a move that stopped at `reached`: the vertices before the segment nearest
+/// to `reached`, then `reached`. @pre path.size() >= 2.
+Polyline ExecutedPrefix(const Polyline& path, const Vec3& reached);
+
 }  // namespace shapeprobe

@@ -3,6 +3,8 @@
 #pragma once
 
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "core/geometry.h"
 
@@ -20,6 +22,9 @@ struct RayHit {
 struct MoveReport {
   bool ok = true;
   std::string message;  ///< why the move stopped, when !ok
+  /// With !ok: the head's proximity guard stopped the move before any contact (the device stands, free,
+  /// where it stopped). The prober may then turn back; any other stop is a fault.
+  bool blocked = false;
 };
 
 /// What a device is: position, motion along free polylines, rays.
@@ -44,6 +49,9 @@ class ProbeDevice {
   /// Casts a ray from position() along `dir`. @pre |dir| == 1 to 1e-9.
   /// @throws std::invalid_argument when the precondition is violated.
   RayHit Cast(const Vec3& dir);
+  /// What the device measured about itself (contacts, clearance, hit checks) as stable "name" -> value
+  /// pairs for the run's metrics; empty for a device that measures nothing.
+  std::vector<std::pair<std::string, double>> Report() const { return DoReport(); }
 
  protected:
   virtual void DoReset(const Vec3& start) {}
@@ -52,6 +60,7 @@ class ProbeDevice {
   virtual RayHit DoCast(const Vec3& origin, const Vec3& dir) = 0;
   virtual double DoMaxRange() const = 0;
   virtual double DoHeadRadius() const { return 0.0; }
+  virtual std::vector<std::pair<std::string, double>> DoReport() const { return {}; }
 
  private:
   Vec3 position_ = Vec3::Zero();

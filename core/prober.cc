@@ -17,6 +17,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <chrono>
+#include <deque>
 #include <cmath>
 #include <limits>
 #include <queue>
@@ -186,6 +187,11 @@ struct Prober::Impl {
   // RefineOrder::kNearestWithinFactor: bad balls bucketed on a grid by centre.
   std::unordered_map<int64_t, std::vector<BallEntry>> ball_grid;
   double grid_cell = 1.0;
+  // Head clearance (issue 5): max(opt.clearance, the device's head radius); 0 for a point probe.
+  double clear = 0.0;
+  // Surface points seen within 2 * clear beyond a Voronoi vertex that the head may therefore not enter,
+  // inserted first-come first-served before any bad ball (see HasClearance).
+  std::deque<Vec3> blocked_hits;
 
   Impl(ProbeDevice& d, const ProbeOptions& o) : device(d), opt(o) {
     opt.Validate();
@@ -201,6 +207,10 @@ struct Prober::Impl {
     attempted.assign(components.size(), false);
     grid_cell = opt.omega.CircumRadius() / 16.0;
     lazy_motion = opt.planner == Planner::kShortestKnownFree;
+    clear = std::max(opt.clearance, device.head_radius());
+    // A head travels only along segments it has traversed once (guarded): no lazy motion, and the planner's
+    // graph holds only traversed edges.
+    if (clear > 0.0) lazy_motion = false;
     for (size_t k = 0; k < components.size(); ++k) components[k].name = opt.interior_points[k].name;
   }
 
@@ -219,21 +229,24 @@ struct Prober::Impl {
                        "wall-time budget of " + std::to_string(b.max_wall_time_s) + " s reached"};
   }
 
-  void MoveAlong(Polyline path, TrajectoryEvent::Motion motion) {
+  // Moves the device along `path`. A guarded move (the first traversal of a Voronoi edge by a head) returns
+  // false when the device's proximity guard stopped it before a contact; every other stop ends the run.
+  bool MoveAlong(Polyline path, TrajectoryEvent::Motion motion, bool guarded = false) {
     // Drop repeated points; nothing to do for a path that goes nowhere.
     Polyline clean;
     clean.reserve(path.size());
     for (const Vec3& p : path)
       if (clean.empty() || (p - clean.back()).norm() > 0.0) clean.push_back(p);
-    if (clean.size() < 2) return;
+    if (clean.size() < 2) return true;
     if (pending_positioning) {
       motion = TrajectoryEvent::Motion::kPositioning;
       pending_positioning = false;
     }
-    const double length = PathLength(clean);
     const auto t0 = Clock::now();
     const MoveReport report = device.Move(clean);
     device_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
+    if (!report.ok) clean = ExecutedPrefix(clean, device.position());
+    const double length = PathLength(clean);
     costs.displacement_total += length;
     if (motion == TrajectoryEvent::Motion::kDetection) costs.displacement_detection += length;
     else costs.displacement_positioning += length;
@@ -244,8 +257,10 @@ struct Prober::Impl {
       e.path = std::move(clean);
       trajectory.push_back(std::move(e));
     }
-    if (!report.ok) throw RunStopped{RunStatus::kDeviceFault, "move failed: " + report.message};
+    if (!report.ok && !(guarded && report.blocked))
+      throw RunStopped{RunStatus::kDeviceFault, "move failed: " + report.message};
     CheckBudgets();
+    return report.ok;
   }
 
   RayHit Cast(const Vec3& dir) {
@@ -558,24 +573,79 @@ struct Prober::Impl {
       if (radius > opt.epsilon) PushBall(BallEntry{radius, id, i, r.version, ball_seq++});
       return 1;
     }
-    if (!nodes[id].outside && !nodes[w].outside) AddFreeEdge(id, w);
+    if (!nodes[id].outside && !nodes[w].outside && clear == 0.0) AddFreeEdge(id, w);
     return 0;
   }
 
-  // A head of radius `clearance` may enter the far vertex of this free edge: S is not within the clearance
-  // ahead of it along the edge (casting the edge's ray from here if only its other end had answered), and
-  // its empty Delaunay ball is wider than the clearance.
+  // A head of radius `clear` may enter the far vertex of this free edge: S is not within 2 * clear ahead of
+  // it along the edge (casting the edge's ray from here if only its other end had answered), and its empty
+  // Delaunay ball is wider than 2 * clear. When S is seen just beyond the vertex, the hit h is queued for
+  // insertion: it lies inside the vertex's empty ball (|h - v| < 2 clear < R), so inserting it destroys the
+  // vertex. It is inserted only while farther than epsilon / 2 from every sample (a bad ball's centre is
+  // farther than epsilon), so samples stay epsilon / 2 apart and a packing argument still bounds their
+  // number: the run terminates, and the output guarantees, which hold for any samples of S once no bad ball
+  // is left, are untouched. (With spacing epsilon, the reference torus at gantry scale kept vertices no head
+  // could enter and ended with 36 boundary edges; with epsilon / 2 it closes.)
   bool HasClearance(int id, int i, const SideGeometry& g) {
     const Node& far = nodes[g.neighbor];
     const Cell fc = far.cell;
-    if ((far.pos - ToVec(fc->vertex(0)->point())).norm() <= 2.0 * opt.clearance) return false;
+    if ((far.pos - ToVec(fc->vertex(0)->point())).norm() <= 2.0 * clear) return false;
     SideRecord& r = nodes[id].side[i];
     if (!r.cast || r.origin != g.origin || r.dir != g.dir) {
       if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
       else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
       Record(&r, g, Cast(g.dir));
     }
-    return r.free_to >= g.length + 2.0 * opt.clearance;
+    if (r.free_to >= g.length + 2.0 * clear) return true;
+    if (r.hit) blocked_hits.push_back(r.point);
+    return false;
+  }
+
+  // A blocked hit still farther than epsilon / 2 from every sample, oldest first; false when there is none.
+  bool PopBlockedHit(Vec3* p, double* spacing, Cell* hint) {
+    while (!blocked_hits.empty()) {
+      const Vec3 h = blocked_hits.front();
+      blocked_hits.pop_front();
+      const Vertex v = dt.nearest_vertex(ToPoint(h));
+      const double d = (ToVec(v->point()) - h).norm();
+      if (d > 0.5 * opt.epsilon) {
+        *p = h;
+        *spacing = d;
+        *hint = v->cell();
+        return true;
+      }
+    }
+    return false;
+  }
+
+  // The head's guard stopped the move along the free edge (id, i) beside S: a surface point near where it
+  // stopped (the nearest first hit of a pencil of 14 rays, axes and diagonals, within 8 head radii: S lies
+  // within about two head radii, and for S locally a plane one of the 14 rays meets it within 2.5 of them)
+  // is queued for insertion like a blocked hit (see HasClearance); it lies inside the empty balls of the
+  // edge's points, so inserting it removes the edge. Then the device goes back where the move started.
+  void TurnBack(int id, const SideGeometry& g) {
+    static const std::array<Vec3, 14> kPencil = [] {
+      std::array<Vec3, 14> d{};
+      int k = 0;
+      for (int axis = 0; axis < 3; ++axis)
+        for (double s : {1.0, -1.0}) d[k++] = s * Vec3::Unit(axis);
+      for (double x : {1.0, -1.0})
+        for (double y : {1.0, -1.0})
+          for (double z : {1.0, -1.0}) d[k++] = Vec3(x, y, z).normalized();
+      return d;
+    }();
+    double best = 8.0 * clear;
+    Vec3 nearest;
+    for (const Vec3& d : kPencil) {
+      const RayHit h = Cast(d);
+      ++costs.probe_requests;
+      if (h.hit && h.distance < best) best = h.distance, nearest = h.point;
+    }
+    if (best < 8.0 * clear) blocked_hits.push_back(nearest);
+    ++costs.guarded_stops;
+    const Vec3 back = nodes[id].outside ? g.origin : nodes[id].pos;
+    MoveAlong({device.position(), back}, TrajectoryEvent::Motion::kDetection);
+    device_node = nodes[id].outside ? -1 : id;
   }
 
   void AddFreeEdge(int a, int b) {
@@ -633,16 +703,19 @@ struct Prober::Impl {
       if (Resolve(id, i, g) == 1) continue;  // the dual facet is in Del^v
       const int nb = g.neighbor;
       if (nodes[nb].prev >= 0) continue;
-      if (opt.clearance > 0.0 && !HasClearance(id, i, g)) continue;
+      if (clear > 0.0 && !HasClearance(id, i, g)) continue;
+      if (!lazy_motion) {  // MOVE the probing device from v_start to v
+        if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
+        if (!MoveAlong({device.position(), nodes[nb].pos}, TrajectoryEvent::Motion::kDetection, clear > 0.0)) {
+          TurnBack(id, g);
+          continue;
+        }
+        device_node = nb;
+      }
       // v becomes active: it is inside Omega (else it would be a root) and the free edge reaches it.
       nodes[nb].prev = id;
       if (!nodes[id].outside) AddFreeEdge(id, nb);
       if (nodes[id].outside) nodes[nb].anchor = g.origin;
-      if (!lazy_motion) {  // MOVE the probing device from v_start to v
-        if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
-        MoveAlong({device.position(), nodes[nb].pos}, TrajectoryEvent::Motion::kDetection);
-        device_node = nb;
-      }
       stack.push_back({nb, 0});
     }
   }
@@ -991,19 +1064,30 @@ struct Prober::Impl {
     if (!initialized && !Initialize()) return false;
     if (finished) return false;
     try {
+      Vec3 p;
+      double radius = 0.0;
+      Cell hint;
       BallEntry e;
-      if (!PopBall(&e)) return false;
+      const bool blocked = PopBlockedHit(&p, &radius, &hint);
+      if (!blocked && !PopBall(&e)) return false;
       if (opt.budgets.max_samples > 0 && static_cast<int64_t>(samples.size()) >= opt.budgets.max_samples) {
-        queue.push(e);
+        if (blocked) blocked_hits.push_front(p);
+        else queue.push(e);
         throw RunStopped{RunStatus::kBudgetExhausted,
                          "sample budget of " + std::to_string(opt.budgets.max_samples) + " reached"};
       }
-      const Vec3 p = nodes[e.node].side[e.side].point;
-      ++nodes[e.node].side[e.side].version;  // this ball is consumed, whatever the insertion leaves of it
-      const std::vector<int> created = Insert(p, nodes[e.node].cell);
-      RecordSample(p, e.radius);
+      if (blocked) {
+        ++costs.clearance_samples;
+      } else {
+        p = nodes[e.node].side[e.side].point;
+        radius = e.radius;
+        hint = nodes[e.node].cell;
+        ++nodes[e.node].side[e.side].version;  // this ball is consumed, whatever the insertion leaves of it
+      }
+      const std::vector<int> created = Insert(p, hint);
+      RecordSample(p, radius);
       Update(created, last_vertex);
-      Progress(e.radius);
+      Progress(radius);
       if (opt.check_invariants) CheckInvariants();
       return true;
     } catch (const RunStopped& s) {

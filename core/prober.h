@@ -52,9 +52,11 @@ struct ProbeOptions {
   RefineOrder order = RefineOrder::kLargestFirst;
   Planner planner = Planner::kPaper;
   double order_factor = 2.0;  ///< kNearestWithinFactor: take the nearest bad ball of radius >= max/factor
-  /// Head clearance [m], >= 0: a Voronoi vertex is entered only when the ray along the edge that reaches it
-  /// stays free for this distance beyond it, and its empty ball is wider than this. 0 for a point probe;
-  /// the app sets the device's head radius (plus a margin). A heuristic: lateral clearance is not measured.
+  /// Head clearance [m], >= 0; the prober uses max(clearance, the device's head radius). A Voronoi vertex
+  /// is entered only when the ray along the edge that reaches it stays free for twice this beyond it and
+  /// its empty ball is wider than twice this; the surface point seen too close beyond it is inserted as a
+  /// sample while farther than epsilon from all samples. 0 with a point probe. A heuristic: the lateral
+  /// clearance of a path is not measured (the device reports contacts as device faults).
   double clearance = 0.0;
   bool record_trajectory = true;
   bool check_invariants = false;  ///< expensive O(n) checks after every insertion (tests)
@@ -85,6 +87,8 @@ struct Costs {
   double displacement_positioning = 0.0;  ///< [m], everything else (positioning and initialization)
   int64_t voronoi_vertices_created = 0;
   int64_t roadmap_nodes = 0;   ///< Voronoi vertices kept in memory (current and former)
+  int64_t clearance_samples = 0;  ///< samples inserted because the head could not enter a vertex (issue 5)
+  int64_t guarded_stops = 0;      ///< moves the head's proximity guard stopped beside S (issue 5)
   double time_core_s = 0.0;
   double time_device_s = 0.0;
 };

@@ -51,6 +51,7 @@ void AnalyticDeviceOptions::Validate() const {
   };
   if (!(max_range > 0.0) || !std::isfinite(max_range)) fail("max_range", max_range, "finite, > 0 [m]");
   if (!(head_radius >= 0.0) || !std::isfinite(head_radius)) fail("head_radius", head_radius, "finite, >= 0 [m]");
+  if (!(guard >= 0.0) || !std::isfinite(guard)) fail("guard", guard, "finite, >= 0 [m]");
   if (!(feature_size > 0.0) || !std::isfinite(feature_size)) {
     fail("feature_size", feature_size, "finite, > 0 [m]");
   }
@@ -205,6 +206,15 @@ std::optional<AnalyticDevice::Crossing> AnalyticDevice::FirstCrossing(const Vec3
   return std::nullopt;
 }
 
+std::vector<std::pair<std::string, double>> AnalyticDevice::DoReport() const {
+  return {{"analytic.contacts", static_cast<double>(stats_.contacts)},
+          {"analytic.min_clearance", stats_.min_clearance},
+          {"analytic.guarded_stops", static_cast<double>(stats_.guarded_stops)},
+          {"analytic.casts", static_cast<double>(stats_.casts)},
+          {"analytic.faulty_casts", static_cast<double>(stats_.faulty_casts)},
+          {"analytic.motion_length", stats_.length}};
+}
+
 RayHit AnalyticDevice::DoCast(const Vec3& origin, const Vec3& dir) {
   ++stats_.casts;
   // Casting from inside or on S is a fault of the caller (the core only casts from free space): it is
@@ -254,13 +264,13 @@ double AnalyticDevice::DistanceEstimate(const Vec3& p) const {
 // of r counts as contact, which also bounds the number of steps of a tangent pass.
 std::optional<double> AnalyticDevice::HeadContact(const Vec3& a, const Vec3& u, double length) {
   const double r = options_.head_radius;
-  const double touch = r * (1.0 + kHeadClearanceTolerance);
+  const double touch = (r + options_.guard) * (1.0 + kHeadClearanceTolerance);
   double t = 0.0, last_safe = 0.0;
   while (true) {
     const Vec3 p = a + t * u;
     const double outside = options_.object_bound ? options_.object_bound->SignedDistance(p) : 0.0;
     const bool far = outside > touch;
-    const double d = far ? outside : DistanceWithin(p, 2.0 * r);
+    const double d = far ? outside : DistanceWithin(p, 2.0 * r + options_.guard);
     stats_.min_clearance = std::min(stats_.min_clearance, d);
     if (!(d > touch)) return last_safe;
     last_safe = t;
@@ -296,6 +306,12 @@ MoveReport AnalyticDevice::DoMove(const Polyline& path, Vec3* reached) {
         stats_.length += *stop;
         *reached = a + *stop * u;
         std::ostringstream msg;
+        if (options_.guard > 0.0) {
+          ++stats_.guarded_stops;
+          msg << "guard: the head (radius " << r << ") would come within " << options_.guard << " of S after "
+              << Format(*reached) << " on segment " << k;
+          return MoveReport{false, msg.str(), true};
+        }
         msg << "head of radius " << r << " within " << r << " of S near " << Format(*reached) << " on segment "
             << k;
         return contact(msg.str());

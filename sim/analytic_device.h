@@ -20,6 +20,9 @@ namespace shapeprobe::sim {
 struct AnalyticDeviceOptions {
   double max_range = 10.0;    ///< largest ray distance [m], > 0
   double head_radius = 0.0;   ///< radius of the moving head [m], >= 0; 0: a point probe
+  /// Proximity guard of a head [m], >= 0: a move stops, free, where the head would come within this gap of
+  /// S, and reports MoveReport::blocked (the prober turns back). 0: no guard (such a move is a contact).
+  double guard = 0.0;
   /// The scale at which no crossing may be skipped [m], > 0: the scenario's epsilon_S. Rays and segments
   /// are marched with step feature_size / 8.
   double feature_size = 0.1;
@@ -44,6 +47,7 @@ struct AnalyticDeviceStats {
   /// bound).
   double min_clearance = std::numeric_limits<double>::infinity();
   int64_t contacts = 0;       ///< moves stopped by contact with S (or by a head closer than head_radius)
+  int64_t guarded_stops = 0;  ///< moves the guard stopped before a contact
   int64_t casts = 0;          ///< rays cast
   int64_t faulty_casts = 0;   ///< rays cast from inside or on S (reported as a hit at distance 0)
 };
@@ -82,6 +86,9 @@ class AnalyticDevice : public ProbeDevice {
   RayHit DoCast(const Vec3& origin, const Vec3& dir) override;
   double DoMaxRange() const override { return options_.max_range; }
   double DoHeadRadius() const override { return options_.head_radius; }
+  /// "analytic.contacts", "analytic.min_clearance", "analytic.casts", "analytic.faulty_casts",
+  /// "analytic.motion_length".
+  std::vector<std::pair<std::string, double>> DoReport() const override;
 
  private:
   /// First crossing of {sign * f <= 0} along o + t u, t in [0, t_max]; see the .cc for the argument.

@@ -105,6 +105,8 @@ Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunE
                            {"positioning", c.displacement_positioning}};
   j["voronoi_vertices_created"] = c.voronoi_vertices_created;
   j["roadmap_nodes"] = c.roadmap_nodes;
+  j["clearance_samples"] = c.clearance_samples;
+  j["guarded_stops"] = c.guarded_stops;
   j["time"] = Json{{"core_s", c.time_core_s}, {"device_s", c.time_device_s}, {"wall_s", extras.wall_time_s}};
   Json normalized;
   normalized["probes_per_sample"] = c.samples > 0 ? Json(double(c.probes) / double(c.samples)) : Json(nullptr);
@@ -136,6 +138,12 @@ Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunE
                               {"genus", r.genus}});
   j["components"] = components;
   j["trajectory_events"] = result.trajectory.size();
+  Json report = Json::object();
+  for (const auto& [name, value] : extras.device_report) {
+    if (std::isfinite(value)) report[name] = value;
+    else report[name] = nullptr;
+  }
+  j["device_report"] = report;
   j["versions"] = Json{{"shapeprobe", SHAPEPROBE_VERSION},
                        {"cgal", SHAPEPROBE_CGAL_VERSION},
                        {"mujoco", extras.mujoco_version}};

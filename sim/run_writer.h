@@ -14,6 +14,7 @@
 #pragma once
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/prober.h"
@@ -36,6 +37,8 @@ struct RunExtras {
   std::string error;
   bool interrupted = false;    ///< with `error`: stopped by the user (Ctrl-C); "status": "interrupted"
   double wall_time_s = 0.0;    ///< the whole run, setup included [s]
+  /// ProbeDevice::Report() at the end of the run: metrics.json "device_report" (non-finite values as null).
+  std::vector<std::pair<std::string, double>> device_report;
 };
 
 /// True when the run is partial: not converged, or interrupted (extras.error).

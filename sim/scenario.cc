@@ -349,11 +349,12 @@ WorldSpec ReadWorld(const YamlNode& node, const std::string& path, const fs::pat
       w.shape = ReadShape(*s, m.Child("shape"));
       w.has_shape = true;
     }
-    MapReader mj(m.Require("mujoco", "a map with objects, mode, step, limits"), m.Child("mujoco"),
-                 {"mode", "step", "objects", "limits"});
+    MapReader mj(m.Require("mujoco", "a map with objects, mode, step, guard, limits"), m.Child("mujoco"),
+                 {"mode", "step", "guard", "objects", "limits"});
     if (const YamlNode* mode = mj.Find("mode"))
       w.mujoco.mode = internal::ReadEnum(*mode, mj.Child("mode"), {"kinematic", "dynamic"}) == 0 ? "kinematic" : "dynamic";
     if (const YamlNode* step = mj.Find("step")) w.mujoco.step = internal::ReadNonNegative(*step, mj.Child("step"));
+    if (const YamlNode* guard = mj.Find("guard")) w.mujoco.guard = internal::ReadNonNegative(*guard, mj.Child("guard"));
     if (const YamlNode* limits = mj.Find("limits")) ReadJointLimits(*limits, mj.Child("limits"), w.mujoco);
     const std::string allowed = "a sequence of at least one object {name, type, ...}";
     const YamlNode& objects = mj.Require("objects", allowed);
@@ -421,6 +422,7 @@ Json ResolvedJson(const Scenario& s) {
     Json mj;
     mj["mode"] = s.world.mujoco.mode;
     mj["step"] = s.world.mujoco.step;
+    mj["guard"] = s.world.mujoco.guard;
     if (!s.world.mujoco.velocity_limits.empty())
       mj["limits"] = Json{{"velocity", s.world.mujoco.velocity_limits},
                           {"acceleration", s.world.mujoco.acceleration_limits}};

@@ -27,6 +27,9 @@ struct MujocoWorldSpec {
   std::vector<MujocoObjectSpec> objects;
   std::string mode = "kinematic";  ///< kinematic | dynamic
   double step = 0.0;               ///< kinematic pose step [m]; 0: half the head radius
+  /// Kinematic mode: the head's proximity guard [m]; -1: the pose step; 0: none (a move runs on to the
+  /// first contact, a device fault); else at least the pose step.
+  double guard = -1.0;
   /// Dynamic mode's per-joint limits in joint order x, y, z, pan, tilt (issue 6): 5 values each, > 0, or
   /// empty for the defaults of sim/mujoco/dynamic_executor.h. [m/s, m/s, m/s, rad/s, rad/s]
   std::vector<double> velocity_limits;

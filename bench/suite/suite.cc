@@ -138,6 +138,7 @@ SuiteDevice MakeSuiteDevice(const sim::Scenario& scenario) {
                             ? scenario.device.max_range
                             : kMaxRangeShellFactor * scenario.probe.omega.Inflated(scenario.probe.standoff).CircumRadius();
     options.head_radius = scenario.device.head_radius;
+    options.guard = 0.5 * scenario.device.head_radius;  // the head's proximity guard (issue 5)
     options.feature_size = scenario.probe.epsilon_s;
     options.object_bound = scenario.probe.omega;
     out.device = std::make_unique<sim::AnalyticDevice>(sim::ImplicitShape::Compile(scenario.world.shape), options);

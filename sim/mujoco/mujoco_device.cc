@@ -152,6 +152,10 @@ void MujocoDeviceOptions::Validate(double head_radius) const {
     fail("step", step, "0 (half the head radius) or in (0, head_radius / 2 = " + std::to_string(0.5 * head_radius) +
                            "] [m]");
   }
+  const double effective_step = step > 0.0 ? step : 0.5 * head_radius;
+  if (!(guard == 0.0 || (guard >= effective_step && std::isfinite(guard)))) {
+    fail("guard", guard, "0 (no guard) or finite and >= the pose step " + std::to_string(effective_step) + " [m]");
+  }
 }
 
 MujocoDevice::MujocoDevice(MujocoWorld world, std::vector<std::shared_ptr<const Truth>> truths,
@@ -165,6 +169,11 @@ MujocoDevice::MujocoDevice(MujocoWorld world, std::vector<std::shared_ptr<const 
   truths_.resize(world_.objects().size());
   step_ = options_.step > 0.0 ? options_.step : 0.5 * world_.layout().head_radius;
   stats_.clearance_range = world_.layout().clearance_range;
+  if (options_.guard > stats_.clearance_range) {
+    throw std::invalid_argument("MujocoDeviceOptions.guard = " + std::to_string(options_.guard) +
+                                " exceeds the clearance range " + std::to_string(stats_.clearance_range) +
+                                " m, where gaps are measured");
+  }
   stats_.min_clearance = stats_.clearance_range;
   stats_.collision_pieces = world_.collision_pieces();
   stats_.collision_tolerance = world_.collision_tolerance();
@@ -181,6 +190,7 @@ std::vector<std::pair<std::string, double>> MujocoDevice::Metrics() const {
       {"mujoco.poses", d(s.poses)},
       {"mujoco.motion_length", s.motion_length},
       {"mujoco.contacts", d(s.contacts)},
+      {"mujoco.guarded_stops", d(s.guarded_stops)},
       {"mujoco.piece_only_contacts", d(s.piece_only_contacts)},
       {"mujoco.min_clearance", s.min_clearance},
       {"mujoco.clearance_range", s.clearance_range},
@@ -279,6 +289,16 @@ MoveReport MujocoDevice::DoMove(const Polyline& path, Vec3* reached) {
                            std::to_string(path.size() - 1) + ")"};
       }
       const ContactSummary contact = PoseAndCollide(p);
+      if (options_.guard > 0.0 && contact.near > 0 && contact.min_distance < options_.guard) {
+        ++stats_.guarded_stops;
+        PoseAndCollide(current);  // back to the last pose outside the guard (a pose checked already)
+        *reached = current;
+        std::ostringstream msg;
+        msg << "guard: the head would come within " << contact.min_distance << " m of object '"
+            << world_.objects()[contact.object].name << "' at " << Format(p) << " (guard " << options_.guard
+            << " m), segment " << i << " of " << path.size() - 1 << " of the move";
+        return {false, msg.str(), true};
+      }
       stats_.motion_length += (p - current).norm();
       current = p;
       std::vector<std::string> warnings = TakeMujocoWarnings();
@@ -548,6 +568,8 @@ std::unique_ptr<ProbeDevice> MakeMujocoDevice(const Scenario& scenario) {
   options.max_range = scenario.device.max_range > 0.0 ? scenario.device.max_range
                                                       : 2.0 * probe.omega.Inflated(probe.standoff).CircumRadius();
   options.step = mj.step;
+  // The proximity guard at one pose step: no pose between two checks can touch (issue 5).
+  options.guard = mj.guard >= 0.0 ? mj.guard : mj.step > 0.0 ? mj.step : 0.5 * scenario.device.head_radius;
   options.dynamic = mj.mode == "dynamic";
   if (!mj.velocity_limits.empty()) {
     options.dynamic_options.limits.velocity = Eigen::Map<const Eigen::VectorXd>(mj.velocity_limits.data(), 5);
@@ -557,6 +579,12 @@ std::unique_ptr<ProbeDevice> MakeMujocoDevice(const Scenario& scenario) {
     throw std::invalid_argument(where + ": world.mujoco.step: " + std::to_string(options.step) +
                                 " exceeds half the head radius (" + std::to_string(0.5 * scenario.device.head_radius) +
                                 " m): the head could pass through a thin part between two checks");
+  }
+  const double pose_step = options.step > 0.0 ? options.step : 0.5 * scenario.device.head_radius;
+  if (options.guard > 0.0 && options.guard < pose_step) {
+    throw std::invalid_argument(where + ": world.mujoco.guard: " + std::to_string(options.guard) +
+                                " is below the pose step (" + std::to_string(pose_step) +
+                                " m): a pose between two checks could touch; use 0 (no guard) or >= the step");
   }
   auto device = std::make_unique<MujocoDevice>(MujocoWorld(spec), std::move(truths), options);
   device->set_build_time(SecondsSince(start));

@@ -33,6 +33,11 @@ namespace shapeprobe::sim {
 struct MujocoDeviceOptions {
   double max_range = 1.0;  ///< [m], > 0
   double step = 0.0;       ///< kinematic pose step [m]; 0: half the head radius; at most half the head radius
+  /// Kinematic mode: the head's proximity guard [m]. A move stops, free, at the last pose before one whose
+  /// exact gap to an object is below the guard, and reports MoveReport::blocked (the prober turns back).
+  /// 0: no guard (such a move runs on to the first contact, a device fault). Must be >= the step, so that
+  /// no pose between two checks can touch; at most the clearance range, where gaps are measured.
+  double guard = 0.0;
   /// Dynamic mode (issue 6, sim/mujoco/dynamic_executor.h): moves and casts tracked in MuJoCo's dynamics;
   /// the world needs SceneSpec::actuators. Metrics add robot time (mujoco.robot_time_s) and tracking.
   bool dynamic = false;
@@ -47,6 +52,7 @@ struct MujocoDeviceStats {
   int64_t poses = 0;              ///< kinematic poses checked for contact
   double motion_length = 0.0;     ///< executed path length of the laser origin [m]
   int64_t contacts = 0;           ///< poses where the head touched or penetrated an object (each stops a move)
+  int64_t guarded_stops = 0;      ///< kinematic moves the guard stopped before any contact
   int64_t piece_only_contacts = 0;  ///< free poses where a collision piece (not the surface) touched the head
   double min_clearance = std::numeric_limits<double>::infinity();  ///< smallest head-object gap seen [m]
   double clearance_range = 0.0;   ///< gaps above this are not measured: min_clearance <= clearance_range [m]
@@ -99,6 +105,7 @@ class MujocoDevice : public ProbeDevice {
   RayHit DoCast(const Vec3& origin, const Vec3& dir) override;
   double DoMaxRange() const override { return options_.max_range; }
   double DoHeadRadius() const override { return world_.layout().head_radius; }
+  std::vector<std::pair<std::string, double>> DoReport() const override { return Metrics(); }
 
  private:
   /// Poses the head at `p`, collides; returns the contact summary and records clearance.

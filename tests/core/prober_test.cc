@@ -217,6 +217,45 @@ TEST_P(Invariants, TrajectoryIsFree) {
               1e-9 * length);
 }
 
+// Issue 5: a head of radius r (with a proximity guard of r / 2) around a torus at a head-to-epsilon ratio
+// where the point probe's plan would touch S: the prober enters vertices only with room ahead, travels only
+// along segments the head has traversed, turns back where the guard stops a first traversal and inserts the
+// surface points found there. The run keeps every guarantee and the head never touches S.
+TEST(ProberHead, PlansAroundTheObjectForAHead) {
+  constexpr double kEpsilon = 0.2, kHead = 0.02;
+  World w = LoadWorld("torus", kEpsilon);
+  sim::AnalyticDeviceOptions d;
+  d.max_range = w.device->max_range();
+  d.feature_size = w.scenario.probe.epsilon_s;
+  d.object_bound = w.scenario.probe.omega;
+  d.head_radius = kHead;
+  d.guard = 0.5 * kHead;
+  sim::AnalyticDevice head(w.shape, d);
+  const ProbeResult r = Probe(head, w.scenario.probe);
+  ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
+  const MeshTopology topo = AnalyzeTopology(r.mesh);
+  EXPECT_TRUE(topo.closed_manifold()) << topo.Describe();
+  EXPECT_EQ(topo.genus, std::vector<int>{1}) << topo.Describe();
+  EXPECT_EQ(head.stats().contacts, 0);
+  EXPECT_GT(head.stats().min_clearance, kHead);
+  // The run exercised both mechanisms, and the costs count what the device saw.
+  EXPECT_GT(r.costs.clearance_samples, 0);
+  EXPECT_GT(r.costs.guarded_stops, 0);
+  EXPECT_EQ(r.costs.guarded_stops, head.stats().guarded_stops);
+  for (const Vec3& v : r.mesh.vertices) ASSERT_LT(std::abs(head.DistanceEstimate(v)), kOnSurfaceTolerance);
+  const std::vector<Vec3> dense = test::SampleSurface(*w.shape, w.scenario.probe.omega, kHausdorffSamples, 7);
+  EXPECT_LE(test::HausdorffMeshToSurface(r.mesh, *w.shape), kEpsilon);
+  EXPECT_LE(test::HausdorffSurfaceToMesh(dense, r.mesh), kEpsilon);
+  // Executed moves (guarded stops included, as executed) add up to the displacement and never cross S.
+  double length = 0.0;
+  for (const TrajectoryEvent& e : r.trajectory) {
+    if (e.kind != TrajectoryEvent::Kind::kMove) continue;
+    length += PathLength(e.path);
+    for (size_t k = 1; k < e.path.size(); ++k) ASSERT_FALSE(head.SegmentCrossesSurface(e.path[k - 1], e.path[k]));
+  }
+  EXPECT_NEAR(length, r.costs.displacement_total, 1e-9 * length);
+}
+
 TEST(Prober, RunsAreBitwiseDeterministic) {
   World a = LoadWorld("ellipsoid", 0.15);
   World b = LoadWorld("ellipsoid", 0.15);

@@ -110,7 +110,9 @@ void ExpectSameRun(const ProbeResult& analytic, const MujocoRun& mujoco) {
 // scenarios/mujoco_ellipsoid.yaml is scenarios/ellipsoid.yaml at its epsilon with the ellipsoid as a primitive.
 TEST_F(MujocoTest, EllipsoidPrimitiveGivesTheAnalyticMesh) {
   const Scenario mujoco = Load("mujoco_ellipsoid");
-  const Scenario analytic = Load("ellipsoid", {"epsilon=" + std::to_string(mujoco.probe.epsilon)});
+  Scenario analytic = Load("ellipsoid", {"epsilon=" + std::to_string(mujoco.probe.epsilon)});
+  // The core plans for the gantry's head in both worlds (the analytic device stays a point probe).
+  analytic.probe.clearance = mujoco.device.head_radius;
   auto device = Analytic(analytic);
   const ProbeResult expected = Probe(*device, analytic.probe);
   ExpectSameRun(expected, RunMujoco(mujoco));
@@ -157,22 +159,22 @@ TEST_F(MujocoTest, TwoSpherePrimitivesGiveAnEquivalentMesh) {
   ExpectEquivalentRun(expected, RunMujoco(Load("mujoco_two_spheres")), device->shape(), analytic.probe.epsilon, 2);
 }
 
-// A tessellated non-convex object (scenarios/mujoco_torus.yaml: the torus at R = 0.1 m, 1 mm head) with the
-// core told the head's size (ProbeOptions::clearance). A full run is not affordable here (every 0.5 mm of
-// motion is a collision check: ~27 us per pose on this mesh, ~200 m of motion for a full run), so a sample
-// budget bounds it: the head never touches the torus (the run would stop with a device fault), hits lie on
-// the tessellation within its chord error of S, the head's measured clearance is positive, and the samples
-// lie on S within that error. The full run's topology is the open point of ProbeOptions::clearance (the
-// heuristic leaves facets unreached at this head-to-epsilon ratio).
-TEST_F(MujocoTest, TessellatedTorusKeepsTheHeadOffTheSurface) {
-  constexpr int64_t kSampleBudget = 150;
-  Scenario s = Load("mujoco_torus", {"epsilon=0.02", "budgets.max_samples=" + std::to_string(kSampleBudget)});
+// A tessellated non-convex object end to end (scenarios/mujoco_torus.yaml: the torus at R = 0.1 m, a 1 mm
+// head, collided through convex pieces). The core plans for the head (ProbeOptions: max(clearance, the
+// device's head radius)): it enters a Voronoi vertex only with room ahead, travels only along segments its
+// head has traversed, and where the device's proximity guard stops a first traversal beside S it turns back
+// and inserts the surface point found there. The run must converge to the torus' topology with zero
+// contacts, positive measured clearance, hits on the tessellation within its chord error, and a mesh within
+// epsilon of S.
+TEST_F(MujocoTest, TessellatedTorusRunsEndToEndWithoutContact) {
+  Scenario s = Load("mujoco_torus", {"epsilon=0.02"});
   ASSERT_EQ(s.world.mujoco.objects.size(), 1u);
   const double resolution = s.world.mujoco.objects[0].resolution;
-  s.probe.clearance = s.device.head_radius;
   const MujocoRun run = RunMujoco(s);
-  ASSERT_EQ(run.result.status, RunStatus::kBudgetExhausted) << run.result.message;
-  EXPECT_EQ(static_cast<int64_t>(run.result.samples.size()), kSampleBudget);
+  ASSERT_EQ(run.result.status, RunStatus::kConverged) << run.result.message;
+  const MeshTopology topology = AnalyzeTopology(run.result.mesh);
+  EXPECT_TRUE(topology.closed_manifold()) << topology.Describe();
+  EXPECT_EQ(topology.genus, std::vector<int>{1});
   EXPECT_EQ(run.stats.contacts, 0);
   EXPECT_GT(run.stats.min_clearance, 0.0);
   EXPECT_GT(run.stats.collision_pieces, 1);
@@ -184,13 +186,18 @@ TEST_F(MujocoTest, TessellatedTorusKeepsTheHeadOffTheSurface) {
   for (const Vec3& p : run.result.samples) {
     ASSERT_LE(std::abs(shape->Value(p)) / shape->Gradient(p).norm(), chord) << p.transpose();
   }
+  const double hausdorff = test::HausdorffMeshToSurface(run.result.mesh, *shape);
+  EXPECT_LE(hausdorff, s.probe.epsilon + chord);
   std::printf("  samples %zu probes %lld, %.2f s: pieces %d (slab %.2e m), casts %lld (%.1f us each), poses %lld, "
-              "motion %.2f m (%.1f ms/m), min clearance %.5f m, max hit error %.2e m\n",
+              "motion %.2f m (%.1f ms/m), min clearance %.5f m, max hit error %.2e m, guarded stops %lld, "
+              "clearance samples %lld, Hausdorff mesh->S %.2e m\n",
               run.result.samples.size(), static_cast<long long>(run.result.costs.probes), run.seconds,
               run.stats.collision_pieces, run.stats.collision_tolerance, static_cast<long long>(run.stats.casts),
               1e6 * run.stats.cast_time_s / run.stats.casts, static_cast<long long>(run.stats.poses),
               run.stats.motion_length, 1e3 * run.stats.move_time_s / std::max(run.stats.motion_length, 1e-9),
-              run.stats.min_clearance, run.stats.max_hit_disagreement);
+              run.stats.min_clearance, run.stats.max_hit_disagreement,
+              static_cast<long long>(run.stats.guarded_stops),
+              static_cast<long long>(run.result.costs.clearance_samples), hausdorff);
 }
 
 }  // namespace

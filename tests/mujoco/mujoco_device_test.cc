@@ -80,10 +80,12 @@ TEST_F(MujocoTest, ACastAtTheGantryIsNeverASurfaceHit) {
 TEST_F(MujocoTest, AMoveIntoTheObjectStopsWithAContactFault) {
   Scenario s = BaseScenario(1.0, 0.2, 0.02);
   s.world.mujoco.objects.push_back(Primitive("sphere", {0.5}));
+  s.world.mujoco.guard = 0.0;  // no proximity guard: the move runs on to the contact
   auto device = MakeMujocoDevice(s);
   device->Reset(Vec3(1.2, 0.0, 0.0));
   const MoveReport report = device->Move({Vec3(1.2, 0.0, 0.0), Vec3(0.0, 0.0, 0.0)});
   EXPECT_FALSE(report.ok);
+  EXPECT_FALSE(report.blocked);
   EXPECT_NE(report.message.find("contact"), std::string::npos) << report.message;
   EXPECT_NE(report.message.find("'sphere'"), std::string::npos) << report.message;
   // Stopped at the first pose in contact: within one step inside the contact distance 0.5 + 0.02.
@@ -93,6 +95,28 @@ TEST_F(MujocoTest, AMoveIntoTheObjectStopsWithAContactFault) {
   const MujocoDeviceStats& st = AsMujoco(*device).stats();
   EXPECT_EQ(st.contacts, 1);
   EXPECT_LE(st.min_clearance, 1e-12);  // this path's first contact pose is exactly tangent
+}
+
+// With the default guard (one pose step) the same move stops, free, before the head comes within the guard.
+TEST_F(MujocoTest, TheGuardStopsAMoveBeforeContact) {
+  Scenario s = BaseScenario(1.0, 0.2, 0.02);
+  s.world.mujoco.objects.push_back(Primitive("sphere", {0.5}));
+  auto device = MakeMujocoDevice(s);
+  device->Reset(Vec3(1.2, 0.0, 0.0));
+  const MoveReport report = device->Move({Vec3(1.2, 0.0, 0.0), Vec3(0.0, 0.0, 0.0)});
+  EXPECT_FALSE(report.ok);
+  EXPECT_TRUE(report.blocked) << report.message;
+  const double step = AsMujoco(*device).step();
+  // The last pose outside the guard (gap >= step): the next one would have had a gap below it.
+  EXPECT_GE(device->position().x(), 0.52 + step - 1e-12);
+  EXPECT_LT(device->position().x(), 0.52 + 2.0 * step + 1e-12);
+  const MujocoDeviceStats& st = AsMujoco(*device).stats();
+  EXPECT_EQ(st.contacts, 0);
+  EXPECT_EQ(st.guarded_stops, 1);
+  EXPECT_GT(st.min_clearance, 0.0);
+  // A guard below the pose step could let a pose between two checks touch: refused.
+  s.world.mujoco.guard = 0.5 * step;
+  EXPECT_THROW(MakeMujocoDevice(s), std::invalid_argument);
 }
 
 TEST_F(MujocoTest, AFreeMoveReportsClearanceAndLength) {

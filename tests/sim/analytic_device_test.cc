@@ -290,6 +290,36 @@ TEST(AnalyticDevice, HeadPassingCloserThanItsRadiusIsStopped) {
   EXPECT_GE(device.stats().min_clearance, 1.5 * kHead - kDistanceTolerance);
 }
 
+// A guard stops the same kind of move before any contact, free, where the head still keeps the guard's gap,
+// and says so (MoveReport::blocked): the prober may turn back. Beyond the guard the move is free.
+TEST(AnalyticDevice, GuardStopsAHeadBeforeContact) {
+  constexpr double kHead = 0.1, kGuard = 0.05;  // [m]
+  AnalyticDeviceOptions options;
+  options.max_range = 10.0;
+  options.head_radius = kHead;
+  options.guard = kGuard;
+  options.feature_size = 0.5;
+  AnalyticDevice device(ImplicitShape::Compile(Ball(Vec3::Zero(), 1.0)), options);
+  const double y_guarded = 1.0 + kHead + 0.5 * kGuard;  // within the guard, no contact
+  device.Reset(Vec3(-3, y_guarded, 0));
+  const MoveReport report = device.Move({Vec3(-3, y_guarded, 0), Vec3(3, y_guarded, 0)});
+  EXPECT_FALSE(report.ok);
+  EXPECT_TRUE(report.blocked) << report.message;
+  EXPECT_LT(device.position().x(), 0.0);
+  EXPECT_GT(device.position().norm() - 1.0, kHead + kGuard);
+  EXPECT_EQ(device.stats().contacts, 0);
+  EXPECT_EQ(device.stats().guarded_stops, 1);
+
+  device.ResetStatistics();
+  const double y_free = 1.0 + kHead + 1.5 * kGuard;
+  device.Reset(Vec3(-3, y_free, 0));
+  EXPECT_TRUE(device.Move({Vec3(-3, y_free, 0), Vec3(3, y_free, 0)}).ok);
+  EXPECT_EQ(device.stats().guarded_stops, 0);
+
+  options.guard = -1.0;
+  EXPECT_THROW(AnalyticDevice(ImplicitShape::Compile(Ball(Vec3::Zero(), 1.0)), options), std::invalid_argument);
+}
+
 TEST(AnalyticDevice, FreeMoveIsAccounted) {
   AnalyticDevice device = MakeDevice(Torus(), 0.4);
   const Polyline path = {Vec3(0, 0, 2), Vec3(0, 0, 0), Vec3(0.3, 0, 0), Vec3(0.3, 0.3, 0)};
