@@ -7,6 +7,7 @@ PKGS=(
   libyaml-cpp-dev libmuparser-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev
   libmujoco-dev libmujoco-samples libqhull-dev libgl-dev libopengl-dev libegl-dev libglfw3-dev libosmesa6-dev
+  xvfb
 )
 missing=()
 for p in "${PKGS[@]}"; do

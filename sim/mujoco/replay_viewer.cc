@@ -221,8 +221,11 @@ ViewerReport RunReplayViewer(const std::string& run_dir, const ViewerOptions& op
     }
     int w = 0, h = 0;
     glfw.GetFramebufferSize(window, &w, &h);
-    std::string help = std::string(v.playback.playing() ? "playing" : "paused") + " at " +
-                       std::to_string(static_cast<int>(v.playback.speed())) + " events/s";
+    std::string help = options.frames > 0
+                           ? "auto-play: frame " + std::to_string(report.frames + 1) + " of " +
+                                 std::to_string(options.frames)
+                           : std::string(v.playback.playing() ? "playing" : "paused") + " at " +
+                                 std::to_string(static_cast<int>(v.playback.speed())) + " events/s";
     if (v.help) {
       help += "   space play/pause  +/- speed  right/left step  shift+right/left next/previous sample  "
               "home/end  h help  q quit\nlayers: " + replay.layers().Describe();

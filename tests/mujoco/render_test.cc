@@ -3,9 +3,11 @@
 // the camera projects the object, the beam, the samples and the reconstruction. Also: PNG round trip, the
 // run's scene.xml compiles.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <array>
 #include <cmath>
 #include <filesystem>
@@ -36,6 +38,7 @@ constexpr int kColourTolerance = 40;     // [0..255] per channel: shading and bl
 constexpr int kSearchRadius = 3;         // [px] around a projected point
 constexpr double kMinBeamCoverage = 0.8; // [-] fraction of points along the beam that must show its colour
 constexpr int kBackgroundDifference = 30;  // [0..255] sum over channels: a pixel "differs" from another
+constexpr int kViewerFrames = 3;           // frames the windowed viewer plays
 
 constexpr const char* kScenario = R"(name: render_sphere
 world: {type: analytic, shape: {expr: "x^2+y^2+z^2-1"}, reach: 1.0}
@@ -285,6 +288,38 @@ TEST_F(RenderTest, PngRoundTripAndContactSheet) {
   EXPECT_EQ(Difference(sheet.at(4 + kWidth + 4 + 10, 4 + 10), frame.at(10, 10)), 0);
   EXPECT_EQ(Difference(sheet.at(4 + kWidth + 4 + 10, 4 + kHeight + 4 + 10), std::array<uint8_t, 3>{0, 0, 0}.data()),
             0);  // the empty fourth cell is background
+}
+
+// The GLFW window itself, on a virtual display: `shapeprobe view --frames` plays the run and exits 0, and its
+// screenshot of the last frame shows the reconstruction. xvfb-run comes with scripts/install_deps.sh.
+TEST_F(RenderTest, ViewerWindowUnderXvfbPlaysTheRunAndExits) {
+  ASSERT_EQ(std::system("command -v xvfb-run > /dev/null 2>&1"), 0)
+      << "xvfb-run is missing: scripts/install_deps.sh installs it (Debian package xvfb)";
+  const std::string shapeprobe = std::string(SHAPEPROBE_BINARY_DIR) + "/apps/shapeprobe";
+  ASSERT_TRUE(fs::exists(shapeprobe)) << shapeprobe << ": build the shapeprobe target first";
+  const fs::path shot = *dir_ / "view_last.png", log = *dir_ / "view.log";
+  const std::string command = "xvfb-run -a -s '-screen 0 1280x1024x24' " + shapeprobe + " view " +
+                              (*dir_ / "run").string() + " --frames " + std::to_string(kViewerFrames) +
+                              " --screenshot " + shot.string() + " > " + log.string() + " 2>&1";
+  const int status = std::system(command.c_str());
+  std::ifstream in(log);
+  const std::string output((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_TRUE(WIFEXITED(status)) << output;
+  ASSERT_EQ(WEXITSTATUS(status), 0) << output;
+  EXPECT_NE(output.find("drew " + std::to_string(kViewerFrames) + " frames"), std::string::npos) << output;
+  EXPECT_NE(output.find("ended at event " + std::to_string(replay_->size())), std::string::npos) << output;
+
+  const Image image = ReadStoredPng(shot.string());
+  ASSERT_GT(image.width, 200);
+  ASSERT_GT(image.height, 200);
+  // At the end the reconstruction (red facets) covers the middle of the window, where the object is.
+  int red = 0;
+  for (int y = 0; y < image.height; ++y)
+    for (int x = 0; x < image.width; ++x) red += RedDominant(image.at(x, y)) ? 1 : 0;
+  EXPECT_GT(red, image.width * image.height / 50) << "no reconstruction in the window's last frame";
+  const uint8_t* middle = image.at(image.width / 2, image.height / 2);
+  const uint8_t* edge = image.at(image.width - 3, image.height / 2);
+  EXPECT_GT(Difference(middle, edge), kBackgroundDifference) << "the middle of the window is background";
 }
 
 TEST_F(RenderTest, RunSceneCompiles) {
