@@ -30,14 +30,15 @@ constexpr double kCertifiedRatio = 0.091;
 
 volatile std::sig_atomic_t g_interrupted = 0;
 
-extern "C" void OnSigint(int) {
-  g_interrupted = 1;
-  std::signal(SIGINT, SIG_DFL);  // a second Ctrl-C ends the process at once
+extern "C" void OnSigint(int sig) {
+  g_interrupted = sig;
+  std::signal(sig, SIG_DFL);  // a second Ctrl-C (or SIGTERM) ends the process at once
 }
 
 /// Thrown from the progress callback to unwind the core after Ctrl-C.
 struct Interrupted : std::runtime_error {
-  Interrupted() : std::runtime_error("interrupted by Ctrl-C (SIGINT)") {}
+  Interrupted()
+      : std::runtime_error(g_interrupted == SIGTERM ? "terminated (SIGTERM)" : "interrupted by Ctrl-C (SIGINT)") {}
 };
 
 struct RunArgs {
@@ -140,10 +141,12 @@ int Run(const RunArgs& args) {
   ProbeResult result;
   g_interrupted = 0;
   std::signal(SIGINT, OnSigint);
+  std::signal(SIGTERM, OnSigint);  // e.g. `timeout`: the partial outputs are written as for Ctrl-C
   try {
     result = Probe(recorder, options);
   } catch (const std::invalid_argument& e) {
     std::signal(SIGINT, SIG_DFL);
+    std::signal(SIGTERM, SIG_DFL);
     progress.Finish();
     if (recorder.events().empty()) {  // rejected before any probing: nothing to write
       std::fprintf(stderr, "shapeprobe: invalid input: %s\n", e.what());
@@ -157,6 +160,7 @@ int Run(const RunArgs& args) {
     extras.error = e.what();
   }
   std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
   progress.Finish();
   if (!extras.error.empty()) {
     std::fprintf(stderr, "shapeprobe: %s: %s; writing partial outputs\n",

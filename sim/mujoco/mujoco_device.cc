@@ -276,12 +276,18 @@ MoveReport MujocoDevice::DoMove(const Polyline& path, Vec3* reached) {
   }
   if (dynamic_) return DynamicMove(path, reached);
   Vec3 current = path.front();
+  double gap = 0.0;  // a lower bound of the head's gap at `current`; unknown (0) at the start of a move
   for (size_t i = 1; i < path.size(); ++i) {
     const Vec3 a = path[i - 1], b = path[i];
     const double length = (b - a).norm();
-    const int n = std::max(1, static_cast<int>(std::ceil(length / step_)));
-    for (int k = 1; k <= n; ++k) {
-      const Vec3 p = k == n ? b : Vec3(a + (b - a) * (static_cast<double>(k) / n));
+    double t = 0.0;
+    while (t < length) {
+      // Conservative advancement: moving by d changes the exact gap by at most d, so the head may advance by
+      // gap - guard before its gap can fall below the guard (gap: measured to the collision pieces, which
+      // enclose the surface, or the clearance range when no object is within it); never by less than one
+      // pose step, the spacing the guard's argument needs.
+      t = std::min(length, t + std::max(step_, gap - options_.guard));
+      const Vec3 p = t >= length ? b : Vec3(a + (b - a) * (t / length));
       const std::string why = world_.Unreachable(p);
       if (!why.empty()) {
         *reached = current;
@@ -301,6 +307,7 @@ MoveReport MujocoDevice::DoMove(const Polyline& path, Vec3* reached) {
       }
       stats_.motion_length += (p - current).norm();
       current = p;
+      gap = contact.near > 0 ? contact.min_distance : stats_.clearance_range;
       std::vector<std::string> warnings = TakeMujocoWarnings();
       if (!warnings.empty()) {
         *reached = current;

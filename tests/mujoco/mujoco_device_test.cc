@@ -107,9 +107,10 @@ TEST_F(MujocoTest, TheGuardStopsAMoveBeforeContact) {
   EXPECT_FALSE(report.ok);
   EXPECT_TRUE(report.blocked) << report.message;
   const double step = AsMujoco(*device).step();
-  // The last pose outside the guard (gap >= step): the next one would have had a gap below it.
-  EXPECT_GE(device->position().x(), 0.52 + step - 1e-12);
-  EXPECT_LT(device->position().x(), 0.52 + 2.0 * step + 1e-12);
+  // The last checked pose, outside the guard; the next one would have had a gap below it. Poses advance by
+  // the measured gap minus the guard (at least one step), so the last one is within the clearance range.
+  EXPECT_GE(device->position().x(), 0.52 + step - 1e-9);
+  EXPECT_LE(device->position().x(), 0.52 + AsMujoco(*device).stats().clearance_range + 1e-12);
   const MujocoDeviceStats& st = AsMujoco(*device).stats();
   EXPECT_EQ(st.contacts, 0);
   EXPECT_EQ(st.guarded_stops, 1);
@@ -131,7 +132,10 @@ TEST_F(MujocoTest, AFreeMoveReportsClearanceAndLength) {
   EXPECT_EQ(st.contacts, 0);
   EXPECT_NEAR(st.min_clearance, 0.03, 1e-9);
   EXPECT_NEAR(st.motion_length, 0.3, 1e-12);
-  EXPECT_GE(st.poses, static_cast<int64_t>(0.3 / AsMujoco(*device).step()));
+  // Conservative advancement: far from the object the poses are the measured gap apart, not a step; the
+  // closest pose (the path's corner) is still posed and measured exactly.
+  EXPECT_GE(st.poses, 2);
+  EXPECT_LT(st.poses, static_cast<int64_t>(0.3 / AsMujoco(*device).step()));
 }
 
 TEST_F(MujocoTest, AMoveOutOfReachIsAFault) {

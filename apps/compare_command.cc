@@ -1,0 +1,73 @@
+// `shapeprobe compare RUN_DIR --mesh FILE [--scale S] [--spacing M]`: how far a run's reconstruction
+// (RUN_DIR/mesh.off) is from a reference surface given as a mesh (e.g. the MuJoCo mesh object it probed), as
+// the two directed Hausdorff distances.
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "apps/cli_common.h"
+#include "apps/command_registry.h"
+#include "apps/exit_codes.h"
+#include "core/mesh_distance.h"
+#include "sim/mesh_io.h"
+
+namespace shapeprobe::apps {
+namespace {
+
+struct CompareArgs {
+  std::string run_dir;
+  std::string mesh;
+  double scale = 1.0;
+  double spacing = 0.0;
+};
+
+int Compare(const CompareArgs& args) {
+  const std::string reconstruction_file = (std::filesystem::path(args.run_dir) / "mesh.off").string();
+  TriMesh reconstruction, reference;
+  try {
+    if (!std::filesystem::is_directory(args.run_dir))
+      throw std::runtime_error(args.run_dir + ": not a run directory (missing)");
+    reconstruction = sim::ReadMesh(reconstruction_file);
+    reference = sim::ReadMesh(args.mesh);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "shapeprobe: invalid input: %s\n", e.what());
+    return kExitInvalidInput;
+  }
+  for (Vec3& v : reference.vertices) v *= args.scale;
+  if (reconstruction.triangles.empty() || reference.triangles.empty()) {
+    std::fprintf(stderr, "shapeprobe: invalid input: %s has no triangle\n",
+                 reconstruction.triangles.empty() ? reconstruction_file.c_str() : args.mesh.c_str());
+    return kExitInvalidInput;
+  }
+  Vec3 lo = reference.vertices.front(), hi = lo;
+  for (const Vec3& v : reference.vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
+  const double spacing = args.spacing > 0.0 ? args.spacing : (hi - lo).norm() / 1000.0;
+  const HausdorffReport h = Hausdorff(reconstruction, reference, spacing);
+  std::printf("reconstruction %s: %zu vertices, %zu triangles\n", reconstruction_file.c_str(),
+              reconstruction.vertices.size(), reconstruction.triangles.size());
+  std::printf("reference      %s (scale %s): %zu vertices, %zu triangles\n", args.mesh.c_str(),
+              Short(args.scale).c_str(), reference.vertices.size(), reference.triangles.size());
+  std::printf("Hausdorff      reconstruction -> reference %s m, reference -> reconstruction %s m, two-sided %s m "
+              "(sampled at %s m: each within %s m of the true value)\n",
+              Short(h.forward).c_str(), Short(h.backward).c_str(), Short(h.two_sided()).c_str(),
+              Short(spacing).c_str(), Short(0.5 * spacing).c_str());
+  return kExitConverged;
+}
+
+const bool kRegistered = RegisterCommand(
+    {"compare", "Hausdorff distances between a run's reconstruction and a reference mesh", 25, [](CLI::App& sub) {
+       auto args = std::make_shared<CompareArgs>();
+       sub.add_option("RUN_DIR", args->run_dir, "Run directory (its mesh.off is compared)")->required();
+       sub.add_option("--mesh", args->mesh, "Reference mesh (.obj, .stl, .off, .ply)")->required();
+       sub.add_option("--scale", args->scale, "Factor applied to the reference's coordinates (e.g. 0.01 for cm)")
+           ->check(CLI::PositiveNumber);
+       sub.add_option("--spacing", args->spacing,
+                      "Sampling spacing on both meshes [m]; default: the reference's bounding-box diagonal / 1000")
+           ->check(CLI::PositiveNumber);
+       return [args] { return Compare(*args); };
+     }});
+
+}  // namespace
+}  // namespace shapeprobe::apps
