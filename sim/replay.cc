@@ -320,7 +320,7 @@ Replay::Replay(RunData run, const ReplayOptions& options) : run_(std::move(run))
   for (size_t f = 0; f < facets; ++f) facets_by_appearance_[f] = static_cast<int>(f);
   std::stable_sort(facets_by_appearance_.begin(), facets_by_appearance_.end(),
                    [this](int a, int b) { return facet_appears_[a] < facet_appears_[b]; });
-  if (options.rerun_core) history_ = std::make_unique<ReplayHistory>(run_);
+  if (options.rerun_core) history_ = std::make_unique<ReplayHistory>(run_, options.max_recorded_steps);
 }
 
 std::string Replay::core_note() const {

@@ -134,6 +134,8 @@ struct CostPoint {
 struct ReplayOptions {
   /// Re-run the core for the true Del^v and Voronoi graph (sim/replay_history.h); false: the approximation.
   bool rerun_core = true;
+  /// Steps recorded at most (a larger run records every k-th step; ReplayHistory::kMaxRecordedSteps), >= 1.
+  int64_t max_recorded_steps = ReplayHistory::kMaxRecordedSteps;
 };
 
 /// The event cursor over a loaded run, plus the per-facet data. Invariants (CheckInvariants): position in

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <stdexcept>
 
 #include "core/prober_state.h"
 #include "sim/replay.h"
@@ -36,7 +37,11 @@ size_t ReplayHistory::PointHash::operator()(const std::array<double, 3>& p) cons
   return CellKey(static_cast<int64_t>(b[0]), static_cast<int64_t>(b[1]), static_cast<int64_t>(b[2]));
 }
 
-ReplayHistory::ReplayHistory(const RunData& run) : run_(run), epsilon_(run.epsilon) {
+ReplayHistory::ReplayHistory(const RunData& run, int64_t max_recorded_steps) : run_(run), epsilon_(run.epsilon) {
+  if (max_recorded_steps < 1) {
+    throw std::invalid_argument("ReplayHistory: max_recorded_steps must be >= 1 (got " +
+                                std::to_string(max_recorded_steps) + ")");
+  }
   if (!run.scenario) {
     problem_ = "the run's scenario is not available (" + run.scenario_problem + ")";
     return;
@@ -55,7 +60,7 @@ ReplayHistory::ReplayHistory(const RunData& run) : run_(run), epsilon_(run.epsil
   const double max_range = sc.device.max_range > 0.0
                                ? sc.device.max_range
                                : 2.0 * options.omega.Inflated(options.standoff).CircumRadius();
-  stride_ = std::max<int64_t>(1, (static_cast<int64_t>(run.samples.size()) + kMaxRecordedSteps - 1) / kMaxRecordedSteps);
+  stride_ = std::max<int64_t>(1, (static_cast<int64_t>(run.samples.size()) + max_recorded_steps - 1) / max_recorded_steps);
   tolerance_ = kOriginTolerance * (options.omega.CircumRadius() + options.standoff);
   for (size_t k = 0; k < run.samples.size(); ++k)
     sample_index_.emplace(std::array<double, 3>{run.samples[k].x(), run.samples[k].y(), run.samples[k].z()},
@@ -120,8 +125,15 @@ bool ReplayHistory::Advance() {
     Fail("the re-run of the core diverged from the run's probe log (" + device_->divergence() + ")");
     return false;
   }
-  // A call that returned false without moving or probing changed nothing (no bad ball left, no component).
-  if (!more && device_->moved() == moves && device_->answered() == probes) return phase_ != Phase::kDone;
+  // A call that returned false without moving or probing changed nothing (no bad ball left, no component);
+  // Steps left unrecorded by the stride are recorded now, so that the last state is always there.
+  if (!more && device_->moved() == moves && device_->answered() == probes) {
+    if (unrecorded_ > 0) {
+      unrecorded_ = 0;
+      Record();
+    }
+    return !diverged_ && phase_ != Phase::kDone;
+  }
   // Large runs: record every stride_-th Step, and every other call.
   if (phase_ == Phase::kStep && more && ++unrecorded_ < stride_ && steps() > 0) return true;
   unrecorded_ = 0;

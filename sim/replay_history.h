@@ -64,7 +64,8 @@ class ReplayHistory {
   /// Prepares the re-run of `run` (kept by reference: it must outlive this object); computes nothing yet.
   /// When the run cannot be re-run (no scenario, too large, invalid options), available() is false and
   /// problem() says why.
-  explicit ReplayHistory(const RunData& run);
+  /// `max_recorded_steps` (>= 1): see kMaxRecordedSteps. @throws std::invalid_argument when it is < 1.
+  explicit ReplayHistory(const RunData& run, int64_t max_recorded_steps = kMaxRecordedSteps);
   ~ReplayHistory();
   ReplayHistory(const ReplayHistory&) = delete;
   ReplayHistory& operator=(const ReplayHistory&) = delete;

@@ -182,6 +182,21 @@ TEST_F(ReplayHistoryTest, EndEqualsTheFinalMeshAndGoingBackGivesTheSameStates) {
       << replay.history()->memory_bytes() << " B for " << samples << " samples";
 }
 
+TEST_F(ReplayHistoryTest, RecordingEveryKthStepKeepsTheLastState) {
+  ReplayOptions options;
+  options.max_recorded_steps = 40;  // 173 samples: every 5th step
+  Replay replay(LoadRunDirectory(dir_->string()), options);
+  Replay full(LoadRunDirectory(dir_->string()));
+  const ReplayState end = replay.StateAt(replay.size());
+  ASSERT_TRUE(end.core_exact) << replay.core_note();
+  EXPECT_LE(replay.history()->steps(), 45);
+  EXPECT_EQ(Shown(end), Shown(full.StateAt(full.size())));
+  EXPECT_EQ(end.bad_facets, 0);
+  // Each recorded state is one of the full history's.
+  const int64_t middle = replay.history()->step_positions()[replay.history()->steps() / 2];
+  EXPECT_EQ(Shown(replay.StateAt(middle)), Shown(full.StateAt(middle)));
+}
+
 TEST_F(ReplayHistoryTest, ARunThatDoesNotReplayFallsBackToTheApproximationWithANote) {
   // Another seed in the recorded scenario: the first ray of the re-run is not the log's.
   const fs::path copy = *dir_ / "tampered";
