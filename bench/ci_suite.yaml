@@ -1,8 +1,9 @@
 # The suite CI checks on every submission (tests/CMakeLists.txt: bench_check_ci_suite) against
 # bench/baseline.json. Every reference shape at a coarse epsilon where it converges, the paper's strategy as
-# the reference and nearest + shortest beside it, and the MuJoCo gantry (kinematic) on two primitives; each
-# entry runs in seconds, the whole suite in ~20 s on one core. scenarios/ holds no MuJoCo scenario yet, so the
-# two MuJoCo ones live in bench/scenarios/ (a tessellated torus took 170 s: too slow for CI).
+# the reference and nearest + shortest (and with line casts, issue 9) beside it, and the MuJoCo gantry
+# (kinematic) on two primitives; each entry runs in seconds, the whole suite in ~20 s on one core.
+# scenarios/ holds no MuJoCo scenario yet, so the two MuJoCo ones live in bench/scenarios/ (a tessellated
+# torus took 170 s: too slow for CI).
 # Rebaseline (from the repository root) after an intended change of costs:
 #   build/apps/shapeprobe bench bench/ci_suite.yaml --update-baseline bench/baseline.json
 name: ci
@@ -42,6 +43,18 @@ entries:
     scenario: ../scenarios/genus2.yaml
     overrides: [epsilon=0.2]
     strategy: {order: nearest_within_factor, planner: shortest_known_free}
+  - name: torus_0.15_nearest_shortest_line
+    scenario: ../scenarios/torus.yaml
+    overrides: [epsilon=0.15]
+    strategy: {order: nearest_within_factor, planner: shortest_known_free, cast_from: line}
+  - name: ellipsoid_0.15_nearest_shortest_line
+    scenario: ../scenarios/ellipsoid.yaml
+    overrides: [epsilon=0.15]
+    strategy: {order: nearest_within_factor, planner: shortest_known_free, cast_from: line}
+  - name: genus2_0.2_nearest_shortest_line
+    scenario: ../scenarios/genus2.yaml
+    overrides: [epsilon=0.2]
+    strategy: {order: nearest_within_factor, planner: shortest_known_free, cast_from: line}
   - {name: tanglecube_0.2, scenario: ../scenarios/tanglecube.yaml, overrides: [epsilon=0.2]}
   - name: tanglecube_0.2_nearest_shortest
     scenario: ../scenarios/tanglecube.yaml

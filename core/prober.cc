@@ -66,6 +66,8 @@ void ProbeOptions::Validate() const {
   if (!(clearance >= 0.0) || !std::isfinite(clearance))
     fail("clearance must be >= 0 (got " + std::to_string(clearance) + ")");
   if (!(order_factor >= 1.0)) fail("strategy.order_factor must be >= 1 (got " + std::to_string(order_factor) + ")");
+  if (cast_from == CastFrom::kLine && planner != Planner::kShortestKnownFree)
+    fail("strategy.cast_from: line needs strategy.planner: shortest_known_free (the device moves lazily)");
 }
 
 namespace {
@@ -91,6 +93,9 @@ Vec3 ToVec(const Point& p) { return Vec3(p.x(), p.y(), p.z()); }
 Point ToPoint(const Vec3& v) { return Point(v.x(), v.y(), v.z()); }
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
+// CastFrom::kLine: what one extra ray is worth in motion, in units of epsilon. Torus at epsilon 0.1:
+// 1 -> 33.5 probes/N, 32.1 displacement/(N eps); 3 -> 29.3, 33.3; 6 -> 25.5, 38.1.
+constexpr double kHopProbeCost = 3.0;
 
 // What is known of the ray cast from a node along one facet's dual line (toward the neighbour).
 // A physical ray answers every question asked along it from the same origin: when the facet's dual edge
@@ -102,6 +107,8 @@ struct SideRecord {
   bool hit = false;
   double t_hit = 0.0;    // [m] from origin, when hit
   double free_to = 0.0;  // [m] known free from origin (t_hit when hit)
+  double free_from = 0.0;  // [m] known free on [free_from, free_to]; > 0 only for a ray cast from a point of
+                           // the line past origin (CastFrom::kLine), which says nothing of [0, free_from]
   Vec3 point = Vec3::Zero();
   uint32_t version = 0;  // bumped whenever the record changes (lazy queue invalidation)
 };
@@ -165,6 +172,7 @@ struct Prober::Impl {
   bool finished = false;
   bool initialized = false;
   int device_node = -1;  // node whose position the device occupies, -1: at a point outside Omega's interior
+  int first_root = -1;   // some root (outside Omega), for waypoints reached from outside Omega
   bool pending_positioning = false;
   int component_run = 0;
   std::vector<ComponentReport> components;  // names and the run in which each was first meshed
@@ -302,6 +310,7 @@ struct Prober::Impl {
     }
     const int id = static_cast<int>(nodes.size());
     if (n.outside) n.prev = id;
+    if (n.outside && first_root < 0) first_root = id;
     nodes.push_back(n);
     free_adj.emplace_back();
     c->info().node = id;
@@ -365,6 +374,7 @@ struct Prober::Impl {
     r->hit = hit.hit;
     r->t_hit = hit.hit ? hit.distance : 0.0;
     r->free_to = hit.hit ? hit.distance : max_range;
+    r->free_from = 0.0;
     r->point = hit.point;
     ++r->version;
   }
@@ -373,7 +383,7 @@ struct Prober::Impl {
   static int Answer(const SideRecord& r, const SideGeometry& g) {
     if (!r.cast || r.origin != g.origin || r.dir != g.dir) return -1;
     if (r.hit && r.t_hit <= g.length) return 1;
-    if (r.free_to >= g.length) return 0;
+    if (r.free_from <= 0.0 && r.free_to >= g.length) return 0;
     return -1;
   }
 
@@ -550,16 +560,131 @@ struct Prober::Impl {
       const int other = Answer(nodes[w].side[wi], gw);
       if (other >= 0) return other;
     }
-    if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
-    else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
-    Record(&r, g, Cast(g.dir));
-    if (r.hit && r.t_hit <= g.length) {
-      const double radius = BallRadius(g, r.point);
-      if (radius > opt.epsilon) PushBall(BallEntry{radius, id, i, r.version, ball_seq++});
+    const bool answered = opt.cast_from == CastFrom::kLine && opt.clearance == 0.0 && CastAlongLine(id, i, g);
+    SideRecord& rec = nodes[id].side[i];  // CastAlongLine may have grown `nodes`
+    if (!answered) {
+      if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
+      else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
+      Record(&rec, g, Cast(g.dir));
+    }
+    if (rec.hit && rec.t_hit <= g.length) {
+      const double radius = BallRadius(g, rec.point);
+      if (radius > opt.epsilon) PushBall(BallEntry{radius, id, i, rec.version, ball_seq++});
       return 1;
     }
     if (!nodes[id].outside && !nodes[w].outside) AddFreeEdge(id, w);
     return 0;
+  }
+
+  // CastFrom::kLine (issue 9): answers PROBE for the edge dual to facet (id, i) with rays from the point x of
+  // the edge that is nearest to the device, instead of travelling to the edge's active end (for a root: out
+  // to where the edge enters Omega). A ray from the device to x certifies the hop; x becomes a waypoint of
+  // the roadmap (a node without a cell, joined to where the device stood). The ray from x along the edge
+  // answers when it meets S on the edge (Del_|S holds the facet; the hit enters O, as a cast from the edge's
+  // start would); otherwise a ray from x back toward the edge's start must find that part free too. When
+  // the hop (kHopProbeCost epsilon per extra ray) is not the cheapest way, or fails, the device goes to the
+  // edge's start straight under a ray when that ray is free, else along the planned way.
+  // Fills the record and returns true when it answered; false (record untouched) to cast the paper's way
+  // from the edge's start, where the device then usually stands.
+  bool CastAlongLine(int id, int i, const SideGeometry& g) {
+    if (device_node == id) return false;  // at the vertex: the paper's ray is the cheapest
+    const Vec3 here = device.position();
+    const bool root = nodes[id].outside;
+    // Behind an active vertex (s < 0) the line is fine too: a ray from there whose first hit lies beyond the
+    // vertex answers exactly as the vertex's own. Behind a root's start the line leaves Omega: not used.
+    double s = (here - g.origin).dot(g.dir);
+    if (root) s = std::max(0.0, s);
+    // Past the edge's far end a ray would not start on the edge.
+    const bool on_line = s < g.length;
+    const Vec3 x = g.origin + s * g.dir;
+    const double d = (x - here).norm();
+    // Hop onto the line (one extra ray), straight to the edge's start (one extra ray), or the planned way
+    // (known free segments; for a root out of Omega and along the shell), which is at least `direct` long:
+    // the cheapest is taken, and the planner runs only when the hop does not beat `direct`.
+    const double hop = on_line ? d + kHopProbeCost * opt.epsilon : kInf;
+    const double direct = (g.origin - here).norm();
+    if (hop >= direct) {
+      if (hop >= direct + kHopProbeCost * opt.epsilon && GoStraightToStart(id, g)) return false;
+      const Polyline planned = root ? Plan(-1, g.origin) : Plan(id, Vec3::Zero());
+      if (hop >= PathLength(planned)) {
+        MoveAlong(planned, TrajectoryEvent::Motion::kDetection);
+        device_node = root ? -1 : id;
+        return false;
+      }
+    }
+    if (d > 0.0) {
+      const RayHit way = Cast((x - here) / d);
+      if (way.hit && way.distance <= d) {  // S lies between the device and the edge
+        GoStraightToStart(id, g);
+        return false;
+      }
+      // From outside Omega (device_node < 0, the device on Omega's boundary) the waypoint hangs off a root.
+      const int from = device_node >= 0 ? device_node : nodes[id].outside ? id : first_root;
+      const int waypoint = CreateWaypoint(x, from);
+      if (device_node < 0) nodes[waypoint].anchor = here;
+      MoveAlong({here, x}, TrajectoryEvent::Motion::kDetection);
+      device_node = waypoint;
+    }
+    const RayHit ahead = Cast(g.dir);
+    SideRecord& r = nodes[id].side[i];
+    const double t_ahead = ahead.hit ? s + ahead.distance : kInf;
+    if (s < 0.0 && t_ahead <= 0.0) {  // S between x and the vertex
+      GoStraightToStart(id, g);
+      return false;
+    }
+    double free_from = std::max(0.0, s);
+    if (!(t_ahead <= g.length) && s > 0.0) {
+      const RayHit back = Cast(-g.dir);
+      if (back.hit && back.distance <= s) {  // S between the edge's start and x (twice)
+        GoStraightToStart(id, g);
+        return false;
+      }
+      free_from = 0.0;
+    }
+    r.cast = true;
+    r.origin = g.origin;
+    r.dir = g.dir;
+    r.hit = ahead.hit;
+    r.t_hit = ahead.hit ? t_ahead : 0.0;
+    r.free_to = ahead.hit ? t_ahead : s + max_range;
+    r.free_from = free_from;
+    r.point = ahead.point;
+    ++r.version;
+    return true;
+  }
+
+  // CastFrom::kLine: moves straight to the start of the edge dual to facet (id, i) (the vertex, or where a
+  // root's edge enters Omega) when a ray finds the segment free; the segment joins the roadmap.
+  // @returns whether the device is there.
+  bool GoStraightToStart(int id, const SideGeometry& g) {
+    const Vec3 here = device.position();
+    const double length = (g.origin - here).norm();
+    if (!(length > 0.0)) return false;
+    const RayHit way = Cast((g.origin - here) / length);
+    if (way.hit && way.distance <= length) return false;
+    const int from = device_node;
+    MoveAlong({here, g.origin}, TrajectoryEvent::Motion::kDetection);
+    if (nodes[id].outside) {
+      device_node = -1;
+    } else {
+      if (from >= 0 && !nodes[from].outside) AddFreeEdge(from, id);
+      device_node = id;
+    }
+    return true;
+  }
+
+  // A roadmap node without a cell at a free point x, joined to node `from` by a free segment: its stored path
+  // goes through `from` (P1 holds for it as for `from`).
+  int CreateWaypoint(const Vec3& x, int from) {
+    Node n;
+    n.pos = x;
+    n.alive = false;
+    n.prev = from;
+    const int id = static_cast<int>(nodes.size());
+    nodes.push_back(n);
+    free_adj.emplace_back();
+    if (!nodes[from].outside) AddFreeEdge(from, id);
+    return id;
   }
 
   // A head of radius `clearance` may enter the far vertex of this free edge: S is not within the clearance

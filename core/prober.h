@@ -26,6 +26,14 @@ const char* ToString(RunStatus status);
 enum class RefineOrder { kLargestFirst, kNearestWithinFactor };
 /// How the device travels between stored free paths. kPaper: up the prev chain, along the shell, down.
 enum class Planner { kPaper, kShortestKnownFree };
+/// Where the ray that answers PROBE(e) starts (issue 9). kVertex: at e's active endpoint, or where e enters
+/// Omega when that endpoint is a root (the paper's, with footnote 3). kLine: at the point x of e's supporting
+/// line nearest to the device (behind e's start too, except for a root's edge), reached straight under a
+/// ray that certifies the hop; a ray from x along e answers PROBE(e) when it meets S on e (the facet is in
+/// Del_|S), or, with a ray back toward e's start, finds e free. When that is not the cheapest, the device
+/// goes to e's start straight under a ray, or along the planned way. More rays, less motion. Needs
+/// Planner::kShortestKnownFree; not used while clearance > 0 (the clearance test casts from the vertex).
+enum class CastFrom { kVertex, kLine };
 
 /// Limits of one run; 0 means unlimited.
 struct Budgets {
@@ -52,6 +60,7 @@ struct ProbeOptions {
   RefineOrder order = RefineOrder::kLargestFirst;
   Planner planner = Planner::kPaper;
   double order_factor = 2.0;  ///< kNearestWithinFactor: take the nearest bad ball of radius >= max/factor
+  CastFrom cast_from = CastFrom::kVertex;
   /// Head clearance [m], >= 0: a Voronoi vertex is entered only when the ray along the edge that reaches it
   /// stays free for this distance beyond it, and its empty ball is wider than this. 0 for a point probe;
   /// the app sets the device's head radius (plus a margin). A heuristic: lateral clearance is not measured.

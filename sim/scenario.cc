@@ -408,6 +408,7 @@ Json ShapeJson(const ShapeSpec& s) {
 
 const char* ToName(RefineOrder o) { return o == RefineOrder::kLargestFirst ? "largest_first" : "nearest_within_factor"; }
 const char* ToName(Planner p) { return p == Planner::kPaper ? "paper" : "shortest_known_free"; }
+const char* ToName(CastFrom c) { return c == CastFrom::kVertex ? "vertex" : "line"; }
 
 Json ResolvedJson(const Scenario& s) {
   Json j;
@@ -464,7 +465,8 @@ Json ResolvedJson(const Scenario& s) {
                       {"max_wall_time_s", b.max_wall_time_s}};
   j["strategy"] = Json{{"order", ToName(s.probe.order)},
                        {"planner", ToName(s.probe.planner)},
-                       {"order_factor", s.probe.order_factor}};
+                       {"order_factor", s.probe.order_factor},
+                       {"cast_from", ToName(s.probe.cast_from)}};
   j["output"] = Json{{"dir", s.output_dir}};
   return j;
 }
@@ -583,7 +585,7 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
       b.max_wall_time_s = internal::ReadNonNegative(*v, m.Child("max_wall_time_s"));
   }
   if (const YamlNode* n = top.Find("strategy")) {
-    MapReader m(*n, "strategy", {"order", "planner", "order_factor"});
+    MapReader m(*n, "strategy", {"order", "planner", "order_factor", "cast_from"});
     if (const YamlNode* v = m.Find("order"))
       s.probe.order = internal::ReadEnum(*v, m.Child("order"), {"largest_first", "nearest_within_factor"}) == 0
                           ? RefineOrder::kLargestFirst
@@ -596,6 +598,13 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
       const char* kAllowed = "a number >= 1";
       s.probe.order_factor = internal::ReadNumber(*v, m.Child("order_factor"), kAllowed);
       if (!(s.probe.order_factor >= 1.0)) internal::Fail(*v, m.Child("order_factor"), v->scalar + " is out of range", kAllowed);
+    }
+    if (const YamlNode* v = m.Find("cast_from")) {
+      s.probe.cast_from =
+          internal::ReadEnum(*v, m.Child("cast_from"), {"vertex", "line"}) == 0 ? CastFrom::kVertex : CastFrom::kLine;
+      if (s.probe.cast_from == CastFrom::kLine && s.probe.planner != Planner::kShortestKnownFree)
+        internal::Fail(*v, m.Child("cast_from"), "line needs strategy.planner: shortest_known_free",
+                       "vertex, or line with planner shortest_known_free");
     }
   }
   s.output_dir = (fs::current_path() / "runs" / s.name).lexically_normal().string();

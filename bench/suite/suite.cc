@@ -82,7 +82,7 @@ SuiteEntry ReadEntry(const YamlNode& node, const std::string& path, const fs::pa
     }
   }
   if (const YamlNode* strategy = map.Find("strategy")) {
-    const MapReader s(*strategy, map.Child("strategy"), {"order", "planner", "order_factor"});
+    const MapReader s(*strategy, map.Child("strategy"), {"order", "planner", "order_factor", "cast_from"});
     for (const auto& [key, value] : strategy->entries) {
       entry.overrides.push_back("strategy." + key.scalar + "=" + ScalarText(value, s.Child(key.scalar)));
     }
@@ -160,9 +160,10 @@ SuiteDevice MakeSuiteDevice(const sim::Scenario& scenario) {
 #endif
 }
 
-std::string StrategyName(RefineOrder order, Planner planner) {
+std::string StrategyName(RefineOrder order, Planner planner, CastFrom cast_from) {
   const bool nearest = order == RefineOrder::kNearestWithinFactor;
   const bool shortest = planner == Planner::kShortestKnownFree;
+  if (cast_from == CastFrom::kLine) return nearest ? "nearest_shortest_line" : "shortest_line";
   if (nearest && shortest) return "nearest_shortest";
   if (nearest) return "nearest";
   if (shortest) return "shortest";
@@ -186,6 +187,7 @@ SuiteResult RunSuite(const Suite& suite, const SuiteOptions& options) {
       if (options.test_worsen) {
         s.probe.order = RefineOrder::kLargestFirst;
         s.probe.planner = Planner::kPaper;
+        s.probe.cast_from = CastFrom::kVertex;
         s.probe.standoff *= 2.0;
       }
       s.probe.Validate();
@@ -206,7 +208,7 @@ SuiteResult RunSuite(const Suite& suite, const SuiteOptions& options) {
     r.scenario = e.scenario;
     r.world = s.world.type == sim::WorldSpec::Type::kMujoco ? "mujoco" : "analytic";
     r.epsilon = s.probe.epsilon;
-    r.strategy = StrategyName(s.probe.order, s.probe.planner);
+    r.strategy = StrategyName(s.probe.order, s.probe.planner, s.probe.cast_from);
     if (options.log) {
       options.log("[" + std::to_string(i + 1) + "/" + std::to_string(suite.entries.size()) + "] " + e.name + " (" +
                   s.name + ", " + r.world + ", epsilon " + sim::internal::FormatDouble(r.epsilon) + ", " +

@@ -66,11 +66,14 @@ struct Strategy {
   std::string name;
   RefineOrder order;
   Planner planner;
+  CastFrom cast_from = CastFrom::kVertex;
 };
-const Strategy kStrategies[] = {{"paper", RefineOrder::kLargestFirst, Planner::kPaper},
-                                {"nearest", RefineOrder::kNearestWithinFactor, Planner::kPaper},
-                                {"shortest", RefineOrder::kLargestFirst, Planner::kShortestKnownFree},
-                                {"fast", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree}};
+const Strategy kStrategies[] = {
+    {"paper", RefineOrder::kLargestFirst, Planner::kPaper},
+    {"nearest", RefineOrder::kNearestWithinFactor, Planner::kPaper},
+    {"shortest", RefineOrder::kLargestFirst, Planner::kShortestKnownFree},
+    {"fast", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree},
+    {"fast_line", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine}};
 
 class ReferenceShapes : public ::testing::TestWithParam<std::tuple<ShapeCase, Strategy>> {};
 
@@ -81,6 +84,7 @@ TEST_P(ReferenceShapes, OutputIsAFaithfulMesh) {
   World w = LoadWorld(c.name, c.epsilon);
   w.scenario.probe.order = std::get<1>(GetParam()).order;
   w.scenario.probe.planner = std::get<1>(GetParam()).planner;
+  w.scenario.probe.cast_from = std::get<1>(GetParam()).cast_from;
   const ProbeResult r = Probe(*w.device, w.scenario.probe);
   ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
   const MeshTopology topo = AnalyzeTopology(r.mesh);
@@ -130,7 +134,7 @@ INSTANTIATE_TEST_SUITE_P(
                                          ShapeCase{"torus", 0.15, {1}}, ShapeCase{"two_spheres", 0.15, {0, 0}},
                                          ShapeCase{"genus2", 0.15, {2}}, ShapeCase{"tanglecube", 0.2, {5}},
                                          ShapeCase{"chair", 0.35, {3}}),
-                       ::testing::Values(kStrategies[1], kStrategies[2], kStrategies[3])),
+                       ::testing::Values(kStrategies[1], kStrategies[2], kStrategies[3], kStrategies[4])),
     CaseName);
 
 // Section 4.2: P1 (every active vertex's stored path is free and reaches outside Omega) re-verified against
@@ -144,6 +148,7 @@ TEST_P(Invariants, HoldDuringAndAfterTheRun) {
   opt.check_invariants = true;
   opt.order = GetParam().order;
   opt.planner = GetParam().planner;
+  opt.cast_from = GetParam().cast_from;
   Prober prober(*w.device, opt);
   ASSERT_TRUE(prober.Initialize());
   int steps = 0;
@@ -199,6 +204,7 @@ TEST_P(Invariants, TrajectoryIsFree) {
   World w = LoadWorld("two_spheres", 0.2);
   w.scenario.probe.order = GetParam().order;
   w.scenario.probe.planner = GetParam().planner;
+  w.scenario.probe.cast_from = GetParam().cast_from;
   const ProbeResult r = Probe(*w.device, w.scenario.probe);
   ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
   int moves = 0;
@@ -250,6 +256,14 @@ TEST(ProberBadInput, InvalidOptionsAreRejectedBeforeProbing) {
   opt = w.scenario.probe;
   opt.epsilon = -1.0;
   EXPECT_THROW(Probe(*w.device, opt), std::invalid_argument);
+  opt = w.scenario.probe;
+  opt.cast_from = CastFrom::kLine;  // needs the lazy motion of Planner::kShortestKnownFree
+  try {
+    Probe(*w.device, opt);
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("strategy.cast_from"), std::string::npos) << e.what();
+  }
   opt = w.scenario.probe;
   opt.interior_points[0].point = Vec3(5, 0, 0);  // outside Omega
   try {

@@ -109,6 +109,7 @@ TEST(Scenario, MinimalLoadsWithDocumentedDefaults) {
   EXPECT_EQ(s.probe.order, RefineOrder::kLargestFirst);
   EXPECT_EQ(s.probe.planner, Planner::kPaper);
   EXPECT_EQ(s.probe.order_factor, 2.0);
+  EXPECT_EQ(s.probe.cast_from, CastFrom::kVertex);
   EXPECT_EQ(s.output_dir, (fs::current_path() / "runs" / "minimal").string());
   EXPECT_NE(s.resolved_yaml.find("epsilon: 0.5"), std::string::npos) << s.resolved_yaml;
   EXPECT_NE(s.resolved_json.find("\"epsilon\": 0.5"), std::string::npos) << s.resolved_json;
@@ -136,7 +137,7 @@ TEST(Scenario, FullSchemaIsRead) {
       "epsilon_s: 0.25\n"
       "device: {max_range: 7, head_radius: 0.01}\n"
       "budgets: {max_samples: 100, max_probes: 2000, max_displacement: 30.5, max_wall_time_s: 12}\n"
-      "strategy: {order: nearest_within_factor, planner: shortest_known_free, order_factor: 3}\n"
+      "strategy: {order: nearest_within_factor, planner: shortest_known_free, order_factor: 3, cast_from: line}\n"
       "output: {dir: out/here}\n";
   const std::string path = WriteScenario(text);
   const Scenario s = LoadScenario(path);
@@ -171,6 +172,7 @@ TEST(Scenario, FullSchemaIsRead) {
   EXPECT_EQ(s.probe.order, RefineOrder::kNearestWithinFactor);
   EXPECT_EQ(s.probe.planner, Planner::kShortestKnownFree);
   EXPECT_EQ(s.probe.order_factor, 3.0);
+  EXPECT_EQ(s.probe.cast_from, CastFrom::kLine);
   EXPECT_EQ(s.output_dir, (fs::absolute(TestDir()) / "out" / "here").lexically_normal().string());
 }
 
@@ -266,6 +268,10 @@ TEST(Scenario, OutOfRangeValuesAreRejected) {
   ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nseed: -1"), ":7:7", "seed", "out of range");
   ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {order_factor: 0.5}"), ":7:26",
               "strategy.order_factor", "out of range (allowed: a number >= 1)");
+  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {cast_from: line}"), ":7:23",
+              "strategy.cast_from", "line needs strategy.planner: shortest_known_free");
+  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {cast_from: there}"), ":7:23",
+              "strategy.cast_from", "not a valid choice");
   ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\ndevice: {head_radius: -0.01}"), ":7:23",
               "device.head_radius", "out of range");
   ExpectError(Replace(kGood, "  shape:", "  reach: 0.5\n  shape:"), ":8:12", "epsilon_s",
