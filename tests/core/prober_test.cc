@@ -238,6 +238,33 @@ TEST(Prober, RunsAreBitwiseDeterministic) {
   EXPECT_EQ(ra.mesh.triangles, rb.mesh.triangles);
 }
 
+// Issue 9: the line casts are deterministic too, and they cut motion (ellipsoid at 0.15: 30.8 -> 18.9
+// displacement/(N eps) beside nearest + shortest), at the price of extra rays.
+TEST(Prober, LineCastsAreDeterministicAndCutMotion) {
+  constexpr double kMaxMotionRatio = 0.8;  // line / vertex displacement per sample, measured 0.63
+  World a = LoadWorld("ellipsoid", 0.15);
+  World b = LoadWorld("ellipsoid", 0.15);
+  World v = LoadWorld("ellipsoid", 0.15);
+  for (World* w : {&a, &b, &v}) {
+    w->scenario.probe.order = RefineOrder::kNearestWithinFactor;
+    w->scenario.probe.planner = Planner::kShortestKnownFree;
+  }
+  a.scenario.probe.cast_from = b.scenario.probe.cast_from = CastFrom::kLine;
+  const ProbeResult ra = Probe(*a.device, a.scenario.probe);
+  const ProbeResult rb = Probe(*b.device, b.scenario.probe);
+  const ProbeResult rv = Probe(*v.device, v.scenario.probe);
+  ASSERT_EQ(ra.status, RunStatus::kConverged) << ra.message;
+  ASSERT_EQ(rv.status, RunStatus::kConverged) << rv.message;
+  EXPECT_EQ(ra.costs.probes, rb.costs.probes);
+  EXPECT_EQ(ra.costs.displacement_total, rb.costs.displacement_total);
+  EXPECT_EQ(ra.mesh.vertices, rb.mesh.vertices);
+  EXPECT_EQ(ra.mesh.triangles, rb.mesh.triangles);
+  const double per_sample_line = ra.costs.displacement_total / ra.costs.samples;
+  const double per_sample_vertex = rv.costs.displacement_total / rv.costs.samples;
+  EXPECT_LT(per_sample_line, kMaxMotionRatio * per_sample_vertex);
+  EXPECT_GT(ra.costs.probes * rv.costs.samples, rv.costs.probes * ra.costs.samples) << "no extra rays: no hops?";
+}
+
 TEST(Prober, SeedChangesTheRunNotTheTopology) {
   World a = LoadWorld("sphere", 0.3);
   World b = LoadWorld("sphere", 0.3);
