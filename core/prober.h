@@ -61,9 +61,12 @@ struct ProbeOptions {
   Planner planner = Planner::kPaper;
   double order_factor = 2.0;  ///< kNearestWithinFactor: take the nearest bad ball of radius >= max/factor
   CastFrom cast_from = CastFrom::kVertex;
-  /// Head clearance [m], >= 0: a Voronoi vertex is entered only when the ray along the edge that reaches it
-  /// stays free for this distance beyond it, and its empty ball is wider than this. 0 for a point probe;
-  /// the app sets the device's head radius (plus a margin). A heuristic: lateral clearance is not measured.
+  /// Head clearance [m], >= 0; the prober uses max(clearance, the device's head radius). A Voronoi vertex
+  /// is entered only when the ray along the edge that reaches it stays free for twice this beyond it and
+  /// its empty ball is wider than twice this; the surface point seen too close beyond it is inserted as a
+  /// sample while farther than epsilon / 2 from all samples. With a head the device travels only along
+  /// segments it has traversed, and a first traversal stopped by the device's proximity guard
+  /// (MoveReport::blocked) turns back and inserts the surface point found there. 0 with a point probe.
   double clearance = 0.0;
   bool record_trajectory = true;
   bool check_invariants = false;  ///< expensive O(n) checks after every insertion (tests)
@@ -94,6 +97,8 @@ struct Costs {
   double displacement_positioning = 0.0;  ///< [m], everything else (positioning and initialization)
   int64_t voronoi_vertices_created = 0;
   int64_t roadmap_nodes = 0;   ///< Voronoi vertices kept in memory (current and former)
+  int64_t clearance_samples = 0;  ///< samples inserted because the head could not enter a vertex (issue 5)
+  int64_t guarded_stops = 0;      ///< moves the head's proximity guard stopped beside S (issue 5)
   double time_core_s = 0.0;
   double time_device_s = 0.0;
 };

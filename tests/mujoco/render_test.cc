@@ -3,9 +3,11 @@
 // the camera projects the object, the beam, the samples and the reconstruction. Also: PNG round trip, the
 // run's scene.xml compiles.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <array>
 #include <cmath>
 #include <filesystem>
@@ -36,6 +38,7 @@ constexpr int kColourTolerance = 40;     // [0..255] per channel: shading and bl
 constexpr int kSearchRadius = 3;         // [px] around a projected point
 constexpr double kMinBeamCoverage = 0.8; // [-] fraction of points along the beam that must show its colour
 constexpr int kBackgroundDifference = 30;  // [0..255] sum over channels: a pixel "differs" from another
+constexpr int kViewerFrames = 3;           // frames the windowed viewer plays
 
 constexpr const char* kScenario = R"(name: render_sphere
 world: {type: analytic, shape: {expr: "x^2+y^2+z^2-1"}, reach: 1.0}
@@ -65,6 +68,11 @@ bool Near(const Image& image, double column, double row, const std::function<boo
 // blue-grey gradient, the object grey, the facets red, the samples blue: none of them passes.
 bool BeamColoured(const uint8_t* p) {
   return p[0] > 140 && p[1] > 0.6 * p[0] && p[1] < p[0] + kColourTolerance && p[2] < 0.5 * p[0];
+}
+// The active Voronoi graph's blue (kVoronoiRgba) on lines: bright blue, green about half of it, red lower.
+// Neither the background (grey-blue: green and red close to blue) nor the object, facets, beam or paths pass.
+bool VoronoiColoured(const uint8_t* p) {
+  return p[2] > 150 && p[1] > 0.3 * p[2] && p[1] < 0.65 * p[2] && p[0] < 0.45 * p[2];
 }
 bool RedDominant(const uint8_t* p) { return p[0] > p[1] + 50 && p[0] > p[2] + 50; }
 bool BlueDominant(const uint8_t* p) { return p[2] > p[0] + 50 && p[2] > p[1] + 30; }
@@ -210,6 +218,43 @@ TEST_F(RenderTest, ReconstructionAndSamplesAreVisibleAtTheEnd) {
   EXPECT_GE(shown, tested * 3 / 4) << shown << " of " << tested;
 }
 
+TEST_F(RenderTest, VoronoiGraphIsDrawnWhenOnAndVanishesWhenOff) {
+  const int64_t middle = replay_->size() / 2;
+  const ReplayState state = replay_->StateAt(middle);
+  ASSERT_TRUE(state.core_exact) << replay_->core_note();
+  ASSERT_GT(state.voronoi.size(), 20u);
+  Layers layers = Only({Layer::kVoronoi});
+  const Image on = Render(middle, layers);
+  layers.Toggle(Layer::kVoronoi);
+  const Image off = Render(middle, layers);
+  const auto count = [](const Image& image) {
+    int n = 0;
+    for (int y = 0; y < kHeight; ++y)
+      for (int x = 0; x < kWidth; ++x) n += VoronoiColoured(image.at(x, y)) ? 1 : 0;
+    return n;
+  };
+  EXPECT_GT(count(on), kWidth * kHeight / 200) << "too few pixels in the Voronoi colour";
+  EXPECT_EQ(count(off), 0) << "the Voronoi colour without the layer";
+  // The colour sits where the edges project: near the midpoints of the longer edges in view.
+  int inside = 0, covered = 0;
+  for (const ShownEdge& e : state.voronoi) {
+    double c0 = 0, r0 = 0, c1 = 0, r1 = 0, c = 0, r = 0;
+    if (!renderer_->Project(e.a, &c0, &r0) || !renderer_->Project(e.b, &c1, &r1)) continue;
+    if (std::hypot(c1 - c0, r1 - r0) < 4 * kSearchRadius) continue;
+    if (!renderer_->Project(0.5 * (e.a + e.b), &c, &r) || c < 0 || r < 0 || c >= kWidth || r >= kHeight) continue;
+    ++inside;
+    covered += Near(on, c, r, VoronoiColoured) ? 1 : 0;
+  }
+  ASSERT_GT(inside, 10);
+  EXPECT_GE(covered, kMinBeamCoverage * inside) << covered << " of " << inside << " edge midpoints show the colour";
+  // With every layer on, turning the graph off removes its pixels too.
+  Layers all;
+  const int with = count(Render(middle, all));
+  all.Toggle(Layer::kVoronoi);
+  const int without = count(Render(middle, all));
+  EXPECT_GT(with, 3 * without + 50) << with << " vs " << without;
+}
+
 TEST_F(RenderTest, LayersAndTextChangeTheImage) {
   const int64_t end = replay_->size();
   const Image all = Render(end, Layers());
@@ -243,6 +288,38 @@ TEST_F(RenderTest, PngRoundTripAndContactSheet) {
   EXPECT_EQ(Difference(sheet.at(4 + kWidth + 4 + 10, 4 + 10), frame.at(10, 10)), 0);
   EXPECT_EQ(Difference(sheet.at(4 + kWidth + 4 + 10, 4 + kHeight + 4 + 10), std::array<uint8_t, 3>{0, 0, 0}.data()),
             0);  // the empty fourth cell is background
+}
+
+// The GLFW window itself, on a virtual display: `shapeprobe view --frames` plays the run and exits 0, and its
+// screenshot of the last frame shows the reconstruction. xvfb-run comes with scripts/install_deps.sh.
+TEST_F(RenderTest, ViewerWindowUnderXvfbPlaysTheRunAndExits) {
+  ASSERT_EQ(std::system("command -v xvfb-run > /dev/null 2>&1"), 0)
+      << "xvfb-run is missing: scripts/install_deps.sh installs it (Debian package xvfb)";
+  const std::string shapeprobe = std::string(SHAPEPROBE_BINARY_DIR) + "/apps/shapeprobe";
+  ASSERT_TRUE(fs::exists(shapeprobe)) << shapeprobe << ": build the shapeprobe target first";
+  const fs::path shot = *dir_ / "view_last.png", log = *dir_ / "view.log";
+  const std::string command = "xvfb-run -a -s '-screen 0 1280x1024x24' " + shapeprobe + " view " +
+                              (*dir_ / "run").string() + " --frames " + std::to_string(kViewerFrames) +
+                              " --screenshot " + shot.string() + " > " + log.string() + " 2>&1";
+  const int status = std::system(command.c_str());
+  std::ifstream in(log);
+  const std::string output((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_TRUE(WIFEXITED(status)) << output;
+  ASSERT_EQ(WEXITSTATUS(status), 0) << output;
+  EXPECT_NE(output.find("drew " + std::to_string(kViewerFrames) + " frames"), std::string::npos) << output;
+  EXPECT_NE(output.find("ended at event " + std::to_string(replay_->size())), std::string::npos) << output;
+
+  const Image image = ReadStoredPng(shot.string());
+  ASSERT_GT(image.width, 200);
+  ASSERT_GT(image.height, 200);
+  // At the end the reconstruction (red facets) covers the middle of the window, where the object is.
+  int red = 0;
+  for (int y = 0; y < image.height; ++y)
+    for (int x = 0; x < image.width; ++x) red += RedDominant(image.at(x, y)) ? 1 : 0;
+  EXPECT_GT(red, image.width * image.height / 50) << "no reconstruction in the window's last frame";
+  const uint8_t* middle = image.at(image.width / 2, image.height / 2);
+  const uint8_t* edge = image.at(image.width - 3, image.height / 2);
+  EXPECT_GT(Difference(middle, edge), kBackgroundDifference) << "the middle of the window is background";
 }
 
 TEST_F(RenderTest, RunSceneCompiles) {
