@@ -26,6 +26,14 @@ const char* ToString(RunStatus status);
 enum class RefineOrder { kLargestFirst, kNearestWithinFactor };
 /// How the device travels between stored free paths. kPaper: up the prev chain, along the shell, down.
 enum class Planner { kPaper, kShortestKnownFree };
+/// Where the ray that answers PROBE(e) starts (issue 9). kVertex: at e's active endpoint, or where e enters
+/// Omega when that endpoint is a root (the paper's, with footnote 3). kLine: at the point x of e's supporting
+/// line nearest to the device (behind e's start too, except for a root's edge), reached straight under a
+/// ray that certifies the hop; a ray from x along e answers PROBE(e) when it meets S on e (the facet is in
+/// Del_|S), or, with a ray back toward e's start, finds e free. When that is not the cheapest, the device
+/// goes to e's start straight under a ray, or along the planned way. More rays, less motion. Needs
+/// Planner::kShortestKnownFree; not used while clearance > 0 (the clearance test casts from the vertex).
+enum class CastFrom { kVertex, kLine };
 
 /// Limits of one run; 0 means unlimited.
 struct Budgets {
@@ -52,11 +60,13 @@ struct ProbeOptions {
   RefineOrder order = RefineOrder::kLargestFirst;
   Planner planner = Planner::kPaper;
   double order_factor = 2.0;  ///< kNearestWithinFactor: take the nearest bad ball of radius >= max/factor
+  CastFrom cast_from = CastFrom::kVertex;
   /// Head clearance [m], >= 0; the prober uses max(clearance, the device's head radius). A Voronoi vertex
   /// is entered only when the ray along the edge that reaches it stays free for twice this beyond it and
   /// its empty ball is wider than twice this; the surface point seen too close beyond it is inserted as a
-  /// sample while farther than epsilon from all samples. 0 with a point probe. A heuristic: the lateral
-  /// clearance of a path is not measured (the device reports contacts as device faults).
+  /// sample while farther than epsilon / 2 from all samples. With a head the device travels only along
+  /// segments it has traversed, and a first traversal stopped by the device's proximity guard
+  /// (MoveReport::blocked) turns back and inserts the surface point found there. 0 with a point probe.
   double clearance = 0.0;
   bool record_trajectory = true;
   bool check_invariants = false;  ///< expensive O(n) checks after every insertion (tests)
