@@ -21,10 +21,17 @@ struct LoggedProbe {
 /// The probe events of a trajectory, in order.
 std::vector<LoggedProbe> ProbeLog(const std::vector<TrajectoryEvent>& trajectory);
 
+/// Where each move of a trajectory ended, in order (a move the head's guard stopped ends short of its path).
+std::vector<Vec3> MoveEnds(const std::vector<TrajectoryEvent>& trajectory);
+
 class ReplayDevice : public ProbeDevice {
  public:
   /// @param max_range [m] the recorded device's range (the core checks it against Omega).
   ReplayDevice(std::vector<LoggedProbe> log, double max_range, double head_radius = 0.0);
+
+  /// Replays guarded stops (MoveReport::blocked) too: move k ends at ends[k] (MoveEnds of the recorded
+  /// trajectory); where that is not the requested path's end, the move reports a guarded stop there.
+  void SetMoveEnds(std::vector<Vec3> ends) { move_ends_ = std::move(ends); }
 
   /// Rays answered so far.
   int64_t answered() const { return next_; }
@@ -45,6 +52,7 @@ class ReplayDevice : public ProbeDevice {
 
  private:
   std::vector<LoggedProbe> log_;
+  std::vector<Vec3> move_ends_;
   double max_range_;
   double head_radius_;
   int64_t next_ = 0;

@@ -75,6 +75,7 @@ ReplayHistory::ReplayHistory(const RunData& run, int64_t max_recorded_steps) : r
   }
   try {
     device_ = std::make_unique<ReplayDevice>(ProbeLog(run.events), max_range, sc.device.head_radius);
+    device_->SetMoveEnds(MoveEnds(run.events));
     prober_ = std::make_unique<Prober>(*device_, options);
   } catch (const std::exception& e) {
     problem_ = std::string("the core does not accept the run's options: ") + e.what();

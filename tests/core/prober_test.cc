@@ -11,6 +11,7 @@
 #include "core/prober_state.h"
 #include "sim/analytic_device.h"
 #include "sim/implicit_shape.h"
+#include "sim/replay_device.h"
 #include "sim/scenario.h"
 #include "support/surface_sampling.h"
 
@@ -260,6 +261,14 @@ TEST(ProberHead, PlansAroundTheObjectForAHead) {
     for (size_t k = 1; k < e.path.size(); ++k) ASSERT_FALSE(head.SegmentCrossesSurface(e.path[k - 1], e.path[k]));
   }
   EXPECT_NEAR(length, r.costs.displacement_total, 1e-9 * length);
+  // The run replays bitwise from its log, guarded stops included (what the viewer re-runs).
+  sim::ReplayDevice replay(sim::ProbeLog(r.trajectory), head.max_range(), kHead);
+  replay.SetMoveEnds(sim::MoveEnds(r.trajectory));
+  const ProbeResult again = Probe(replay, w.scenario.probe);
+  EXPECT_FALSE(replay.diverged()) << replay.divergence();
+  EXPECT_EQ(again.samples, r.samples);
+  EXPECT_EQ(again.mesh.triangles, r.mesh.triangles);
+  EXPECT_EQ(again.costs.guarded_stops, r.costs.guarded_stops);
 }
 
 TEST(Prober, RunsAreBitwiseDeterministic) {
