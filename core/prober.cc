@@ -376,8 +376,13 @@ struct Prober::Impl {
     const double lo = std::max(s_lo, s_in);
     const double hi = std::min(s_hi, s_out);
     if (!(hi > lo)) return g;
+    const Vec3 origin = lo == 0.0 ? base : Vec3(base + lo * u);
+    // A nearly degenerate facet puts its circumcentre (the base of the line) so far away that the clip loses
+    // all precision: an origin off Omega's boundary is noise (measured: 1.0 m from the centre of an Omega of
+    // radius 0.1 m, on the mug), and such a line is taken as missing Omega.
+    if (opt.omega.SignedDistance(origin) > 1e-9 * opt.omega.CircumRadius()) return g;
     g.meets_omega = true;
-    g.origin = lo == 0.0 ? base : Vec3(base + lo * u);
+    g.origin = origin;
     g.length = hi - lo;
     return g;
   }
