@@ -5,6 +5,7 @@
 // truth. Each test takes at most ~10 s (Release, one core).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <string>
 
@@ -199,6 +200,43 @@ TEST_F(MujocoTest, TessellatedTorusRunsEndToEndWithoutContact) {
               static_cast<long long>(run.stats.guarded_stops),
               static_cast<long long>(run.result.costs.clearance_samples), hausdorff);
 }
+
+// The ellipsoid and the two spheres as triangle meshes (tessellated from their analytic shapes, collided
+// through convex pieces): end to end with zero contacts, the right topology, hits on the tessellation within
+// its chord error, and a mesh within epsilon (plus that error) of S.
+void ExpectTessellatedRun(const std::string& name, double epsilon, double resolution, std::vector<int> genus) {
+  Scenario analytic = Load(name, {"epsilon=" + std::to_string(epsilon)});
+  MujocoObjectSpec o;
+  o.name = name;
+  o.type = "tessellate";
+  o.shape = analytic.world.shape;
+  o.resolution = resolution;
+  const Scenario s = AsMujoco(analytic, {o});
+  const MujocoRun run = RunMujoco(s);
+  ASSERT_EQ(run.result.status, RunStatus::kConverged) << run.result.message;
+  const MeshTopology topology = AnalyzeTopology(run.result.mesh);
+  EXPECT_TRUE(topology.closed_manifold()) << topology.Describe();
+  std::vector<int> measured = topology.genus;
+  std::sort(measured.begin(), measured.end());
+  EXPECT_EQ(measured, genus) << topology.Describe();
+  EXPECT_EQ(run.stats.contacts, 0);
+  EXPECT_GT(run.stats.min_clearance, 0.0);
+  EXPECT_EQ(run.stats.verified_hits, run.stats.hits);
+  const double chord = resolution * resolution / (2.0 * s.probe.epsilon_s);
+  EXPECT_LE(run.stats.max_hit_disagreement, chord);
+  const auto shape = ImplicitShape::Compile(s.world.shape);
+  EXPECT_LE(test::HausdorffMeshToSurface(run.result.mesh, *shape), epsilon + chord);
+  std::printf("  %s as a mesh: samples %zu probes %lld, %.2f s, pieces %d, min clearance %.5f m, max hit error "
+              "%.2e m, guarded stops %lld, clearance samples %lld\n",
+              name.c_str(), run.result.samples.size(), static_cast<long long>(run.result.costs.probes), run.seconds,
+              run.stats.collision_pieces, run.stats.min_clearance, run.stats.max_hit_disagreement,
+              static_cast<long long>(run.stats.guarded_stops),
+              static_cast<long long>(run.result.costs.clearance_samples));
+}
+
+TEST_F(MujocoTest, TessellatedEllipsoidRunsEndToEnd) { ExpectTessellatedRun("ellipsoid", 0.15, 0.02, {0}); }
+
+TEST_F(MujocoTest, TessellatedTwoSpheresRunEndToEnd) { ExpectTessellatedRun("two_spheres", 0.2, 0.02, {0, 0}); }
 
 }  // namespace
 }  // namespace shapeprobe::sim
