@@ -1,5 +1,7 @@
 #include "sim/mujoco/mujoco_device.h"
 
+#include <mujoco/mujoco.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -177,7 +179,17 @@ MujocoDevice::MujocoDevice(MujocoWorld world, std::vector<std::shared_ptr<const 
   stats_.min_clearance = stats_.clearance_range;
   stats_.collision_pieces = world_.collision_pieces();
   stats_.collision_tolerance = world_.collision_tolerance();
-  if (options_.dynamic) dynamic_ = std::make_unique<DynamicExecutor>(&world_, options_.dynamic_options);
+  if (options_.dynamic) {
+    const double tolerance = options_.dynamic_options.tracking_tolerance > 0.0
+                                 ? options_.dynamic_options.tracking_tolerance
+                                 : 0.25 * world_.layout().head_radius;
+    if (options_.guard > 0.0 && !(options_.guard > tolerance)) {
+      throw std::invalid_argument("MujocoDeviceOptions.guard = " + std::to_string(options_.guard) +
+                                  " must exceed the dynamic tracking tolerance " + std::to_string(tolerance) +
+                                  " m: the executed motion may stray that far from the swept plan");
+    }
+    dynamic_ = std::make_unique<DynamicExecutor>(&world_, options_.dynamic_options);
+  }
 }
 
 MujocoDevice::~MujocoDevice() = default;
@@ -330,6 +342,39 @@ MoveReport MujocoDevice::DoMove(const Polyline& path, Vec3* reached) {
   return {};
 }
 
+std::optional<Vec3> MujocoDevice::GuardStop(const Polyline& path, std::string* why) {
+  mjModel* m = world_.model().model();
+  mjData* d = world_.model().data();
+  const std::vector<mjtNum> saved(d->qpos, d->qpos + m->nq);
+  const double min_clearance = stats_.min_clearance;
+  std::optional<Vec3> stop;
+  Vec3 current = path.front();
+  double gap = 0.0;
+  for (size_t i = 1; i < path.size() && !stop; ++i) {
+    const Vec3 a = path[i - 1], b = path[i];
+    const double length = (b - a).norm();
+    for (double t = 0.0; t < length && !stop;) {
+      t = std::min(length, t + std::max(step_, gap - options_.guard));
+      const Vec3 p = t >= length ? b : Vec3(a + (b - a) * (t / length));
+      const ContactSummary contact = PoseAndCollide(p);
+      if (contact.near > 0 && contact.min_distance < options_.guard) {
+        std::ostringstream msg;
+        msg << "guard (look-ahead): the head would come within " << contact.min_distance << " m of object '"
+            << world_.objects()[contact.object].name << "' at " << Format(p) << " (guard " << options_.guard
+            << " m), segment " << i << " of " << path.size() - 1 << " of the move";
+        *why = msg.str();
+        stop = current;
+      }
+      current = p;
+      gap = contact.near > 0 ? contact.min_distance : stats_.clearance_range;
+    }
+  }
+  std::copy(saved.begin(), saved.end(), d->qpos);
+  world_.UpdateKinematics();
+  stats_.min_clearance = min_clearance;  // the executed motion's clearance is what the run reports
+  return stop;
+}
+
 MoveReport MujocoDevice::DynamicMove(const Polyline& path, Vec3* reached) {
   for (size_t i = 1; i < path.size(); ++i) {
     const std::string why = world_.Unreachable(path[i]);
@@ -337,6 +382,29 @@ MoveReport MujocoDevice::DynamicMove(const Polyline& path, Vec3* reached) {
       *reached = path.front();
       return {false, "device fault: " + why + " (vertex " + std::to_string(i) + " of the move)"};
     }
+  }
+  // Guard look-ahead: the robot executes only the part of the plan that keeps the guard. It tracks the plan
+  // within the tracking tolerance (at most a quarter of the head radius, below the guard of half of it), so
+  // the executed motion keeps a positive gap.
+  std::string guard_why;
+  const std::optional<Vec3> stop = options_.guard > 0.0 ? GuardStop(path, &guard_why) : std::nullopt;
+  if (stop) {
+    ++stats_.guarded_stops;
+    const Polyline prefix = ExecutedPrefix(path, *stop);
+    if (prefix.size() >= 2 && PathLength(prefix) > 0.0) {
+      const ExecutionReport run = dynamic_->Move(prefix);
+      stats_.poses += run.poses;
+      stats_.piece_only_contacts += run.piece_only_contacts;
+      stats_.motion_length += run.length;
+      stats_.min_clearance = std::min(stats_.min_clearance, run.min_clearance);
+      if (run.contact.contacts > 0) ++stats_.contacts;
+      if (!run.ok) {
+        *reached = run.origin;
+        return {false, "device fault: " + run.fault};
+      }
+    }
+    *reached = *stop;
+    return {false, guard_why, true};
   }
   const ExecutionReport run = dynamic_->Move(path);
   stats_.poses += run.poses;

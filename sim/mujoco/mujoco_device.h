@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -111,6 +112,10 @@ class MujocoDevice : public ProbeDevice {
   /// Poses the head at `p`, collides; returns the contact summary and records clearance.
   ContactSummary PoseAndCollide(const Vec3& p);
   MoveReport DynamicMove(const Polyline& path, Vec3* reached);
+  /// Dynamic mode's guard look-ahead: sweeps `path` kinematically (conservative advancement, as a kinematic
+  /// move) and returns the last pose outside the guard when one further would enter it (*why says where);
+  /// nullopt when the whole path keeps the guard. Leaves the physical state as it found it.
+  std::optional<Vec3> GuardStop(const Polyline& path, std::string* why);
   void Verify(const Vec3& origin, const Vec3& dir, const LaserReading& reading);
 
   MujocoWorld world_;

@@ -220,6 +220,27 @@ TEST_F(MujocoTest, ImpossibleLimitsAreADeviceFaultNamingTheJointBeforeAnyMotion)
   EXPECT_EQ(run.dynamic.robot_time_s, 0.0);
 }
 
+// Dynamic mode's guard looks ahead: a move toward the object executes only up to the last pose outside the
+// guard, reports a guarded stop and never touches; the robot ends settled there.
+TEST_F(MujocoTest, DynamicGuardStopsAMoveBeforeContact) {
+  const Scenario s = AsMujoco(Load("sphere", {"epsilon=0.3"}), "dynamic", "sphere", {1.0});
+  std::unique_ptr<ProbeDevice> device = MakeMujocoDevice(s);
+  auto* mj = dynamic_cast<MujocoDevice*>(device.get());
+  const Vec3 start(1.3, 0.0, 0.0);
+  device->Reset(start);
+  const MoveReport report = device->Move({start, Vec3(1.0 + 0.25 * kHeadRadius, 0.0, 0.0)});
+  EXPECT_FALSE(report.ok);
+  EXPECT_TRUE(report.blocked) << report.message;
+  EXPECT_EQ(mj->stats().contacts, 0);
+  EXPECT_EQ(mj->stats().guarded_stops, 1);
+  EXPECT_GT(mj->stats().min_clearance, 0.0);
+  // Stopped outside the guard (gap >= guard = half the head radius), on the planned segment.
+  const double gap = device->position().norm() - 1.0 - kHeadRadius;
+  EXPECT_GE(gap, 0.5 * kHeadRadius - 1e-9);
+  EXPECT_LT(device->position().x(), start.x());
+  EXPECT_GT(mj->dynamic()->stats().robot_time_s, 0.0);
+}
+
 TEST_F(MujocoTest, KinematicModeReportsNoRobotTime) {
   const DeviceRun run = RunMujoco(AsMujoco(Load("sphere", {"epsilon=0.3"}), "kinematic", "sphere", {1.0}));
   for (const auto& [key, value] : run.metrics) EXPECT_NE(key, "mujoco.robot_time_s");
