@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <chrono>
 #include <deque>
+#include <initializer_list>
 #include <cmath>
 #include <limits>
 #include <queue>
@@ -302,7 +303,8 @@ struct Prober::Impl {
     const Vec3 a = ToVec(p0), b = ToVec(p1), cc = ToVec(p2), d = ToVec(p3);
     const double vol6 = (b - a).dot((cc - a).cross(d - a));
     double scale = 0.0;
-    for (const Vec3& e : {b - a, cc - a, d - a, cc - b, d - b, d - cc}) scale = std::max(scale, e.norm());
+    for (const Vec3& e : std::initializer_list<Vec3>{b - a, cc - a, d - a, cc - b, d - b, d - cc})
+      scale = std::max(scale, e.norm());
     // Near-flat cells put the circumcentre far away where the inexact construction is noise and can land on
     // the wrong side of the cell's plane: construct those exactly (shared/DESIGN.md).
     constexpr double kFlatRelativeVolume = 1e-7;
