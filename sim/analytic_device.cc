@@ -317,12 +317,13 @@ MoveReport AnalyticDevice::DoMove(const Polyline& path, Vec3* reached) {
         return contact(msg.str());
       }
     } else {
-      // Clearance statistic, cheap on the hot path: outside object_bound the distance to the bound (a lower
-      // bound of the distance to S).
+      // Clearance statistic, cheap on the hot path: well outside object_bound the distance to the bound (a
+      // lower bound of the distance to S); near it (an anchor on the bound is at distance ~0 from it, which
+      // says nothing of S) the estimate below.
       const Vec3 q = a + t_lowest * u;
       const double outside = options_.object_bound ? options_.object_bound->SignedDistance(q) : 0.0;
       double clearance = outside;
-      if (!(outside > 0.0)) {
+      if (!(outside >= 0.5 * options_.feature_size)) {
         // First-order estimate |f| / |grad f|; near S (below half the feature size, where the statistic
         // matters) refined to the distance to the lowest point's foot point; where the gradient vanishes (the
         // centre of a torus) the full estimate.
