@@ -388,35 +388,22 @@ MoveReport MujocoDevice::DynamicMove(const Polyline& path, Vec3* reached) {
   // the executed motion keeps a positive gap.
   std::string guard_why;
   const std::optional<Vec3> stop = options_.guard > 0.0 ? GuardStop(path, &guard_why) : std::nullopt;
-  if (stop) {
-    ++stats_.guarded_stops;
-    const Polyline prefix = ExecutedPrefix(path, *stop);
-    if (prefix.size() >= 2 && PathLength(prefix) > 0.0) {
-      const ExecutionReport run = dynamic_->Move(prefix);
-      stats_.poses += run.poses;
-      stats_.piece_only_contacts += run.piece_only_contacts;
-      stats_.motion_length += run.length;
-      stats_.min_clearance = std::min(stats_.min_clearance, run.min_clearance);
-      if (run.contact.contacts > 0) ++stats_.contacts;
-      if (!run.ok) {
-        *reached = run.origin;
-        return {false, "device fault: " + run.fault};
-      }
+  const Polyline execute = stop ? ExecutedPrefix(path, *stop) : path;
+  if (stop) ++stats_.guarded_stops;
+  if (execute.size() >= 2 && PathLength(execute) > 0.0) {
+    const ExecutionReport run = dynamic_->Move(execute);
+    stats_.poses += run.poses;
+    stats_.piece_only_contacts += run.piece_only_contacts;
+    stats_.motion_length += run.length;
+    stats_.min_clearance = std::min(stats_.min_clearance, run.min_clearance);
+    if (run.contact.contacts > 0) ++stats_.contacts;
+    if (!run.ok) {
+      *reached = run.origin;
+      return {false, "device fault: " + run.fault};
     }
-    *reached = *stop;
-    return {false, guard_why, true};
   }
-  const ExecutionReport run = dynamic_->Move(path);
-  stats_.poses += run.poses;
-  stats_.piece_only_contacts += run.piece_only_contacts;
-  stats_.motion_length += run.length;
-  stats_.min_clearance = std::min(stats_.min_clearance, run.min_clearance);
-  if (run.contact.contacts > 0) ++stats_.contacts;
-  if (!run.ok) {
-    *reached = run.origin;
-    return {false, "device fault: " + run.fault};
-  }
-  *reached = path.back();  // settled within DynamicOptions::settle_position of it
+  *reached = execute.back();  // settled within DynamicOptions::settle_position of it
+  if (stop) return {false, guard_why, true};
   return {};
 }
 
