@@ -100,10 +100,11 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
     std::printf("  components     %d/%zu meshed (%s)\n", meshed, r.components.size(), list.c_str());
   }
   PrintDeviceReport(extras.device_report);
-  if (c.clearance_samples > 0 || c.guarded_stops > 0)
+  if (c.clearance_samples > 0 || c.guarded_stops > 0 || c.line_answers > 0)
     std::printf("  clearance      %lld samples inserted where the head could not pass; %lld moves turned back "
-                "by the guard\n",
-                static_cast<long long>(c.clearance_samples), static_cast<long long>(c.guarded_stops));
+                "by the guard; %lld edges answered along their lines\n",
+                static_cast<long long>(c.clearance_samples), static_cast<long long>(c.guarded_stops),
+                static_cast<long long>(c.line_answers));
   std::printf("  time           %s s (core %s s, device %s s)\n", Short(extras.wall_time_s).c_str(),
               Short(c.time_core_s).c_str(), Short(c.time_device_s).c_str());
   std::printf("  output         %s\n", s.output_dir.c_str());

@@ -122,6 +122,7 @@ struct Node {
   int prev = -1;            // -1: inactive; self for roots; else the previous vertex on the stored path
   Vec3 anchor = Vec3::Zero();  // when prev is a root: where the path leaves Omega's boundary
   bool alive = true;
+  bool line_visited = false;  // a head cannot enter it; its edges are answered along their lines (LineDetect)
   Cell cell;                // valid while alive
   std::array<SideRecord, 4> side;
 };
@@ -780,6 +781,182 @@ struct Prober::Impl {
     device_node = nodes[id].outside ? -1 : id;
   }
 
+  // Issue 5: a free vertex that no head can enter (HasClearance failed, or the guard stopped the move to it)
+  // still has edges whose dual facets may be in Del_|S; a point probe would have answered them from there.
+  // Each is answered by a ray along its own line from a point of the line behind the vertex: first from
+  // points the head reaches by a straight hop from where the device stands (certified by a ray, guarded,
+  // and back), then, for the rest, from where the line enters Omega behind the vertex (a first hit past
+  // the vertex answers as the vertex's own cast would), else from where it leaves Omega past the far end
+  // (a hit on the edge puts its facet in Del^v; no hit up to the vertex makes the edge free). A free edge to
+  // a vertex that is neither active nor visited visits that one too (breadth first), so a region behind a
+  // narrow passage is answered as a point probe would answer it. The device comes back to where it was.
+  // `revisit`: answer the new edges of a vertex visited before (Update).
+  void LineDetect(int start, bool revisit = false) {
+    if (!nodes[start].alive || nodes[start].outside || nodes[start].prev >= 0) return;
+    if (nodes[start].line_visited && !revisit) return;
+    nodes[start].line_visited = true;
+    const Vec3 home = device.position();
+    const int home_node = device_node;
+    bool away = false;  // the device left `home` for Omega's boundary
+    std::deque<int> todo{start};
+    std::vector<std::pair<int, int>> hard;  // sides no hop could answer
+    auto settle = [&](int b, int j, const SideGeometry& g, int known) {
+      if (known < 0) return;
+      if (known == 1) {
+        const SideRecord& r = nodes[b].side[j];
+        const double radius = BallRadius(g, r.point);
+        if (radius > opt.epsilon) PushBall(BallEntry{radius, b, j, r.version, ball_seq++});
+      }
+      const int n = g.neighbor;
+      if (known == 0 && !nodes[n].outside && nodes[n].prev < 0 && !nodes[n].line_visited) {
+        nodes[n].line_visited = true;
+        todo.push_back(n);
+      }
+    };
+    while (!todo.empty() || !hard.empty()) {
+      if (!todo.empty()) {
+        if (away) {
+          away = false;
+          if (home_node >= 0) GoToNode(home_node, TrajectoryEvent::Motion::kDetection);
+          else GoToOutsidePoint(home, TrajectoryEvent::Motion::kDetection);
+        }
+        const int b = todo.front();
+        todo.pop_front();
+        for (int j = 0; j < 4; ++j) {
+          const SideGeometry g = Side(b, j);
+          if (!g.finite_facet) continue;
+          int known = KnownAnswer(b, j, g);
+          if (known < 0) {
+            known = LineHop(b, j, g);
+            if (known < 0) {
+              hard.emplace_back(b, j);
+              continue;
+            }
+            ++costs.line_answers;
+          }
+          settle(b, j, g, known);
+        }
+        continue;
+      }
+      // The hard side whose line enters Omega nearest to the device next (the trips go around the shell).
+      size_t next = 0;
+      double best = kInf;
+      for (size_t k = 0; k < hard.size(); ++k) {
+        if (!nodes[hard[k].first].alive) {  // none dies while LineDetect runs; cheap to keep it safe
+          next = k;
+          break;
+        }
+        const SideGeometry gk = Side(hard[k].first, hard[k].second);
+        double s_in = 0.0, s_out = 0.0;
+        if (!opt.omega.ClipLine(gk.origin, gk.dir, &s_in, &s_out)) continue;
+        const double d = (gk.origin + s_in * gk.dir - device.position()).squaredNorm();
+        if (d < best) best = d, next = k;
+      }
+      const auto [b, j] = hard[next];
+      hard.erase(hard.begin() + static_cast<std::ptrdiff_t>(next));
+      if (!nodes[b].alive) continue;
+      const SideGeometry g = Side(b, j);
+      if (KnownAnswer(b, j, g) >= 0) continue;
+      away = true;
+      const int known = LineFromOmega(b, j, g);
+      if (known >= 0) ++costs.line_answers;
+      settle(b, j, g, known);
+    }
+    if (!away) return;
+    if (home_node >= 0) GoToNode(home_node, TrajectoryEvent::Motion::kDetection);
+    else GoToOutsidePoint(home, TrajectoryEvent::Motion::kDetection);
+  }
+
+  // What the records of either end say of the edge dual to side (b, j): +1, 0, or -1 (unknown).
+  int KnownAnswer(int b, int j, const SideGeometry& g) const {
+    if (!g.meets_omega) return 0;
+    const int known = Answer(nodes[b].side[j], g);
+    if (known >= 0) return known;
+    const Cell c = nodes[b].cell;
+    const Cell nc = c->neighbor(j);
+    const int n = g.neighbor, nj = nc->index(c);
+    const SideGeometry gn = Side(n, nj);
+    return gn.finite_facet && gn.meets_omega ? Answer(nodes[n].side[nj], gn) : -1;
+  }
+
+  // Fills the record of side (b, j) from a ray cast along g.dir from s behind the edge's start; returns the
+  // answer, or -1 when S lies between that point and the start (nothing farther behind sees the edge).
+  int CastFromBehind(int b, int j, const SideGeometry& g, double s) {
+    const RayHit ahead = Cast(g.dir);
+    if (ahead.hit && ahead.distance <= s) return -1;
+    SideRecord& r = nodes[b].side[j];
+    r.cast = true;
+    r.origin = g.origin;
+    r.dir = g.dir;
+    r.hit = ahead.hit;
+    r.t_hit = ahead.hit ? ahead.distance - s : 0.0;
+    r.free_to = ahead.hit ? r.t_hit : max_range - s;
+    r.free_from = 0.0;
+    r.point = ahead.point;
+    ++r.version;
+    return Answer(r, g);
+  }
+
+  // LineDetect's hops: points of the line behind the vertex (nearest to the device, then 4 and 16 head
+  // radii behind), each tried when a ray from the device finds the way free 2 head radii past it.
+  int LineHop(int b, int j, const SideGeometry& g) {
+    double s_in = 0.0, s_out = 0.0;
+    if (!opt.omega.ClipLine(g.origin, g.dir, &s_in, &s_out)) return -1;
+    const Vec3 here = device.position();
+    const double behind = -s_in;
+    const double nearest = (g.origin - here).dot(g.dir);
+    double tried[3];
+    int n_tried = 0;
+    for (double s : {nearest, 4.0 * clear, 16.0 * clear}) {
+      if (!(s >= 4.0 * clear && s < behind)) continue;
+      bool seen = false;
+      for (int k = 0; k < n_tried; ++k) seen = seen || std::abs(tried[k] - s) < clear;
+      if (seen) continue;
+      tried[n_tried++] = s;
+      const Vec3 q = g.origin - s * g.dir;
+      const double d = (q - here).norm();
+      if (d > 0.0) {
+        const RayHit way = Cast((q - here) / d);
+        if (way.hit && way.distance <= d + 2.0 * clear) continue;
+      }
+      if (!MoveAlong({here, q}, TrajectoryEvent::Motion::kDetection, true)) {
+        ++costs.guarded_stops;
+        MoveAlong({device.position(), here}, TrajectoryEvent::Motion::kDetection);
+        continue;
+      }
+      const int a = CastFromBehind(b, j, g, s);
+      MoveAlong({q, here}, TrajectoryEvent::Motion::kDetection);
+      if (a >= 0) return a;
+      return -1;  // S between q and the vertex: the points farther behind are hidden too
+    }
+    return -1;
+  }
+
+  // LineDetect's last resort: rays along the line from where it crosses Omega's boundary, behind the vertex
+  // and past the far end (reached around the shell). The device stays there.
+  int LineFromOmega(int b, int j, const SideGeometry& g) {
+    double s_in = 0.0, s_out = 0.0;
+    if (!opt.omega.ClipLine(g.origin, g.dir, &s_in, &s_out)) return -1;
+    GoToOutsidePoint(g.origin + s_in * g.dir, TrajectoryEvent::Motion::kDetection);
+    const int a = CastFromBehind(b, j, g, -s_in);
+    if (a >= 0) return a;
+    // The far end may lie on Omega's boundary itself (s_out == length).
+    GoToOutsidePoint(g.origin + s_out * g.dir, TrajectoryEvent::Motion::kDetection);
+    const RayHit back = Cast(-g.dir);
+    if (back.hit && back.distance < s_out - g.length) return -1;  // S between the far end and the boundary
+    SideRecord& r = nodes[b].side[j];
+    r.cast = true;
+    r.origin = g.origin;
+    r.dir = g.dir;
+    r.free_from = 0.0;
+    r.hit = back.hit && back.distance <= s_out;  // on the edge: any point of e and S centres a surface ball
+    r.t_hit = r.hit ? s_out - back.distance : 0.0;
+    r.free_to = r.hit ? r.t_hit : s_out;
+    r.point = r.hit ? back.point : Vec3::Zero();
+    ++r.version;
+    return Answer(r, g);
+  }
+
   void AddFreeEdge(int a, int b) {
     if (opt.planner != Planner::kShortestKnownFree || a == b) return;
     std::vector<int>& la = free_adj[a];
@@ -835,11 +1012,15 @@ struct Prober::Impl {
       if (Resolve(id, i, g) == 1) continue;  // the dual facet is in Del^v
       const int nb = g.neighbor;
       if (nodes[nb].prev >= 0) continue;
-      if (clear > 0.0 && !HasClearance(id, i, g)) continue;
+      if (clear > 0.0 && !HasClearance(id, i, g)) {
+        LineDetect(nb);
+        continue;
+      }
       if (!lazy_motion) {  // MOVE the probing device from v_start to v
         if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
         if (!MoveAlong({device.position(), nodes[nb].pos}, TrajectoryEvent::Motion::kDetection, clear > 0.0)) {
           TurnBack(id, g);
+          LineDetect(nb);
           continue;
         }
         device_node = nb;
@@ -898,7 +1079,10 @@ struct Prober::Impl {
       const int j = c->index(new_vertex);
       const Cell nb = c->neighbor(j);
       const int w = nb->info().node;
-      if (nodes[w].prev < 0) continue;
+      if (nodes[w].prev < 0) {
+        if (nodes[w].line_visited) LineDetect(w, /*revisit=*/true);
+        continue;
+      }
       const int mirror = nb->index(c);
       const SideGeometry g = Side(w, mirror);
       if (g.finite_facet && g.meets_omega && Answer(nodes[w].side[mirror], g) == 1) continue;  // not free

@@ -66,7 +66,10 @@ struct ProbeOptions {
   /// its empty ball is wider than twice this; the surface point seen too close beyond it is inserted as a
   /// sample while farther than epsilon / 2 from all samples. With a head the device travels only along
   /// segments it has traversed, and a first traversal stopped by the device's proximity guard
-  /// (MoveReport::blocked) turns back and inserts the surface point found there. 0 with a point probe.
+  /// (MoveReport::blocked) turns back and inserts the surface point found there. The edges of a free vertex
+  /// the head cannot enter are answered by rays along their own lines from points of the line behind it
+  /// that the head reaches (Costs::line_answers), so Del^v is the one a point probe would find there.
+  /// 0 with a point probe.
   double clearance = 0.0;
   bool record_trajectory = true;
   bool check_invariants = false;  ///< expensive O(n) checks after every insertion (tests)
@@ -99,6 +102,7 @@ struct Costs {
   int64_t roadmap_nodes = 0;   ///< Voronoi vertices kept in memory (current and former)
   int64_t clearance_samples = 0;  ///< samples inserted because the head could not enter a vertex (issue 5)
   int64_t guarded_stops = 0;      ///< moves the head's proximity guard stopped beside S (issue 5)
+  int64_t line_answers = 0;       ///< edges of vertices no head can enter, answered along their lines (issue 5)
   double time_core_s = 0.0;
   double time_device_s = 0.0;
 };

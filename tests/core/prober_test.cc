@@ -228,47 +228,60 @@ TEST_P(Invariants, TrajectoryIsFree) {
 // where the point probe's plan would touch S: the prober enters vertices only with room ahead, travels only
 // along segments the head has traversed, turns back where the guard stops a first traversal and inserts the
 // surface points found there. The run keeps every guarantee and the head never touches S.
-TEST(ProberHead, PlansAroundTheObjectForAHead) {
-  constexpr double kEpsilon = 0.2, kHead = 0.02;
-  World w = LoadWorld("torus", kEpsilon);
+// A run of the torus for a head: closed, genus 1, no contact, every move free, Hausdorff within epsilon,
+// replayed bitwise from its log (guarded stops included, as the viewer re-runs it).
+ProbeResult ExpectHeadRun(double epsilon, double head_radius) {
+  World w = LoadWorld("torus", epsilon);
   sim::AnalyticDeviceOptions d;
   d.max_range = w.device->max_range();
   d.feature_size = w.scenario.probe.epsilon_s;
   d.object_bound = w.scenario.probe.omega;
-  d.head_radius = kHead;
-  d.guard = 0.5 * kHead;
+  d.head_radius = head_radius;
+  d.guard = 0.5 * head_radius;
   sim::AnalyticDevice head(w.shape, d);
   const ProbeResult r = Probe(head, w.scenario.probe);
-  ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
+  EXPECT_EQ(r.status, RunStatus::kConverged) << r.message;
   const MeshTopology topo = AnalyzeTopology(r.mesh);
   EXPECT_TRUE(topo.closed_manifold()) << topo.Describe();
   EXPECT_EQ(topo.genus, std::vector<int>{1}) << topo.Describe();
   EXPECT_EQ(head.stats().contacts, 0);
-  EXPECT_GT(head.stats().min_clearance, kHead);
-  // The run exercised both mechanisms, and the costs count what the device saw.
-  EXPECT_GT(r.costs.clearance_samples, 0);
-  EXPECT_GT(r.costs.guarded_stops, 0);
+  EXPECT_GT(head.stats().min_clearance, head_radius);
   EXPECT_EQ(r.costs.guarded_stops, head.stats().guarded_stops);
-  for (const Vec3& v : r.mesh.vertices) ASSERT_LT(std::abs(head.DistanceEstimate(v)), kOnSurfaceTolerance);
+  for (const Vec3& v : r.mesh.vertices) EXPECT_LT(std::abs(head.DistanceEstimate(v)), kOnSurfaceTolerance);
   const std::vector<Vec3> dense = test::SampleSurface(*w.shape, w.scenario.probe.omega, kHausdorffSamples, 7);
-  EXPECT_LE(test::HausdorffMeshToSurface(r.mesh, *w.shape), kEpsilon);
-  EXPECT_LE(test::HausdorffSurfaceToMesh(dense, r.mesh), kEpsilon);
+  EXPECT_LE(test::HausdorffMeshToSurface(r.mesh, *w.shape), epsilon);
+  EXPECT_LE(test::HausdorffSurfaceToMesh(dense, r.mesh), epsilon);
   // Executed moves (guarded stops included, as executed) add up to the displacement and never cross S.
   double length = 0.0;
   for (const TrajectoryEvent& e : r.trajectory) {
     if (e.kind != TrajectoryEvent::Kind::kMove) continue;
     length += PathLength(e.path);
-    for (size_t k = 1; k < e.path.size(); ++k) ASSERT_FALSE(head.SegmentCrossesSurface(e.path[k - 1], e.path[k]));
+    for (size_t k = 1; k < e.path.size(); ++k) EXPECT_FALSE(head.SegmentCrossesSurface(e.path[k - 1], e.path[k]));
   }
   EXPECT_NEAR(length, r.costs.displacement_total, 1e-9 * length);
-  // The run replays bitwise from its log, guarded stops included (what the viewer re-runs).
-  sim::ReplayDevice replay(sim::ProbeLog(r.trajectory), head.max_range(), kHead);
+  sim::ReplayDevice replay(sim::ProbeLog(r.trajectory), head.max_range(), head_radius);
   replay.SetMoveEnds(sim::MoveEnds(r.trajectory));
   const ProbeResult again = Probe(replay, w.scenario.probe);
   EXPECT_FALSE(replay.diverged()) << replay.divergence();
   EXPECT_EQ(again.samples, r.samples);
   EXPECT_EQ(again.mesh.triangles, r.mesh.triangles);
   EXPECT_EQ(again.costs.guarded_stops, r.costs.guarded_stops);
+  EXPECT_EQ(again.costs.line_answers, r.costs.line_answers);
+  return r;
+}
+
+TEST(ProberHead, PlansAroundTheObjectForAHead) {
+  const ProbeResult r = ExpectHeadRun(0.2, 0.02);
+  // The run exercised both mechanisms.
+  EXPECT_GT(r.costs.clearance_samples, 0);
+  EXPECT_GT(r.costs.guarded_stops, 0);
+}
+
+// Issue 5: a head 0.07 wide on a tube of radius 0.4 cannot enter many free Voronoi vertices; their edges
+// are answered along their lines from points it reaches (without that: 54 boundary edges, genus -1).
+TEST(ProberHead, AnswersTheEdgesOfVerticesNoHeadCanEnter) {
+  const ProbeResult r = ExpectHeadRun(0.15, 0.07);
+  EXPECT_GT(r.costs.line_answers, 100);
 }
 
 TEST(Prober, RunsAreBitwiseDeterministic) {
