@@ -1389,6 +1389,21 @@ struct Prober::Impl {
     return reports;
   }
 
+  // Costs::final_edges: the edges VoronoiEdges() reports with meets_omega && (a_active || b_active), counted
+  // in one pass without building the views.
+  int64_t FinalEdges() const {
+    if (dt.dimension() != 3) return 0;
+    int64_t count = 0;
+    for (auto f = dt.finite_facets_begin(); f != dt.finite_facets_end(); ++f) {
+      Dt::Facet side = *f;
+      if (dt.is_infinite(side.first)) side = dt.mirror_facet(side);  // view from the finite cell
+      const int id = side.first->info().node;
+      const SideGeometry g = Side(id, side.second);
+      if (g.meets_omega && (nodes[id].prev >= 0 || nodes[g.neighbor].prev >= 0)) ++count;
+    }
+    return count;
+  }
+
   ProbeResult Snapshot() const {
     ProbeResult out;
     out.status = status;
@@ -1401,6 +1416,7 @@ struct Prober::Impl {
     out.costs.samples = static_cast<int64_t>(samples.size());
     out.costs.facets = static_cast<int64_t>(out.mesh.triangles.size());
     out.costs.roadmap_nodes = static_cast<int64_t>(nodes.size());
+    out.costs.final_edges = FinalEdges();
     out.costs.time_device_s = device_seconds;
     out.costs.time_core_s = std::max(0.0, Elapsed() - device_seconds);
     out.trajectory = trajectory;

@@ -99,6 +99,12 @@ struct Costs {
   int64_t roadmap_nodes = 0;   ///< Voronoi vertices kept in memory (current and former)
   int64_t clearance_samples = 0;  ///< samples inserted because the head could not enter a vertex (issue 5)
   int64_t guarded_stops = 0;      ///< moves the head's proximity guard stopped beside S (issue 5)
+  /// Current Voronoi edges that meet Omega with an active endpoint: the rays any edge-by-edge certification
+  /// must have cast at least (issue 9). Each needs an answer, and a ray, cast along one line, answers at most
+  /// one: an edge lies on its dual facet's normal line through the facet's circumcentre, and distinct facets
+  /// (no four samples cocircular) have distinct lines. A property of the diagram, not a cost of the strategy;
+  /// 0 while the triangulation is not 3-dimensional.
+  int64_t final_edges = 0;
   double time_core_s = 0.0;
   double time_device_s = 0.0;
 };

@@ -183,6 +183,25 @@ TEST_P(Invariants, HoldDuringAndAfterTheRun) {
 INSTANTIATE_TEST_SUITE_P(AllStrategies, Invariants, ::testing::ValuesIn(kStrategies),
                          [](const ::testing::TestParamInfo<Strategy>& info) { return info.param.name; });
 
+// Issue 9: Costs::final_edges counts the current Voronoi edges that meet Omega with an active endpoint (as
+// VoronoiEdges() reports them); each restricted facet's dual edge is one of them, and each needed a ray of its
+// own, so the count lies between the output's facets and the rays cast.
+TEST_P(Invariants, FinalEdgesLieBetweenTheFacetsAndTheProbes) {
+  World w = LoadWorld("torus", 0.2);
+  w.scenario.probe.order = GetParam().order;
+  w.scenario.probe.planner = GetParam().planner;
+  w.scenario.probe.cast_from = GetParam().cast_from;
+  Prober prober(*w.device, w.scenario.probe);
+  const ProbeResult r = prober.Run();
+  ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
+  int64_t edges = 0;
+  for (const VoronoiEdgeView& e : prober.VoronoiEdges()) edges += e.meets_omega && (e.a_active || e.b_active);
+  EXPECT_EQ(r.costs.final_edges, edges);
+  EXPECT_GE(r.costs.final_edges, static_cast<int64_t>(r.mesh.triangles.size()));
+  EXPECT_LE(r.costs.final_edges, r.costs.probes);
+  EXPECT_EQ(prober.Snapshot().costs.final_edges, r.costs.final_edges);
+}
+
 // With epsilon < 0.05 epsilon_s the end of Section 4.3 proves Del^v = Del_|S(E): checked by brute force on
 // every dual edge.
 TEST(Prober, DelVEqualsRestrictedDelaunayInTheTheoryRange) {
