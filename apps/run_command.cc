@@ -86,6 +86,11 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
   std::printf("  probes         %lld (%s per sample; %lld requests)\n", static_cast<long long>(c.probes),
               c.samples > 0 ? Short(double(c.probes) / double(c.samples)).c_str() : "-",
               static_cast<long long>(c.probe_requests));
+  if (c.final_edges > 0)
+    std::printf("  final edges    %lld (%s per sample; Voronoi edges meeting Omega with an active endpoint, a "
+                "lower bound on the probes)\n",
+                static_cast<long long>(c.final_edges),
+                c.samples > 0 ? Short(double(c.final_edges) / double(c.samples)).c_str() : "-");
   std::printf("  displacement   %s m (detection %s m, positioning %s m; %s per sample and epsilon)\n",
               Short(c.displacement_total).c_str(), Short(c.displacement_detection).c_str(),
               Short(c.displacement_positioning).c_str(),

@@ -107,9 +107,12 @@ Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunE
   j["roadmap_nodes"] = c.roadmap_nodes;
   j["clearance_samples"] = c.clearance_samples;
   j["guarded_stops"] = c.guarded_stops;
+  j["final_edges"] = c.final_edges;
   j["time"] = Json{{"core_s", c.time_core_s}, {"device_s", c.time_device_s}, {"wall_s", extras.wall_time_s}};
   Json normalized;
   normalized["probes_per_sample"] = c.samples > 0 ? Json(double(c.probes) / double(c.samples)) : Json(nullptr);
+  normalized["final_edges_per_sample"] =
+      c.samples > 0 ? Json(double(c.final_edges) / double(c.samples)) : Json(nullptr);
   normalized["displacement_per_sample_epsilon"] =
       c.samples > 0 ? Json(c.displacement_total / (double(c.samples) * scenario.probe.epsilon)) : Json(nullptr);
   j["normalized"] = normalized;

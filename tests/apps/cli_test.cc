@@ -193,7 +193,8 @@ TEST(Cli, RunsAreDeterministic) {
   for (const char* f : {"mesh.ply", "samples.xyz", "trajectory.jsonl"})
     EXPECT_EQ(ReadAll(a / f), ReadAll(b / f)) << f;
   auto ma = Metrics(a), mb = Metrics(b);
-  for (const char* key : {"samples", "facets", "probes", "probe_requests", "displacement", "voronoi_vertices_created"})
+  for (const char* key : {"samples", "facets", "probes", "probe_requests", "displacement", "voronoi_vertices_created",
+                          "final_edges"})
     EXPECT_EQ(ma[key], mb[key]) << key;
 }
 

@@ -110,6 +110,7 @@ ProbeResult SampleResult() {
   r.costs.displacement_positioning = 2.0;
   r.costs.voronoi_vertices_created = 7;
   r.costs.roadmap_nodes = 5;
+  r.costs.final_edges = 9;
   r.costs.time_core_s = 0.25;
   r.costs.time_device_s = 0.5;
   r.trajectory = SampleEvents();
@@ -221,10 +222,12 @@ TEST(RunWriter, WritesTheWholeRunDirectory) {
   EXPECT_EQ(m["displacement"]["positioning"], 2.0);
   EXPECT_EQ(m["voronoi_vertices_created"], 7);
   EXPECT_EQ(m["roadmap_nodes"], 5);
+  EXPECT_EQ(m["final_edges"], 9);
   EXPECT_EQ(m["time"]["core_s"], 0.25);
   EXPECT_EQ(m["time"]["device_s"], 0.5);
   EXPECT_EQ(m["time"]["wall_s"], 1.5);
   EXPECT_EQ(m["normalized"]["probes_per_sample"], 2.5);
+  EXPECT_EQ(m["normalized"]["final_edges_per_sample"], 2.25);
   EXPECT_EQ(m["normalized"]["displacement_per_sample_epsilon"], 3.0 / (4 * 0.5));
   EXPECT_EQ(m["topology"]["closed_manifold"], true);
   EXPECT_EQ(m["topology"]["genus"], nlohmann::json::array({0}));
