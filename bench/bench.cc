@@ -1,12 +1,13 @@
 // shapeprobe_bench: the costs of the probing algorithm on the reference shapes (issue 3, "Benchmark"),
 // beside CGAL's surface mesher with the same radius rule (the peer).
 //
-// For each shape scenario and epsilon: N, facets, probes/N, probe_requests/N, displacement/(N eps) split into
-// detection and positioning (Section 5.3), Voronoi vertices per N, core time per sample, peak memory, the
-// status and a topology check; the peer (make_surface_mesh, angle bound 0, radius bound eps, seeded on every
-// component) with its N, time and memory; and shared/DESIGN.md's yardstick N eps^2 / Area(S) (~0.65 for the
-// peer). Each run is measured in a forked child: its peak resident memory is its own, and a crash or a hard
-// timeout of one run is a row, not the end of the bench.
+// For each shape scenario and epsilon: N, facets, probes/N, probe_requests/N, final_edges/N (a lower bound on
+// probes/N, issue 9), displacement/(N eps) split into detection and positioning (Section 5.3), Voronoi
+// vertices per N, core time per sample, peak memory, the status and a topology check; the peer
+// (make_surface_mesh, angle bound 0, radius bound eps, seeded on every component) with its N, time and
+// memory; and shared/DESIGN.md's yardstick N eps^2 / Area(S) (~0.65 for the peer). Each run is measured in a
+// forked child: its peak resident memory is its own, and a crash or a hard timeout of one run is a row, not
+// the end of the bench.
 //
 //   shapeprobe_bench [--scenarios DIR] [--shapes torus,sphere] [--eps 0.2,0.1] [--strategy paper,nearest]
 //                    [--csv out.csv] [--json out.json] [--markdown out.md]
@@ -223,6 +224,7 @@ Json RunProber(const Job& job, const BenchOptions& bench) {
                 {"positioning", c.displacement_positioning}}},
               {"voronoi_vertices_created", c.voronoi_vertices_created},
               {"roadmap_nodes", c.roadmap_nodes},
+              {"final_edges", c.final_edges},
               {"time", {{"core_s", c.time_core_s}, {"device_s", c.time_device_s}, {"wall_s", wall_s}}},
               {"memory_kb", memory.DeltaKb()},
               {"memory_exact", memory.exact()},
@@ -433,6 +435,7 @@ std::vector<Column> Columns(const std::map<std::string, double>& areas) {
   add("facets", ours, [num](const Row& r) { return num(r.ours, "facets"); }, 0);
   add("probes/N", ours, [=](const Row& r) { return per_n(r.ours, num(r.ours, "probes")); }, 2);
   add("requests/N", ours, [=](const Row& r) { return per_n(r.ours, num(r.ours, "probe_requests")); }, 2);
+  add("LB/N", ours, [=](const Row& r) { return per_n(r.ours, num(r.ours, "final_edges")); }, 2);
   add("disp/(N eps)", ours, [=](const Row& r) { return disp(r, "total"); }, 2);
   add("detect", ours, [=](const Row& r) { return disp(r, "detection"); }, 2);
   add("position", ours, [=](const Row& r) { return disp(r, "positioning"); }, 2);
@@ -467,7 +470,8 @@ std::string Markdown(const std::vector<Row>& rows, const std::vector<Column>& co
     out << "\n";
   }
   out << "\nstatus*: uncertified (epsilon >= 0.091 epsilon_s, Section 3.2). disp: displacement / (N eps), total "
-         "= detect + position (Section 5.3). N eps^2/A: A = area of the finest peer mesh of the shape (ours without the peer); the "
+         "= detect + position (Section 5.3). LB/N: final_edges / N, the Voronoi edges meeting Omega with an active "
+         "endpoint at the end, a lower bound on probes/N for any edge-by-edge certification (issue 9). N eps^2/A: A = area of the finest peer mesh of the shape (ours without the peer); the "
          "peer's is ~0.65 (shared/DESIGN.md). core s / device s: wall time in the algorithm / in the analytic "
          "device (rays, move checks). mem: peak resident memory of the run above its start.\n";
   bool any_failure = false;

@@ -62,6 +62,7 @@ std::vector<Column> Columns() {
       number("probes", 0, [](const EntryResult& e) { return double(e.costs.probes); }),
       number("requests", 0, [](const EntryResult& e) { return double(e.costs.probe_requests); }),
       number("probes/N", 2, [=](const EntryResult& e) { return per_n(e, double(e.costs.probes)); }),
+      number("LB/N", 2, [=](const EntryResult& e) { return per_n(e, double(e.costs.final_edges)); }),
       number("disp [m]", 2, [](const EntryResult& e) { return e.costs.displacement_total; }),
       number("detect [m]", 2, [](const EntryResult& e) { return e.costs.displacement_detection; }),
       number("position [m]", 2, [](const EntryResult& e) { return e.costs.displacement_positioning; }),
@@ -132,8 +133,10 @@ std::string SuiteMarkdown(const SuiteResult& result) {
     out << "\n";
   }
   out << "\ndisp = displacement.total = detect + position (Section 5.3); disp/(N eps) is shared/DESIGN.md's normalised "
-         "figure. robot: the robot's execution time where the device has one. genus: per component of the output "
-         "mesh; closed: a closed manifold. core/wall: time in the algorithm / for the whole entry (not checked).\n";
+         "figure. LB/N: final_edges / N, the Voronoi edges meeting Omega with an active endpoint at the end, a "
+         "lower bound on probes/N for any edge-by-edge certification (issue 9; not checked). robot: the robot's "
+         "execution time where the device has one. genus: per component of the output mesh; closed: a closed "
+         "manifold. core/wall: time in the algorithm / for the whole entry (not checked).\n";
   bool header = false;
   for (const EntryResult& e : result.entries) {
     if (e.message.empty()) continue;
@@ -169,6 +172,7 @@ std::string SuiteJson(const SuiteResult& result) {
                                     {"positioning", c.displacement_positioning}}},
                   {"voronoi_vertices_created", c.voronoi_vertices_created},
                   {"roadmap_nodes", c.roadmap_nodes},
+                  {"final_edges", c.final_edges},
                   {"time", {{"core_s", c.time_core_s}, {"device_s", c.time_device_s}}}};
     if (e.robot_time_s) costs["robot_time_s"] = *e.robot_time_s;
     Json device = Json::object();

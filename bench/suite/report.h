@@ -17,8 +17,8 @@ inline constexpr const char* kCostsSvgFile = "costs.svg";
 inline constexpr const char* kCheckFile = "check.txt";
 
 /// One row per entry: name, scenario, world, epsilon, strategy, status, N, facets, probes, probe_requests,
-/// probes/N, displacement total / detection / positioning [m], displacement/(N eps), robot time [s], genus,
-/// closed, core and wall time [s].
+/// probes/N, LB/N (final_edges/N, a lower bound on probes/N), displacement total / detection / positioning
+/// [m], displacement/(N eps), robot time [s], genus, closed, core and wall time [s].
 std::string SuiteMarkdown(const SuiteResult& result);
 /// The same columns; numbers with 17 significant digits.
 std::string SuiteCsv(const SuiteResult& result);

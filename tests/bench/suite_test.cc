@@ -391,6 +391,9 @@ TEST(Reports, TableCsvJsonAndPlotCoverEveryEntry) {
   ASSERT_EQ(json["entries"].size(), r.entries.size());
   EXPECT_EQ(json["entries"][1]["costs"]["displacement"]["total"].get<double>(), r.entries[1].costs.displacement_total);
   EXPECT_EQ(json["entries"][1]["costs"]["samples"].get<int64_t>(), r.entries[1].costs.samples);
+  EXPECT_EQ(json["entries"][1]["costs"]["final_edges"].get<int64_t>(), r.entries[1].costs.final_edges);
+  EXPECT_GT(r.entries[1].costs.final_edges, 0);
+  EXPECT_TRUE(Contains(md, " LB/N |")) << md;
   // Two panels, one point per entry in each; every coordinate finite.
   EXPECT_TRUE(svg.starts_with("<svg ")) << svg.substr(0, 100);
   EXPECT_TRUE(svg.ends_with("</svg>\n"));
