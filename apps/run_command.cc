@@ -91,6 +91,10 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
                 "lower bound on the probes)\n",
                 static_cast<long long>(c.final_edges),
                 c.samples > 0 ? Short(double(c.final_edges) / double(c.samples)).c_str() : "-");
+  if (c.unanswered_edges > 0)
+    std::printf("  unanswered     %lld Voronoi edges beside reached vertices that no ray answered (a facet may be "
+                "missing there)\n",
+                static_cast<long long>(c.unanswered_edges));
   std::printf("  displacement   %s m (detection %s m, positioning %s m; %s per sample and epsilon)\n",
               Short(c.displacement_total).c_str(), Short(c.displacement_detection).c_str(),
               Short(c.displacement_positioning).c_str(),

@@ -1588,6 +1588,24 @@ struct Prober::Impl {
     return count;
   }
 
+  // Voronoi edges meeting Omega with an active or line-visited endpoint whose records answer nothing: a
+  // facet of Del_|S could hide there (0 when the device reached what a point probe would have).
+  int64_t UnansweredEdges() const {
+    if (dt.dimension() != 3) return 0;
+    int64_t count = 0;
+    for (auto f = dt.finite_facets_begin(); f != dt.finite_facets_end(); ++f) {
+      Dt::Facet side = *f;
+      if (dt.is_infinite(side.first)) side = dt.mirror_facet(side);
+      const int id = side.first->info().node;
+      const SideGeometry g = Side(id, side.second);
+      if (!g.meets_omega) continue;
+      const Node &a = nodes[id], &b = nodes[g.neighbor];
+      if (!(a.prev >= 0 || a.line_visited || b.prev >= 0 || b.line_visited)) continue;
+      if (KnownAnswer(id, side.second, g) < 0) ++count;
+    }
+    return count;
+  }
+
   ProbeResult Snapshot() const {
     ProbeResult out;
     out.status = status;
@@ -1601,6 +1619,7 @@ struct Prober::Impl {
     out.costs.facets = static_cast<int64_t>(out.mesh.triangles.size());
     out.costs.roadmap_nodes = static_cast<int64_t>(nodes.size());
     out.costs.final_edges = FinalEdges();
+    out.costs.unanswered_edges = UnansweredEdges();
     out.costs.time_device_s = device_seconds;
     out.costs.time_core_s = std::max(0.0, Elapsed() - device_seconds);
     out.trajectory = trajectory;

@@ -109,6 +109,9 @@ struct Costs {
   /// (no four samples cocircular) have distinct lines. A property of the diagram, not a cost of the strategy;
   /// 0 while the triangulation is not 3-dimensional.
   int64_t final_edges = 0;
+  /// Voronoi edges meeting Omega with an active endpoint (or one whose edges a head answered along their
+  /// lines) that no ray answered: 0 when Del^v is the one a point probe would have found.
+  int64_t unanswered_edges = 0;
   double time_core_s = 0.0;
   double time_device_s = 0.0;
 };

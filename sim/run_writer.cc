@@ -109,6 +109,7 @@ Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunE
   j["guarded_stops"] = c.guarded_stops;
   j["line_answers"] = c.line_answers;
   j["final_edges"] = c.final_edges;
+  j["unanswered_edges"] = c.unanswered_edges;
   j["time"] = Json{{"core_s", c.time_core_s}, {"device_s", c.time_device_s}, {"wall_s", extras.wall_time_s}};
   Json normalized;
   normalized["probes_per_sample"] = c.samples > 0 ? Json(double(c.probes) / double(c.samples)) : Json(nullptr);

@@ -200,6 +200,8 @@ TEST_P(Invariants, FinalEdgesLieBetweenTheFacetsAndTheProbes) {
   EXPECT_GE(r.costs.final_edges, static_cast<int64_t>(r.mesh.triangles.size()));
   EXPECT_LE(r.costs.final_edges, r.costs.probes);
   EXPECT_EQ(prober.Snapshot().costs.final_edges, r.costs.final_edges);
+  // A point probe answers every edge of every vertex it reaches.
+  EXPECT_EQ(r.costs.unanswered_edges, 0);
 }
 
 // With epsilon < 0.05 epsilon_s the end of Section 4.3 proves Del^v = Del_|S(E): checked by brute force on
@@ -286,6 +288,7 @@ ProbeResult ExpectHeadRun(double epsilon, double head_radius) {
   EXPECT_EQ(again.mesh.triangles, r.mesh.triangles);
   EXPECT_EQ(again.costs.guarded_stops, r.costs.guarded_stops);
   EXPECT_EQ(again.costs.line_answers, r.costs.line_answers);
+  EXPECT_EQ(r.costs.unanswered_edges, 0);
   return r;
 }
 
