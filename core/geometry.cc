@@ -26,7 +26,10 @@ bool Omega::ClipLine(const Vec3& o, const Vec3& d, double* t_in, double* t_out) 
     if (a == 0.0) return false;
     const double b = oc.dot(d);
     const double c = oc.squaredNorm() - radius * radius;
-    const double disc = b * b - a * c;
+    // b^2 - a c from the line's offset to the centre: for an origin far away (a far circumcentre), b^2 and
+    // a c nearly cancel and the root lost ~1e-8 m at 1.4e4 m (an edge's entry point off Omega's boundary).
+    const Vec3 offset = oc - (b / a) * d;
+    const double disc = a * (radius * radius - offset.squaredNorm());
     if (disc <= 0.0) return false;
     const double s = std::sqrt(disc);
     // Numerically stable roots.
