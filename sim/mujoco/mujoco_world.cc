@@ -97,6 +97,20 @@ void ValidateObject(const SceneObject& o, const std::string& scene) {
   if (!o.pos.allFinite()) fail("pos is not finite");
 }
 
+// Below 1 mm the head's sphere (and the yoke sized from it) is too light for MuJoCo (at 0.3 mm: "inertia
+// must have positive eigenvalues"): the pan and tilt bodies then weigh what a 1 mm water sphere does.
+// Larger heads take their inertia from their geoms, as before.
+std::string HeadInertial(double r) {
+  constexpr double kMinRadius = 1e-3;  // [m]
+  if (r >= kMinRadius) return "";
+  const double mass = 1000.0 * 4.0 / 3.0 * std::numbers::pi * kMinRadius * kMinRadius * kMinRadius;
+  const double inertia = 0.4 * mass * kMinRadius * kMinRadius;
+  std::ostringstream x;
+  x << std::setprecision(17) << "              <inertial pos=\"0 0 0\" mass=\"" << mass << "\" diaginertia=\""
+    << inertia << ' ' << inertia << ' ' << inertia << "\"/>\n";
+  return x.str();
+}
+
 // The scene's MJCF. `pieces[i]` are the collision pieces of object i (empty for primitives / pass 1).
 std::string SceneMjcf(const SceneSpec& spec, const GantryLayout& g, const std::vector<Decomposition>& pieces) {
   int piece_count = 0;
@@ -206,11 +220,13 @@ std::string SceneMjcf(const SceneSpec& spec, const GantryLayout& g, const std::v
     << "          <body name=\"pan\">\n"
     << "            <joint name=\"pan\" type=\"hinge\" axis=\"0 0 1\" limited=\"true\" range=\"" << -pi << ' ' << pi
     << "\"/>\n"
+    << HeadInertial(r)
     << "            <geom name=\"yoke\" class=\"robot\" type=\"capsule\" size=\"" << 0.5 * r << "\" fromto=\"0 0 "
     << yoke_bottom << " 0 0 " << column_bottom << "\"/>\n"
     << "            <body name=\"tilt\">\n"
     << "              <joint name=\"tilt\" type=\"hinge\" axis=\"0 1 0\" limited=\"true\" range=\"" << -pi / 2 << ' '
     << pi / 2 << "\"/>\n"
+    << HeadInertial(r)
     << "              <geom name=\"head\" type=\"sphere\" size=\"" << r << "\" group=\"2\" contype=\"2\" "
     << "conaffinity=\"0\" rgba=\"0.9 0.2 0.2 0.6\"/>\n"
     << "              <geom name=\"head_clearance\" type=\"sphere\" size=\"" << r << "\" group=\"2\" "

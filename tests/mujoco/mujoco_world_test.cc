@@ -192,6 +192,30 @@ TEST_F(MujocoTest, FlatMeshLoadsAsAPlateThatCollides) {
   EXPECT_NEAR(above.min_distance, 0.02, 1e-7);  // float vertices
 }
 
+// A head below 1 mm is lighter than MuJoCo accepts (0.3 mm: "inertia must have positive eigenvalues");
+// its bodies then carry a 1 mm sphere's inertia, and the head still measures and collides at its own size.
+TEST_F(MujocoTest, TinyHeadsLoadMeasureAndCollide) {
+  for (double head : {5e-5, 3e-4, 1e-3}) {
+    SceneSpec spec = SphereScene(0.5);
+    spec.gantry = BallGantry(1.0, 0.2, head);
+    MujocoWorld world(spec);
+    const Vec3 origin(0.9, 0.0, 0.0);
+    world.SetOrigin(origin);
+    world.SetDirection(Vec3(-1.0, 0.0, 0.0));
+    world.UpdateKinematics();
+    const LaserReading r = world.Read();
+    EXPECT_EQ(r.first_hit, LaserReading::FirstHit::kObject) << head;
+    EXPECT_NEAR(r.sensor, 0.4, kHitTolerance) << head;
+    EXPECT_EQ(world.Collide().contacts, 0) << head;
+    world.SetOrigin(Vec3(0.5 + 0.5 * head, 0.0, 0.0));  // the head sphere overlaps the ball by half its radius
+    world.UpdateKinematics();
+    const ContactSummary touching = world.Collide();
+    EXPECT_GT(touching.contacts, 0) << head;
+    EXPECT_GT(touching.mujoco_contacts, 0) << head;
+    EXPECT_NEAR(touching.min_distance, -0.5 * head, 1e-9) << head;
+  }
+}
+
 TEST_F(MujocoTest, RangefinderMatchesAnalyticSphereHit) {
   const double radius = 0.5;
   const Vec3 center(0.1, -0.2, 0.05);
