@@ -11,7 +11,10 @@ world:
       - {name: mug, type: mesh, file: /usr/share/mujoco/model/mug/mug.obj, scale: 0.01}
 omega: {ball: {center: [0.0169, 0.036, 0.0], radius: 0.1}}
 interior_points: [{name: mug, point: [-0.0419, 0.036, 0.0]}]
-epsilon: 0.01
+# Measured (1 mm head): epsilon 0.003 converges, closed, genus 1, 4136 samples, 0 contacts, 603 s, two-sided
+# Hausdorff distance to the mug's mesh 1.57 mm; 0.004 leaves two triangular holes (invalid_input); 0.01 is
+# too coarse for the 5.6 mm walls (holes and non-manifold edges).
+epsilon: 0.003
 epsilon_s: 0.002
 device: {head_radius: 0.001}
 strategy: {order: nearest_within_factor, planner: shortest_known_free}
