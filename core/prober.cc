@@ -798,7 +798,7 @@ struct Prober::Impl {
     const Vec3 home = device.position();
     const int home_node = device_node;
     bool away = false;  // the device left `home` for Omega's boundary
-    std::deque<int> todo{start};
+    std::deque<int> frontier{start};
     std::vector<std::pair<int, int>> hard;  // sides no hop could answer
     auto settle = [&](int b, int j, const SideGeometry& g, int known) {
       if (known < 0) return;
@@ -810,18 +810,18 @@ struct Prober::Impl {
       const int n = g.neighbor;
       if (known == 0 && !nodes[n].outside && nodes[n].prev < 0 && !nodes[n].line_visited) {
         nodes[n].line_visited = true;
-        todo.push_back(n);
+        frontier.push_back(n);
       }
     };
-    while (!todo.empty() || !hard.empty()) {
-      if (!todo.empty()) {
+    while (!frontier.empty() || !hard.empty()) {
+      if (!frontier.empty()) {
         if (away) {
           away = false;
           if (home_node >= 0) GoToNode(home_node, TrajectoryEvent::Motion::kDetection);
           else GoToOutsidePoint(home, TrajectoryEvent::Motion::kDetection);
         }
-        const int b = todo.front();
-        todo.pop_front();
+        const int b = frontier.front();
+        frontier.pop_front();
         for (int j = 0; j < 4; ++j) {
           const SideGeometry g = Side(b, j);
           if (!g.finite_facet) continue;
@@ -1573,37 +1573,24 @@ struct Prober::Impl {
     return reports;
   }
 
-  // Costs::final_edges: the edges VoronoiEdges() reports with meets_omega && (a_active || b_active), counted
-  // in one pass without building the views.
-  int64_t FinalEdges() const {
-    if (dt.dimension() != 3) return 0;
-    int64_t count = 0;
+  // Costs::final_edges, the edges VoronoiEdges() reports with meets_omega && (a_active || b_active), and
+  // Costs::unanswered_edges, those meeting Omega beside an active or line-visited vertex whose records answer
+  // nothing (a facet of Del_|S could hide there; 0 when the device reached what a point probe would have):
+  // one pass, without building the views.
+  void CountFinalEdges(int64_t* final_edges, int64_t* unanswered) const {
+    *final_edges = *unanswered = 0;
+    if (dt.dimension() != 3) return;
     for (auto f = dt.finite_facets_begin(); f != dt.finite_facets_end(); ++f) {
       Dt::Facet side = *f;
       if (dt.is_infinite(side.first)) side = dt.mirror_facet(side);  // view from the finite cell
       const int id = side.first->info().node;
       const SideGeometry g = Side(id, side.second);
-      if (g.meets_omega && (nodes[id].prev >= 0 || nodes[g.neighbor].prev >= 0)) ++count;
-    }
-    return count;
-  }
-
-  // Voronoi edges meeting Omega with an active or line-visited endpoint whose records answer nothing: a
-  // facet of Del_|S could hide there (0 when the device reached what a point probe would have).
-  int64_t UnansweredEdges() const {
-    if (dt.dimension() != 3) return 0;
-    int64_t count = 0;
-    for (auto f = dt.finite_facets_begin(); f != dt.finite_facets_end(); ++f) {
-      Dt::Facet side = *f;
-      if (dt.is_infinite(side.first)) side = dt.mirror_facet(side);
-      const int id = side.first->info().node;
-      const SideGeometry g = Side(id, side.second);
       if (!g.meets_omega) continue;
       const Node &a = nodes[id], &b = nodes[g.neighbor];
-      if (!(a.prev >= 0 || a.line_visited || b.prev >= 0 || b.line_visited)) continue;
-      if (KnownAnswer(id, side.second, g) < 0) ++count;
+      if (a.prev >= 0 || b.prev >= 0) ++*final_edges;
+      if ((a.prev >= 0 || a.line_visited || b.prev >= 0 || b.line_visited) && KnownAnswer(id, side.second, g) < 0)
+        ++*unanswered;
     }
-    return count;
   }
 
   ProbeResult Snapshot() const {
@@ -1618,8 +1605,7 @@ struct Prober::Impl {
     out.costs.samples = static_cast<int64_t>(samples.size());
     out.costs.facets = static_cast<int64_t>(out.mesh.triangles.size());
     out.costs.roadmap_nodes = static_cast<int64_t>(nodes.size());
-    out.costs.final_edges = FinalEdges();
-    out.costs.unanswered_edges = UnansweredEdges();
+    CountFinalEdges(&out.costs.final_edges, &out.costs.unanswered_edges);
     out.costs.time_device_s = device_seconds;
     out.costs.time_core_s = std::max(0.0, Elapsed() - device_seconds);
     out.trajectory = trajectory;
