@@ -160,60 +160,12 @@ TEST_F(MujocoTest, TwoSpherePrimitivesGiveAnEquivalentMesh) {
   ExpectEquivalentRun(expected, RunMujoco(Load("mujoco_two_spheres")), device->shape(), analytic.probe.epsilon, 2);
 }
 
-// A tessellated non-convex object end to end (scenarios/mujoco_torus.yaml: the torus at R = 0.1 m, a 1 mm
-// head, collided through convex pieces). The core plans for the head (ProbeOptions: max(clearance, the
-// device's head radius)): it enters a Voronoi vertex only with room ahead, travels only along segments its
-// head has traversed, and where the device's proximity guard stops a first traversal beside S it turns back
-// and inserts the surface point found there. The run must converge to the torus' topology with zero
-// contacts, positive measured clearance, hits on the tessellation within its chord error, and a mesh within
-// epsilon of S.
-TEST_F(MujocoTest, TessellatedTorusRunsEndToEndWithoutContact) {
-  Scenario s = Load("mujoco_torus", {"epsilon=0.02"});
-  ASSERT_EQ(s.world.mujoco.objects.size(), 1u);
-  const double resolution = s.world.mujoco.objects[0].resolution;
+// A triangle-mesh object end to end: converged to the given genera (sorted) with zero contacts, positive
+// measured clearance, every ray's edge answered, hits and samples on the tessellation within its chord error
+// of S (resolution^2 / (2 * smallest curvature radius)), and a mesh within epsilon (plus that error) of S.
+MujocoRun ExpectMeshObjectRun(const Scenario& s, double resolution, std::vector<int> genus) {
   const MujocoRun run = RunMujoco(s);
-  ASSERT_EQ(run.result.status, RunStatus::kConverged) << run.result.message;
-  const MeshTopology topology = AnalyzeTopology(run.result.mesh);
-  EXPECT_TRUE(topology.closed_manifold()) << topology.Describe();
-  EXPECT_EQ(topology.genus, std::vector<int>{1});
-  EXPECT_EQ(run.stats.contacts, 0);
-  EXPECT_GT(run.stats.min_clearance, 0.0);
-  EXPECT_GT(run.stats.collision_pieces, 1);
-  EXPECT_EQ(run.stats.verified_hits, run.stats.hits);
-  // Hits lie on the tessellation: within its chord error of S (resolution^2 / (2 * smallest curvature radius)).
-  const double chord = resolution * resolution / (2.0 * s.probe.epsilon_s);
-  EXPECT_LE(run.stats.max_hit_disagreement, chord);
-  const auto shape = ImplicitShape::Compile(s.world.shape);
-  for (const Vec3& p : run.result.samples) {
-    ASSERT_LE(std::abs(shape->Value(p)) / shape->Gradient(p).norm(), chord) << p.transpose();
-  }
-  const double hausdorff = test::HausdorffMeshToSurface(run.result.mesh, *shape);
-  EXPECT_LE(hausdorff, s.probe.epsilon + chord);
-  std::printf("  samples %zu probes %lld, %.2f s: pieces %d (slab %.2e m), casts %lld (%.1f us each), poses %lld, "
-              "motion %.2f m (%.1f ms/m), min clearance %.5f m, max hit error %.2e m, guarded stops %lld, "
-              "clearance samples %lld, Hausdorff mesh->S %.2e m\n",
-              run.result.samples.size(), static_cast<long long>(run.result.costs.probes), run.seconds,
-              run.stats.collision_pieces, run.stats.collision_tolerance, static_cast<long long>(run.stats.casts),
-              1e6 * run.stats.cast_time_s / run.stats.casts, static_cast<long long>(run.stats.poses),
-              run.stats.motion_length, 1e3 * run.stats.move_time_s / std::max(run.stats.motion_length, 1e-9),
-              run.stats.min_clearance, run.stats.max_hit_disagreement,
-              static_cast<long long>(run.stats.guarded_stops),
-              static_cast<long long>(run.result.costs.clearance_samples), hausdorff);
-}
-
-// The ellipsoid and the two spheres as triangle meshes (tessellated from their analytic shapes, collided
-// through convex pieces): end to end with zero contacts, the right topology, hits on the tessellation within
-// its chord error, and a mesh within epsilon (plus that error) of S.
-void ExpectTessellatedRun(const std::string& name, double epsilon, double resolution, std::vector<int> genus) {
-  Scenario analytic = Load(name, {"epsilon=" + std::to_string(epsilon)});
-  MujocoObjectSpec o;
-  o.name = name;
-  o.type = "tessellate";
-  o.shape = analytic.world.shape;
-  o.resolution = resolution;
-  const Scenario s = AsMujoco(analytic, {o});
-  const MujocoRun run = RunMujoco(s);
-  ASSERT_EQ(run.result.status, RunStatus::kConverged) << run.result.message;
+  EXPECT_EQ(run.result.status, RunStatus::kConverged) << run.result.message;
   const MeshTopology topology = AnalyzeTopology(run.result.mesh);
   EXPECT_TRUE(topology.closed_manifold()) << topology.Describe();
   std::vector<int> measured = topology.genus;
@@ -222,16 +174,48 @@ void ExpectTessellatedRun(const std::string& name, double epsilon, double resolu
   EXPECT_EQ(run.stats.contacts, 0);
   EXPECT_GT(run.stats.min_clearance, 0.0);
   EXPECT_EQ(run.stats.verified_hits, run.stats.hits);
+  EXPECT_EQ(run.result.costs.unanswered_edges, 0);
   const double chord = resolution * resolution / (2.0 * s.probe.epsilon_s);
   EXPECT_LE(run.stats.max_hit_disagreement, chord);
   const auto shape = ImplicitShape::Compile(s.world.shape);
-  EXPECT_LE(test::HausdorffMeshToSurface(run.result.mesh, *shape), epsilon + chord);
-  std::printf("  %s as a mesh: samples %zu probes %lld, %.2f s, pieces %d, min clearance %.5f m, max hit error "
-              "%.2e m, guarded stops %lld, clearance samples %lld\n",
-              name.c_str(), run.result.samples.size(), static_cast<long long>(run.result.costs.probes), run.seconds,
-              run.stats.collision_pieces, run.stats.min_clearance, run.stats.max_hit_disagreement,
-              static_cast<long long>(run.stats.guarded_stops),
-              static_cast<long long>(run.result.costs.clearance_samples));
+  for (const Vec3& p : run.result.samples)
+    EXPECT_LE(std::abs(shape->Value(p)) / shape->Gradient(p).norm(), chord) << p.transpose();
+  EXPECT_LE(test::HausdorffMeshToSurface(run.result.mesh, *shape), s.probe.epsilon + chord);
+  std::printf("  %s: samples %zu probes %lld, %.2f s: pieces %d (slab %.2e m), casts %lld (%.1f us each), poses "
+              "%lld, motion %.2f m (%.1f ms/m), min clearance %.5f m, max hit error %.2e m, guarded stops %lld, "
+              "clearance samples %lld, line answers %lld\n",
+              s.name.c_str(), run.result.samples.size(), static_cast<long long>(run.result.costs.probes), run.seconds,
+              run.stats.collision_pieces, run.stats.collision_tolerance, static_cast<long long>(run.stats.casts),
+              1e6 * run.stats.cast_time_s / std::max<long long>(run.stats.casts, 1),
+              static_cast<long long>(run.stats.poses), run.stats.motion_length,
+              1e3 * run.stats.move_time_s / std::max(run.stats.motion_length, 1e-9), run.stats.min_clearance,
+              run.stats.max_hit_disagreement, static_cast<long long>(run.stats.guarded_stops),
+              static_cast<long long>(run.result.costs.clearance_samples),
+              static_cast<long long>(run.result.costs.line_answers));
+  return run;
+}
+
+// A tessellated non-convex object (scenarios/mujoco_torus.yaml: the torus at R = 0.1 m, a 1 mm head, collided
+// through convex pieces). The core plans for the head (ProbeOptions: max(clearance, the device's head
+// radius)): it enters a Voronoi vertex only with room ahead, travels only along segments its head has
+// traversed, turns back where the device's proximity guard stops a first traversal beside S, and answers the
+// edges of vertices it cannot enter along their lines.
+TEST_F(MujocoTest, TessellatedTorusRunsEndToEndWithoutContact) {
+  const Scenario s = Load("mujoco_torus", {"epsilon=0.02"});
+  ASSERT_EQ(s.world.mujoco.objects.size(), 1u);
+  const MujocoRun run = ExpectMeshObjectRun(s, s.world.mujoco.objects[0].resolution, {1});
+  EXPECT_GT(run.stats.collision_pieces, 1);
+}
+
+// The ellipsoid and the two spheres as triangle meshes, tessellated from their analytic shapes.
+void ExpectTessellatedRun(const std::string& name, double epsilon, double resolution, std::vector<int> genus) {
+  Scenario analytic = Load(name, {"epsilon=" + std::to_string(epsilon)});
+  MujocoObjectSpec o;
+  o.name = name;
+  o.type = "tessellate";
+  o.shape = analytic.world.shape;
+  o.resolution = resolution;
+  ExpectMeshObjectRun(AsMujoco(analytic, {o}), resolution, std::move(genus));
 }
 
 TEST_F(MujocoTest, TessellatedEllipsoidRunsEndToEnd) { ExpectTessellatedRun("ellipsoid", 0.15, 0.02, {0}); }
