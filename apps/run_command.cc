@@ -86,6 +86,9 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
   std::printf("  probes         %lld (%s per sample; %lld requests)\n", static_cast<long long>(c.probes),
               c.samples > 0 ? Short(double(c.probes) / double(c.samples)).c_str() : "-",
               static_cast<long long>(c.probe_requests));
+  if (c.reused_answers > 0)
+    std::printf("  reused         %lld probes answered by earlier rays along the same line (strategy.reuse_lines)\n",
+                static_cast<long long>(c.reused_answers));
   if (c.final_edges > 0)
     std::printf("  final edges    %lld (%s per sample; Voronoi edges meeting Omega with an active endpoint, a "
                 "lower bound on the probes)\n",

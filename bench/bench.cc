@@ -80,6 +80,7 @@ struct Strategy {
   RefineOrder order;
   Planner planner;
   CastFrom cast_from = CastFrom::kVertex;
+  bool reuse_lines = false;
 };
 
 const std::vector<Strategy>& Strategies() {
@@ -89,6 +90,11 @@ const std::vector<Strategy>& Strategies() {
       {"shortest", RefineOrder::kLargestFirst, Planner::kShortestKnownFree},
       {"nearest_shortest", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree},
       {"nearest_shortest_line", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine},
+      {"paper_reuse", RefineOrder::kLargestFirst, Planner::kPaper, CastFrom::kVertex, true},
+      {"nearest_shortest_reuse", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kVertex,
+       true},
+      {"nearest_shortest_line_reuse", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree,
+       CastFrom::kLine, true},
   };
   return all;
 }
@@ -179,6 +185,7 @@ Json RunProber(const Job& job, const BenchOptions& bench) {
   options.order = job.strategy->order;
   options.planner = job.strategy->planner;
   options.cast_from = job.strategy->cast_from;
+  options.reuse_lines = job.strategy->reuse_lines;
   options.record_trajectory = false;
   options.check_invariants = bench.check_invariants;
   if (bench.max_samples > 0) options.budgets.max_samples = bench.max_samples;
@@ -748,7 +755,8 @@ int Main(int argc, char** argv) {
   app.add_option("--scenarios", bench.scenario_dir, "folder of the shape scenarios")->capture_default_str();
   app.add_option("--shapes", shapes, "comma-separated shape names (scenario stems) or .yaml paths");
   app.add_option("--eps", epsilons, "comma-separated epsilons [m] (default 0.2,0.1,0.05,0.025)");
-  app.add_option("--strategy", strategies, "comma-separated: paper, nearest, shortest, nearest_shortest, nearest_shortest_line");
+  app.add_option("--strategy", strategies, "comma-separated: paper, nearest, shortest, nearest_shortest, nearest_shortest_line, paper_reuse, "
+                 "nearest_shortest_reuse, nearest_shortest_line_reuse");
   app.add_option("--set", bench.overrides, "scenario override key.path=value (repeatable)");
   app.add_option("--max-samples", bench.max_samples, "sample budget per run (0: the scenario's)");
   app.add_option("--max-wall-time", bench.max_wall_time_s, "wall-time budget per run [s] (0: the scenario's)");
@@ -802,7 +810,8 @@ int Main(int argc, char** argv) {
   for (const std::string& name : bench.strategies) {
     const auto it = std::find_if(Strategies().begin(), Strategies().end(), [&](const Strategy& s) { return s.name == name; });
     if (it == Strategies().end()) {
-      throw std::invalid_argument("--strategy: unknown '" + name + "' (allowed: paper, nearest, shortest, nearest_shortest, nearest_shortest_line)");
+      throw std::invalid_argument("--strategy: unknown '" + name + "' (allowed: paper, nearest, shortest, nearest_shortest, nearest_shortest_line, "
+                                  "paper_reuse, nearest_shortest_reuse, nearest_shortest_line_reuse)");
     }
     chosen.push_back(&*it);
   }

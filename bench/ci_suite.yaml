@@ -55,6 +55,18 @@ entries:
     scenario: ../scenarios/genus2.yaml
     overrides: [epsilon=0.2]
     strategy: {order: nearest_within_factor, planner: shortest_known_free, cast_from: line}
+  - name: torus_0.15_paper_reuse
+    scenario: ../scenarios/torus.yaml
+    overrides: [epsilon=0.15]
+    strategy: {reuse_lines: true}
+  - name: torus_0.15_nearest_shortest_line_reuse
+    scenario: ../scenarios/torus.yaml
+    overrides: [epsilon=0.15]
+    strategy: {order: nearest_within_factor, planner: shortest_known_free, cast_from: line, reuse_lines: true}
+  - name: genus2_0.2_paper_reuse
+    scenario: ../scenarios/genus2.yaml
+    overrides: [epsilon=0.2]
+    strategy: {reuse_lines: true}
   - {name: tanglecube_0.2, scenario: ../scenarios/tanglecube.yaml, overrides: [epsilon=0.2]}
   - name: tanglecube_0.2_nearest_shortest
     scenario: ../scenarios/tanglecube.yaml

@@ -102,6 +102,9 @@ constexpr double kHopProbeCost = 3.0;
 // What is known of the ray cast from a node along one facet's dual line (toward the neighbour).
 // A physical ray answers every question asked along it from the same origin: when the facet's dual edge
 // shrinks (its far vertex is replaced), the same record answers for the shorter edge.
+// ProbeOptions::reuse_lines keeps this many rays per facet line (an edge is usually answered by its first).
+constexpr size_t kLineMemoryDepth = 4;
+
 struct SideRecord {
   bool cast = false;  // a ray's answer is known
   Vec3 origin = Vec3::Zero();
@@ -202,6 +205,8 @@ struct Prober::Impl {
   // Surface points seen within 2 * clear beyond a Voronoi vertex that the head may therefore not enter,
   // inserted first-come first-served before any bad ball (see HasClearance).
   std::deque<Vec3> blocked_hits;
+  // ProbeOptions::reuse_lines: the rays cast along each Delaunay facet's dual line, keyed by its samples.
+  std::unordered_map<uint64_t, std::vector<SideRecord>> line_memory;
 
   Impl(ProbeDevice& d, const ProbeOptions& o) : device(d), opt(o) {
     opt.Validate();
@@ -583,13 +588,23 @@ struct Prober::Impl {
       const int other = Answer(nodes[w].side[wi], gw);
       if (other >= 0) return other;
     }
-    const bool answered = opt.cast_from == CastFrom::kLine && clear == 0.0 && CastAlongLine(id, i, g);
-    SideRecord& rec = nodes[id].side[i];  // CastAlongLine may have grown `nodes`
-    if (!answered) {
-      if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
-      else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
-      Record(&rec, g, Cast(g.dir));
+    const uint64_t key = opt.reuse_lines && clear == 0.0 ? LineKey(id, i) : 0;
+    if (key != 0 && Remember(key, g, &nodes[id].side[i])) {
+      ++costs.reused_answers;
+    } else {
+      const bool answered = opt.cast_from == CastFrom::kLine && clear == 0.0 && CastAlongLine(id, i, g);
+      SideRecord& cast = nodes[id].side[i];  // CastAlongLine may have grown `nodes`
+      if (!answered) {
+        if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
+        else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
+        Record(&cast, g, Cast(g.dir));
+      }
+      if (key != 0) {
+        std::vector<SideRecord>& seen = line_memory[key];
+        if (seen.size() < kLineMemoryDepth) seen.push_back(cast);
+      }
     }
+    SideRecord& rec = nodes[id].side[i];
     if (rec.hit && rec.t_hit <= g.length) {
       const double radius = BallRadius(g, rec.point);
       if (radius > opt.epsilon) PushBall(BallEntry{radius, id, i, rec.version, ball_seq++});
@@ -597,6 +612,47 @@ struct Prober::Impl {
     }
     if (!nodes[id].outside && !nodes[w].outside && clear == 0.0) AddFreeEdge(id, w);
     return 0;
+  }
+
+  // ProbeOptions::reuse_lines: the facet of side (id, i) by its samples' indices (0 when they do not fit).
+  uint64_t LineKey(int id, int i) const {
+    const Cell c = nodes[id].cell;
+    std::array<uint64_t, 3> v{};
+    int k = 0;
+    for (int j = 0; j < 4; ++j)
+      if (j != i) v[k++] = static_cast<uint64_t>(c->vertex(j)->info().sample);
+    std::sort(v.begin(), v.end());
+    if (v[2] >= (uint64_t{1} << 21)) return 0;
+    return ((v[0] << 42) | (v[1] << 21) | v[2]) + 1;
+  }
+
+  // Fills *r from an earlier ray along the same line when one answers the edge g: a hit of S on it by a ray
+  // cast along g's direction (+1; any point of e and S is a surface Delaunay ball's centre, and the ray enters
+  // O there, as ExtractMesh's orientation assumes), or a free stretch covering it (0). A record's line is
+  // parametrized from its own origin along its own direction, which is g's or its opposite.
+  bool Remember(uint64_t key, const SideGeometry& g, SideRecord* r) const {
+    const auto it = line_memory.find(key);
+    if (it == line_memory.end()) return false;
+    for (const SideRecord& m : it->second) {
+      const double same = m.dir.dot(g.dir) > 0.0 ? 1.0 : -1.0;
+      const double t0 = (g.origin - m.origin).dot(m.dir);  // g's start on m's line
+      const double t1 = t0 + same * g.length;
+      const double lo = std::min(t0, t1), hi = std::max(t0, t1);
+      // A hit is taken from a ray cast the same way only: the ray enters O there, which orients the facet.
+      const bool hit = same > 0.0 && m.hit && m.t_hit >= lo && m.t_hit <= hi;
+      if (!hit && !(lo >= m.free_from && hi <= m.free_to)) continue;
+      r->cast = true;
+      r->origin = g.origin;
+      r->dir = g.dir;
+      r->hit = hit;
+      r->t_hit = hit ? std::clamp(same * (m.t_hit - t0), 0.0, g.length) : 0.0;
+      r->free_to = hit ? r->t_hit : g.length;
+      r->free_from = 0.0;
+      r->point = hit ? m.point : Vec3::Zero();
+      ++r->version;
+      return true;
+    }
+    return false;
   }
 
   // CastFrom::kLine (issue 9): answers PROBE for the edge dual to facet (id, i) with rays from the point x of

@@ -61,6 +61,11 @@ struct ProbeOptions {
   Planner planner = Planner::kPaper;
   double order_factor = 2.0;  ///< kNearestWithinFactor: take the nearest bad ball of radius >= max/factor
   CastFrom cast_from = CastFrom::kVertex;
+  /// Issue 9: answer PROBE(e) from the rays cast before along e's line (a Voronoi edge keeps its dual facet's
+  /// line; an insertion shortens it and makes its vertices new, so the paper's records, kept per vertex, are
+  /// lost), without moving or casting. Sound: a free stretch of the line covering e, or a hit of S on e.
+  /// Off whenever the prober plans for a head.
+  bool reuse_lines = false;
   /// Head clearance [m], >= 0; the prober uses max(clearance, the device's head radius). A Voronoi vertex
   /// is entered only when the ray along the edge that reaches it stays free for twice this beyond it and
   /// its empty ball is wider than twice this; the surface point seen too close beyond it is inserted as a
@@ -102,6 +107,7 @@ struct Costs {
   int64_t roadmap_nodes = 0;   ///< Voronoi vertices kept in memory (current and former)
   int64_t clearance_samples = 0;  ///< samples inserted because the head could not enter a vertex (issue 5)
   int64_t guarded_stops = 0;      ///< moves the head's proximity guard stopped beside S (issue 5)
+  int64_t reused_answers = 0;     ///< PROBE(e) answered by an earlier ray along e's line (reuse_lines, issue 9)
   int64_t line_answers = 0;       ///< edges of vertices no head can enter, answered along their lines (issue 5)
   /// Current Voronoi edges that meet Omega with an active endpoint: the rays any edge-by-edge certification
   /// must have cast at least (issue 9). Each needs an answer, and a ray, cast along one line, answers at most

@@ -468,7 +468,8 @@ Json ResolvedJson(const Scenario& s) {
   j["strategy"] = Json{{"order", ToName(s.probe.order)},
                        {"planner", ToName(s.probe.planner)},
                        {"order_factor", s.probe.order_factor},
-                       {"cast_from", ToName(s.probe.cast_from)}};
+                       {"cast_from", ToName(s.probe.cast_from)},
+                       {"reuse_lines", s.probe.reuse_lines}};
   j["output"] = Json{{"dir", s.output_dir}};
   return j;
 }
@@ -587,7 +588,8 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
       b.max_wall_time_s = internal::ReadNonNegative(*v, m.Child("max_wall_time_s"));
   }
   if (const YamlNode* n = top.Find("strategy")) {
-    MapReader m(*n, "strategy", {"order", "planner", "order_factor", "cast_from"});
+    MapReader m(*n, "strategy", {"order", "planner", "order_factor", "cast_from", "reuse_lines"});
+    if (const YamlNode* v = m.Find("reuse_lines")) s.probe.reuse_lines = internal::ReadBool(*v, m.Child("reuse_lines"));
     if (const YamlNode* v = m.Find("order"))
       s.probe.order = internal::ReadEnum(*v, m.Child("order"), {"largest_first", "nearest_within_factor"}) == 0
                           ? RefineOrder::kLargestFirst

@@ -82,7 +82,8 @@ SuiteEntry ReadEntry(const YamlNode& node, const std::string& path, const fs::pa
     }
   }
   if (const YamlNode* strategy = map.Find("strategy")) {
-    const MapReader s(*strategy, map.Child("strategy"), {"order", "planner", "order_factor", "cast_from"});
+    const MapReader s(*strategy, map.Child("strategy"),
+                      {"order", "planner", "order_factor", "cast_from", "reuse_lines"});
     for (const auto& [key, value] : strategy->entries) {
       entry.overrides.push_back("strategy." + key.scalar + "=" + ScalarText(value, s.Child(key.scalar)));
     }
@@ -161,14 +162,15 @@ SuiteDevice MakeSuiteDevice(const sim::Scenario& scenario) {
 #endif
 }
 
-std::string StrategyName(RefineOrder order, Planner planner, CastFrom cast_from) {
+std::string StrategyName(RefineOrder order, Planner planner, CastFrom cast_from, bool reuse_lines) {
   const bool nearest = order == RefineOrder::kNearestWithinFactor;
   const bool shortest = planner == Planner::kShortestKnownFree;
-  if (cast_from == CastFrom::kLine) return nearest ? "nearest_shortest_line" : "shortest_line";
-  if (nearest && shortest) return "nearest_shortest";
-  if (nearest) return "nearest";
-  if (shortest) return "shortest";
-  return "paper";
+  const std::string reuse = reuse_lines ? "_reuse" : "";
+  if (cast_from == CastFrom::kLine) return (nearest ? "nearest_shortest_line" : "shortest_line") + reuse;
+  if (nearest && shortest) return "nearest_shortest" + reuse;
+  if (nearest) return "nearest" + reuse;
+  if (shortest) return "shortest" + reuse;
+  return "paper" + reuse;
 }
 
 SuiteResult RunSuite(const Suite& suite, const SuiteOptions& options) {
@@ -189,6 +191,7 @@ SuiteResult RunSuite(const Suite& suite, const SuiteOptions& options) {
         s.probe.order = RefineOrder::kLargestFirst;
         s.probe.planner = Planner::kPaper;
         s.probe.cast_from = CastFrom::kVertex;
+        s.probe.reuse_lines = false;
         s.probe.standoff *= 2.0;
       }
       s.probe.Validate();
@@ -209,7 +212,7 @@ SuiteResult RunSuite(const Suite& suite, const SuiteOptions& options) {
     r.scenario = e.scenario;
     r.world = s.world.type == sim::WorldSpec::Type::kMujoco ? "mujoco" : "analytic";
     r.epsilon = s.probe.epsilon;
-    r.strategy = StrategyName(s.probe.order, s.probe.planner, s.probe.cast_from);
+    r.strategy = StrategyName(s.probe.order, s.probe.planner, s.probe.cast_from, s.probe.reuse_lines);
     if (options.log) {
       options.log("[" + std::to_string(i + 1) + "/" + std::to_string(suite.entries.size()) + "] " + e.name + " (" +
                   s.name + ", " + r.world + ", epsilon " + sim::internal::FormatDouble(r.epsilon) + ", " +

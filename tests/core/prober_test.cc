@@ -68,13 +68,16 @@ struct Strategy {
   RefineOrder order;
   Planner planner;
   CastFrom cast_from = CastFrom::kVertex;
+  bool reuse_lines = false;
 };
 const Strategy kStrategies[] = {
     {"paper", RefineOrder::kLargestFirst, Planner::kPaper},
     {"nearest", RefineOrder::kNearestWithinFactor, Planner::kPaper},
     {"shortest", RefineOrder::kLargestFirst, Planner::kShortestKnownFree},
     {"fast", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree},
-    {"fast_line", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine}};
+    {"fast_line", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine},
+    {"paper_reuse", RefineOrder::kLargestFirst, Planner::kPaper, CastFrom::kVertex, true},
+    {"fast_line_reuse", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine, true}};
 
 class ReferenceShapes : public ::testing::TestWithParam<std::tuple<ShapeCase, Strategy>> {};
 
@@ -86,6 +89,7 @@ TEST_P(ReferenceShapes, OutputIsAFaithfulMesh) {
   w.scenario.probe.order = std::get<1>(GetParam()).order;
   w.scenario.probe.planner = std::get<1>(GetParam()).planner;
   w.scenario.probe.cast_from = std::get<1>(GetParam()).cast_from;
+  w.scenario.probe.reuse_lines = std::get<1>(GetParam()).reuse_lines;
   const ProbeResult r = Probe(*w.device, w.scenario.probe);
   ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
   const MeshTopology topo = AnalyzeTopology(r.mesh);
@@ -135,7 +139,8 @@ INSTANTIATE_TEST_SUITE_P(
                                          ShapeCase{"torus", 0.15, {1}}, ShapeCase{"two_spheres", 0.15, {0, 0}},
                                          ShapeCase{"genus2", 0.15, {2}}, ShapeCase{"tanglecube", 0.2, {5}},
                                          ShapeCase{"chair", 0.35, {3}}),
-                       ::testing::Values(kStrategies[1], kStrategies[2], kStrategies[3], kStrategies[4])),
+                       ::testing::Values(kStrategies[1], kStrategies[2], kStrategies[3], kStrategies[4],
+                                         kStrategies[5], kStrategies[6])),
     CaseName);
 
 // Section 4.2: P1 (every active vertex's stored path is free and reaches outside Omega) re-verified against
@@ -150,6 +155,7 @@ TEST_P(Invariants, HoldDuringAndAfterTheRun) {
   opt.order = GetParam().order;
   opt.planner = GetParam().planner;
   opt.cast_from = GetParam().cast_from;
+  opt.reuse_lines = GetParam().reuse_lines;
   Prober prober(*w.device, opt);
   ASSERT_TRUE(prober.Initialize());
   int steps = 0;
@@ -191,6 +197,7 @@ TEST_P(Invariants, FinalEdgesLieBetweenTheFacetsAndTheProbes) {
   w.scenario.probe.order = GetParam().order;
   w.scenario.probe.planner = GetParam().planner;
   w.scenario.probe.cast_from = GetParam().cast_from;
+  w.scenario.probe.reuse_lines = GetParam().reuse_lines;
   Prober prober(*w.device, w.scenario.probe);
   const ProbeResult r = prober.Run();
   ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
@@ -227,6 +234,7 @@ TEST_P(Invariants, TrajectoryIsFree) {
   w.scenario.probe.order = GetParam().order;
   w.scenario.probe.planner = GetParam().planner;
   w.scenario.probe.cast_from = GetParam().cast_from;
+  w.scenario.probe.reuse_lines = GetParam().reuse_lines;
   const ProbeResult r = Probe(*w.device, w.scenario.probe);
   ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
   int moves = 0;
@@ -346,6 +354,26 @@ TEST(Prober, LineCastsAreDeterministicAndCutMotion) {
   const double per_sample_vertex = rv.costs.displacement_total / rv.costs.samples;
   EXPECT_LT(per_sample_line, kMaxMotionRatio * per_sample_vertex);
   EXPECT_GT(ra.costs.probes * rv.costs.samples, rv.costs.probes * ra.costs.samples) << "no extra rays: no hops?";
+}
+
+// Issue 9: reuse_lines answers PROBE(e) from earlier rays along e's line and saves rays (torus at 0.15 on
+// the paper's strategy: 22 %); a reused hit may be another point of S on the edge, so samples may differ.
+TEST(Prober, ReusedLinesSaveRays) {
+  constexpr double kMinSaving = 0.15;  // measured 0.22 at 0.1 and 0.15
+  World a = LoadWorld("torus", 0.15);
+  World b = LoadWorld("torus", 0.15);
+  b.scenario.probe.reuse_lines = true;
+  const ProbeResult ra = Probe(*a.device, a.scenario.probe);
+  const ProbeResult rb = Probe(*b.device, b.scenario.probe);
+  ASSERT_EQ(rb.status, RunStatus::kConverged) << rb.message;
+  const MeshTopology topo = AnalyzeTopology(rb.mesh);
+  EXPECT_TRUE(topo.closed_manifold()) << topo.Describe();
+  EXPECT_EQ(topo.genus, std::vector<int>{1});
+  EXPECT_GT(rb.costs.reused_answers, 0);
+  EXPECT_EQ(ra.costs.reused_answers, 0);
+  const double rays_a = double(ra.costs.probes) / ra.costs.samples, rays_b = double(rb.costs.probes) / rb.costs.samples;
+  EXPECT_LT(rays_b, (1.0 - kMinSaving) * rays_a);
+  EXPECT_GE(rb.costs.probes, rb.costs.final_edges);
 }
 
 TEST(Prober, SeedChangesTheRunNotTheTopology) {
