@@ -203,13 +203,7 @@ Json RunProber(const Job& job, const BenchOptions& bench) {
                  static_cast<long long>(p.bad_balls), p.largest_bad_radius, p.component_run);
   };
 
-  const Omega shell = options.omega.Inflated(options.standoff);
-  sim::AnalyticDeviceOptions device_options;
-  device_options.max_range = job.scenario->device.max_range > 0 ? job.scenario->device.max_range
-                                                                 : 2.0 * shell.CircumRadius();
-  device_options.head_radius = job.scenario->device.head_radius;
-  device_options.feature_size = options.epsilon_s;
-  sim::AnalyticDevice device(job.shape, device_options);
+  sim::AnalyticDevice device(job.shape, sim::AnalyticOptionsFor(*job.scenario));  // as `shapeprobe run`
 
   const PeakMemory memory;
   const auto start = std::chrono::steady_clock::now();
@@ -607,13 +601,8 @@ int MujocoCompare(const std::vector<std::string>& paths, const std::vector<std::
       if (mujoco) {
         device = sim::MakeMujocoDevice(s);
       } else {
-        sim::AnalyticDeviceOptions o;
-        o.max_range = s.device.max_range > 0.0 ? s.device.max_range
-                                               : 2.0 * s.probe.omega.Inflated(s.probe.standoff).CircumRadius();
-        o.head_radius = s.device.head_radius;
-        o.feature_size = s.probe.epsilon_s;
-        o.object_bound = s.probe.omega;
-        device = std::make_unique<sim::AnalyticDevice>(sim::ImplicitShape::Compile(s.world.shape), o);
+        device = std::make_unique<sim::AnalyticDevice>(sim::ImplicitShape::Compile(s.world.shape),
+                                                       sim::AnalyticOptionsFor(s));
       }
       row.build_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       TimedDevice timed(*device);

@@ -1,5 +1,7 @@
 #include "sim/analytic_device.h"
 
+#include "sim/scenario.h"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -349,6 +351,18 @@ MoveReport AnalyticDevice::DoMove(const Polyline& path, Vec3* reached) {
     *reached = b;
   }
   return MoveReport{};
+}
+
+AnalyticDeviceOptions AnalyticOptionsFor(const Scenario& scenario) {
+  AnalyticDeviceOptions options;
+  options.max_range = scenario.device.max_range > 0.0
+                          ? scenario.device.max_range
+                          : 2.0 * scenario.probe.omega.Inflated(scenario.probe.standoff).CircumRadius();
+  options.head_radius = scenario.device.head_radius;
+  options.guard = 0.5 * scenario.device.head_radius;
+  options.feature_size = scenario.probe.epsilon_s;
+  options.object_bound = scenario.probe.omega;
+  return options;
 }
 
 }  // namespace shapeprobe::sim

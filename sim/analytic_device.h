@@ -52,6 +52,12 @@ struct AnalyticDeviceStats {
   int64_t faulty_casts = 0;   ///< rays cast from inside or on S (reported as a hit at distance 0)
 };
 
+struct Scenario;
+/// The options every tool uses for a scenario's analytic world: max_range the scenario's or the standoff
+/// shell's diameter, the scenario's head with a guard of half its radius (issue 5), feature_size epsilon_s,
+/// object_bound Omega (A2: S lies inside Omega, so rays are marched only there).
+AnalyticDeviceOptions AnalyticOptionsFor(const Scenario& scenario);
+
 class AnalyticDevice : public ProbeDevice {
  public:
   /// @pre shape != nullptr. @throws std::invalid_argument on a null shape or invalid options.
