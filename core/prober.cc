@@ -16,6 +16,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <cstdlib>
 #include <chrono>
 #include <deque>
 #include <initializer_list>
@@ -660,7 +661,8 @@ struct Prober::Impl {
   // to where the edge enters Omega). A ray from the device to x certifies the hop; x becomes a waypoint of
   // the roadmap (a node without a cell, joined to where the device stood). The ray from x along the edge
   // answers when it meets S on the edge (Del_|S holds the facet; the hit enters O, as a cast from the edge's
-  // start would); otherwise a ray from x back toward the edge's start must find that part free too. When
+  // start would); otherwise a ray from x back toward the edge's start must find that part free too. When x
+  // would lie past the far end, x is the far end and only the ray back answers (the edge free). When
   // the hop (kHopProbeCost epsilon per extra ray) is not the cheapest way, or fails, the device goes to the
   // edge's start straight under a ray when that ray is free, else along the planned way.
   // Fills the record and returns true when it answered; false (record untouched) to cast the paper's way
@@ -673,22 +675,32 @@ struct Prober::Impl {
     // vertex answers exactly as the vertex's own. Behind a root's start the line leaves Omega: not used.
     double s = (here - g.origin).dot(g.dir);
     if (root) s = std::max(0.0, s);
-    // Past the edge's far end a ray would not start on the edge.
-    const bool on_line = s < g.length;
+    // Past the edge's far end the far end is the edge's point nearest to the device: a ray from there back
+    // along the edge answers it when it finds the edge free (a hit there is where a ray cast the other way
+    // enters O, which would misorient the facet: then the edge's start is used instead).
+    const bool past_end = s >= g.length;
+    if (past_end) s = g.length;
     const Vec3 x = g.origin + s * g.dir;
     const double d = (x - here).norm();
     // Hop onto the line (one extra ray), straight to the edge's start (one extra ray), or the planned way
     // (known free segments; for a root out of Omega and along the shell), which is at least `direct` long:
     // the cheapest is taken, and the planner runs only when the hop does not beat `direct`.
-    const double hop = on_line ? d + kHopProbeCost * opt.epsilon : kInf;
+    const double hop = d + kHopProbeCost * opt.epsilon;
     const double direct = (g.origin - here).norm();
     if (hop >= direct) {
       if (hop >= direct + kHopProbeCost * opt.epsilon && GoStraightToStart(id, g)) return false;
-      const Polyline planned = root ? Plan(-1, g.origin) : Plan(id, Vec3::Zero());
-      if (hop >= PathLength(planned)) {
-        MoveAlong(planned, TrajectoryEvent::Motion::kDetection);
-        device_node = root ? -1 : id;
-        return false;
+      if (past_end) {
+        // No planner for the far end (it would run for most sides of a vertex the device left): straight to
+        // the start when that is free, else the hop (measured: torus 0.05, 42.1 -> 33.9 displacement per
+        // sample and epsilon at the old core time; with the planner 32.6 at twice the core time).
+        if (GoStraightToStart(id, g)) return false;
+      } else {
+        const Polyline planned = root ? Plan(-1, g.origin) : Plan(id, Vec3::Zero());
+        if (hop >= PathLength(planned)) {
+          MoveAlong(planned, TrajectoryEvent::Motion::kDetection);
+          device_node = root ? -1 : id;
+          return false;
+        }
       }
     }
     if (d > 0.0) {
@@ -704,8 +716,25 @@ struct Prober::Impl {
       MoveAlong({here, x}, TrajectoryEvent::Motion::kDetection);
       device_node = waypoint;
     }
-    const RayHit ahead = Cast(g.dir);
     SideRecord& r = nodes[id].side[i];
+    if (past_end) {
+      const RayHit back = Cast(-g.dir);
+      if (back.hit && back.distance <= g.length) {  // S on the edge, seen from its far end
+        GoStraightToStart(id, g);
+        return false;
+      }
+      r.cast = true;
+      r.origin = g.origin;
+      r.dir = g.dir;
+      r.hit = false;
+      r.t_hit = 0.0;
+      r.free_to = g.length;
+      r.free_from = 0.0;
+      r.point = Vec3::Zero();
+      ++r.version;
+      return true;
+    }
+    const RayHit ahead = Cast(g.dir);
     const double t_ahead = ahead.hit ? s + ahead.distance : kInf;
     if (s < 0.0 && t_ahead <= 0.0) {  // S between x and the vertex
       GoStraightToStart(id, g);
