@@ -116,6 +116,7 @@ struct SideRecord {
   double free_from = 0.0;  // [m] known free on [free_from, free_to]; > 0 only for a ray cast from a point of
                            // the line past origin (CastFrom::kLine), which says nothing of [0, free_from]
   Vec3 point = Vec3::Zero();
+  bool exits = false;    // the hit is where S is left going along dir (seen by a ray cast the other way)
   uint32_t version = 0;  // bumped whenever the record changes (lazy queue invalidation)
 };
 
@@ -141,6 +142,21 @@ struct SideGeometry {
   int neighbor = -1;          // node id across the facet
   std::array<Vec3, 3> facet{};
 };
+
+// Sets a record for the edge g: S hit at t_hit (when hit, at `point`), free on [free_from, free_to].
+void Fill(SideRecord* r, const SideGeometry& g, bool hit, double t_hit, const Vec3& point, double free_from,
+          double free_to, bool exits = false) {
+  r->cast = true;
+  r->origin = g.origin;
+  r->dir = g.dir;
+  r->hit = hit;
+  r->t_hit = hit ? t_hit : 0.0;
+  r->free_to = free_to;
+  r->free_from = free_from;
+  r->point = hit ? point : Vec3::Zero();
+  r->exits = hit && exits;
+  ++r->version;
+}
 
 struct BallEntry {
   double radius;
@@ -397,15 +413,7 @@ struct Prober::Impl {
   }
 
   void Record(SideRecord* r, const SideGeometry& g, const RayHit& hit) const {
-    r->cast = true;
-    r->origin = g.origin;
-    r->dir = g.dir;
-    r->hit = hit.hit;
-    r->t_hit = hit.hit ? hit.distance : 0.0;
-    r->free_to = hit.hit ? hit.distance : max_range;
-    r->free_from = 0.0;
-    r->point = hit.point;
-    ++r->version;
+    Fill(r, g, hit.hit, hit.distance, hit.point, 0.0, hit.hit ? hit.distance : max_range);
   }
 
   // What a record says of the current edge: +1 hit within, 0 free, -1 unknown.
@@ -642,15 +650,8 @@ struct Prober::Impl {
       // A hit is taken from a ray cast the same way only: the ray enters O there, which orients the facet.
       const bool hit = same > 0.0 && m.hit && m.t_hit >= lo && m.t_hit <= hi;
       if (!hit && !(lo >= m.free_from && hi <= m.free_to)) continue;
-      r->cast = true;
-      r->origin = g.origin;
-      r->dir = g.dir;
-      r->hit = hit;
-      r->t_hit = hit ? std::clamp(same * (m.t_hit - t0), 0.0, g.length) : 0.0;
-      r->free_to = hit ? r->t_hit : g.length;
-      r->free_from = 0.0;
-      r->point = hit ? m.point : Vec3::Zero();
-      ++r->version;
+      const double t_hit = hit ? std::clamp(same * (m.t_hit - t0), 0.0, g.length) : 0.0;
+      Fill(r, g, hit, t_hit, m.point, 0.0, hit ? t_hit : g.length);
       return true;
     }
     return false;
@@ -723,15 +724,7 @@ struct Prober::Impl {
         GoStraightToStart(id, g);
         return false;
       }
-      r.cast = true;
-      r.origin = g.origin;
-      r.dir = g.dir;
-      r.hit = false;
-      r.t_hit = 0.0;
-      r.free_to = g.length;
-      r.free_from = 0.0;
-      r.point = Vec3::Zero();
-      ++r.version;
+      Fill(&r, g, false, 0.0, Vec3::Zero(), 0.0, g.length);
       return true;
     }
     const RayHit ahead = Cast(g.dir);
@@ -749,15 +742,7 @@ struct Prober::Impl {
       }
       free_from = 0.0;
     }
-    r.cast = true;
-    r.origin = g.origin;
-    r.dir = g.dir;
-    r.hit = ahead.hit;
-    r.t_hit = ahead.hit ? t_ahead : 0.0;
-    r.free_to = ahead.hit ? t_ahead : s + max_range;
-    r.free_from = free_from;
-    r.point = ahead.point;
-    ++r.version;
+    Fill(&r, g, ahead.hit, t_ahead, ahead.point, free_from, ahead.hit ? t_ahead : s + max_range);
     return true;
   }
 
@@ -970,15 +955,7 @@ struct Prober::Impl {
     const RayHit ahead = Cast(g.dir);
     if (ahead.hit && ahead.distance <= s) return -1;
     SideRecord& r = nodes[b].side[j];
-    r.cast = true;
-    r.origin = g.origin;
-    r.dir = g.dir;
-    r.hit = ahead.hit;
-    r.t_hit = ahead.hit ? ahead.distance - s : 0.0;
-    r.free_to = ahead.hit ? r.t_hit : max_range - s;
-    r.free_from = 0.0;
-    r.point = ahead.point;
-    ++r.version;
+    Fill(&r, g, ahead.hit, ahead.distance - s, ahead.point, 0.0, ahead.hit ? ahead.distance - s : max_range - s);
     return Answer(r, g);
   }
 
@@ -1029,16 +1006,11 @@ struct Prober::Impl {
     GoToOutsidePoint(g.origin + s_out * g.dir, TrajectoryEvent::Motion::kDetection);
     const RayHit back = Cast(-g.dir);
     if (back.hit && back.distance < s_out - g.length) return -1;  // S between the far end and the boundary
+    // On the edge: any point of e and S centres a surface ball. The far end lies on the ray's free part, so
+    // both ends are outside O and the ray's hit is where S is left going along the edge (`exits`).
     SideRecord& r = nodes[b].side[j];
-    r.cast = true;
-    r.origin = g.origin;
-    r.dir = g.dir;
-    r.free_from = 0.0;
-    r.hit = back.hit && back.distance <= s_out;  // on the edge: any point of e and S centres a surface ball
-    r.t_hit = r.hit ? s_out - back.distance : 0.0;
-    r.free_to = r.hit ? r.t_hit : s_out;
-    r.point = r.hit ? back.point : Vec3::Zero();
-    ++r.version;
+    const bool hit = back.hit && back.distance <= s_out;
+    Fill(&r, g, hit, s_out - back.distance, back.point, 0.0, hit ? s_out - back.distance : s_out, true);
     return Answer(r, g);
   }
 
@@ -1553,9 +1525,11 @@ struct Prober::Impl {
       int k = 0;
       for (int j = 0; j < 4; ++j)
         if (j != side.second) tri[k++] = side.first->vertex(j)->info().sample;
-      // The probing ray entered the object at the ball centre: the outward normal opposes its direction.
+      // Going along the edge, S is entered at the ball centre (left, for a hit seen from the far end): the
+      // outward normal opposes the edge's direction (follows it).
+      const bool exits = nodes[side.first->info().node].side[side.second].exits;
       const Vec3 nrm = (samples[tri[1]] - samples[tri[0]]).cross(samples[tri[2]] - samples[tri[0]]);
-      if (nrm.dot(g.dir) > 0.0) std::swap(tri[1], tri[2]);
+      if ((nrm.dot(g.dir) > 0.0) != exits) std::swap(tri[1], tri[2]);
       std::rotate(tri.begin(), std::min_element(tri.begin(), tri.end()), tri.end());
       tris.push_back(tri);
     }

@@ -272,6 +272,8 @@ ProbeResult ExpectHeadRun(double epsilon, double head_radius) {
   EXPECT_EQ(r.status, RunStatus::kConverged) << r.message;
   const MeshTopology topo = AnalyzeTopology(r.mesh);
   EXPECT_TRUE(topo.closed_manifold()) << topo.Describe();
+  EXPECT_TRUE(topo.consistently_oriented()) << topo.Describe();
+  EXPECT_GT(SignedVolume(r.mesh), 0.0);  // outward
   EXPECT_EQ(topo.genus, std::vector<int>{1}) << topo.Describe();
   EXPECT_EQ(head.stats().contacts, 0);
   EXPECT_GT(head.stats().min_clearance, head_radius);

@@ -168,6 +168,8 @@ MujocoRun ExpectMeshObjectRun(const Scenario& s, double resolution, std::vector<
   EXPECT_EQ(run.result.status, RunStatus::kConverged) << run.result.message;
   const MeshTopology topology = AnalyzeTopology(run.result.mesh);
   EXPECT_TRUE(topology.closed_manifold()) << topology.Describe();
+  EXPECT_TRUE(topology.consistently_oriented()) << topology.Describe();
+  EXPECT_GT(SignedVolume(run.result.mesh), 0.0);  // outward
   std::vector<int> measured = topology.genus;
   std::sort(measured.begin(), measured.end());
   EXPECT_EQ(measured, genus) << topology.Describe();
