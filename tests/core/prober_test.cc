@@ -69,6 +69,12 @@ struct Strategy {
   Planner planner;
   CastFrom cast_from = CastFrom::kVertex;
   bool reuse_lines = false;
+  void ApplyTo(ProbeOptions* o) const {
+    o->order = order;
+    o->planner = planner;
+    o->cast_from = cast_from;
+    o->reuse_lines = reuse_lines;
+  }
 };
 const Strategy kStrategies[] = {
     {"paper", RefineOrder::kLargestFirst, Planner::kPaper},
@@ -86,10 +92,7 @@ class ReferenceShapes : public ::testing::TestWithParam<std::tuple<ShapeCase, St
 TEST_P(ReferenceShapes, OutputIsAFaithfulMesh) {
   const ShapeCase& c = std::get<0>(GetParam());
   World w = LoadWorld(c.name, c.epsilon);
-  w.scenario.probe.order = std::get<1>(GetParam()).order;
-  w.scenario.probe.planner = std::get<1>(GetParam()).planner;
-  w.scenario.probe.cast_from = std::get<1>(GetParam()).cast_from;
-  w.scenario.probe.reuse_lines = std::get<1>(GetParam()).reuse_lines;
+  std::get<1>(GetParam()).ApplyTo(&w.scenario.probe);
   const ProbeResult r = Probe(*w.device, w.scenario.probe);
   ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
   const MeshTopology topo = AnalyzeTopology(r.mesh);
@@ -152,10 +155,7 @@ TEST_P(Invariants, HoldDuringAndAfterTheRun) {
   World w = LoadWorld("torus", 0.2);
   ProbeOptions opt = w.scenario.probe;
   opt.check_invariants = true;
-  opt.order = GetParam().order;
-  opt.planner = GetParam().planner;
-  opt.cast_from = GetParam().cast_from;
-  opt.reuse_lines = GetParam().reuse_lines;
+  GetParam().ApplyTo(&opt);
   Prober prober(*w.device, opt);
   ASSERT_TRUE(prober.Initialize());
   int steps = 0;
@@ -194,10 +194,7 @@ INSTANTIATE_TEST_SUITE_P(AllStrategies, Invariants, ::testing::ValuesIn(kStrateg
 // own, so the count lies between the output's facets and the rays cast.
 TEST_P(Invariants, FinalEdgesLieBetweenTheFacetsAndTheProbes) {
   World w = LoadWorld("torus", 0.2);
-  w.scenario.probe.order = GetParam().order;
-  w.scenario.probe.planner = GetParam().planner;
-  w.scenario.probe.cast_from = GetParam().cast_from;
-  w.scenario.probe.reuse_lines = GetParam().reuse_lines;
+  GetParam().ApplyTo(&w.scenario.probe);
   Prober prober(*w.device, w.scenario.probe);
   const ProbeResult r = prober.Run();
   ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
@@ -231,10 +228,7 @@ TEST(Prober, DelVEqualsRestrictedDelaunayInTheTheoryRange) {
 // Replaying the executed trajectory against the world finds no segment that crosses or touches S.
 TEST_P(Invariants, TrajectoryIsFree) {
   World w = LoadWorld("two_spheres", 0.2);
-  w.scenario.probe.order = GetParam().order;
-  w.scenario.probe.planner = GetParam().planner;
-  w.scenario.probe.cast_from = GetParam().cast_from;
-  w.scenario.probe.reuse_lines = GetParam().reuse_lines;
+  GetParam().ApplyTo(&w.scenario.probe);
   const ProbeResult r = Probe(*w.device, w.scenario.probe);
   ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
   int moves = 0;
