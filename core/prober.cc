@@ -584,19 +584,11 @@ struct Prober::Impl {
   // Answers PROBE for the edge dual to facet (id, i) from node id, casting only when no record answers.
   // @pre the device is at node id when id is inside Omega.
   int Resolve(int id, int i, const SideGeometry& g) {
-    SideRecord& r = nodes[id].side[i];
-    const int known = Answer(r, g);
-    if (known >= 0) return known;
     // An edge known free from its other end need not be cast again; one crossing S seen from the other end
     // is not free either, and its dual facet is already in Del^v through that end's record.
-    const Cell c = nodes[id].cell;
-    const Cell nb = c->neighbor(i);
-    const int w = nb->info().node, wi = nb->index(c);
-    const SideGeometry gw = Side(w, wi);
-    if (gw.finite_facet && gw.meets_omega) {
-      const int other = Answer(nodes[w].side[wi], gw);
-      if (other >= 0) return other;
-    }
+    const int known = KnownAnswer(id, i, g);
+    if (known >= 0) return known;
+    const int w = g.neighbor;
     const uint64_t key = opt.reuse_lines && clear == 0.0 ? LineKey(id, i) : 0;
     if (key != 0 && Remember(key, g, &nodes[id].side[i])) {
       ++costs.reused_answers;
