@@ -89,6 +89,10 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
   if (c.reused_answers > 0)
     std::printf("  reused         %lld probes answered by earlier rays along the same line (strategy.reuse_lines)\n",
                 static_cast<long long>(c.reused_answers));
+  if (c.deferred_sides > 0)
+    std::printf("  deferred       %lld sides set aside and served later (strategy.defer_beyond)%s\n",
+                static_cast<long long>(c.deferred_sides),
+                c.closure_sides > 0 ? (", " + std::to_string(c.closure_sides) + " found by the closure").c_str() : "");
   if (c.final_edges > 0)
     std::printf("  final edges    %lld (%s per sample; Voronoi edges meeting Omega with an active endpoint, a "
                 "lower bound on the probes)\n",

@@ -81,6 +81,7 @@ struct Strategy {
   Planner planner;
   CastFrom cast_from = CastFrom::kVertex;
   bool reuse_lines = false;
+  double defer_beyond = 0.0;  ///< [epsilon]
 };
 
 const std::vector<Strategy>& Strategies() {
@@ -95,6 +96,10 @@ const std::vector<Strategy>& Strategies() {
        true},
       {"nearest_shortest_line_reuse", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree,
        CastFrom::kLine, true},
+      {"nearest_shortest_reuse_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree,
+       CastFrom::kVertex, true, 1.0},
+      {"nearest_shortest_line_reuse_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree,
+       CastFrom::kLine, true, 1.0},
   };
   return all;
 }
@@ -186,6 +191,7 @@ Json RunProber(const Job& job, const BenchOptions& bench) {
   options.planner = job.strategy->planner;
   options.cast_from = job.strategy->cast_from;
   options.reuse_lines = job.strategy->reuse_lines;
+  options.defer_beyond = job.strategy->defer_beyond;
   options.record_trajectory = false;
   options.check_invariants = bench.check_invariants;
   if (bench.max_samples > 0) options.budgets.max_samples = bench.max_samples;
@@ -226,6 +232,8 @@ Json RunProber(const Job& job, const BenchOptions& bench) {
               {"voronoi_vertices_created", c.voronoi_vertices_created},
               {"roadmap_nodes", c.roadmap_nodes},
               {"final_edges", c.final_edges},
+              {"deferred_sides", c.deferred_sides},
+              {"closure_sides", c.closure_sides},
               {"time", {{"core_s", c.time_core_s}, {"device_s", c.time_device_s}, {"wall_s", wall_s}}},
               {"memory_kb", memory.DeltaKb()},
               {"memory_exact", memory.exact()},
@@ -745,7 +753,8 @@ int Main(int argc, char** argv) {
   app.add_option("--shapes", shapes, "comma-separated shape names (scenario stems) or .yaml paths");
   app.add_option("--eps", epsilons, "comma-separated epsilons [m] (default 0.2,0.1,0.05,0.025)");
   app.add_option("--strategy", strategies, "comma-separated: paper, nearest, shortest, nearest_shortest, nearest_shortest_line, paper_reuse, "
-                 "nearest_shortest_reuse, nearest_shortest_line_reuse");
+                 "nearest_shortest_reuse, nearest_shortest_line_reuse, nearest_shortest_reuse_defer, "
+                 "nearest_shortest_line_reuse_defer");
   app.add_option("--set", bench.overrides, "scenario override key.path=value (repeatable)");
   app.add_option("--max-samples", bench.max_samples, "sample budget per run (0: the scenario's)");
   app.add_option("--max-wall-time", bench.max_wall_time_s, "wall-time budget per run [s] (0: the scenario's)");
@@ -800,7 +809,8 @@ int Main(int argc, char** argv) {
     const auto it = std::find_if(Strategies().begin(), Strategies().end(), [&](const Strategy& s) { return s.name == name; });
     if (it == Strategies().end()) {
       throw std::invalid_argument("--strategy: unknown '" + name + "' (allowed: paper, nearest, shortest, nearest_shortest, nearest_shortest_line, "
-                                  "paper_reuse, nearest_shortest_reuse, nearest_shortest_line_reuse)");
+                                  "paper_reuse, nearest_shortest_reuse, nearest_shortest_line_reuse, "
+                                  "nearest_shortest_reuse_defer, nearest_shortest_line_reuse_defer)");
     }
     chosen.push_back(&*it);
   }

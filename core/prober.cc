@@ -69,6 +69,10 @@ void ProbeOptions::Validate() const {
   if (!(clearance >= 0.0) || !std::isfinite(clearance))
     fail("clearance must be >= 0 (got " + std::to_string(clearance) + ")");
   if (!(order_factor >= 1.0)) fail("strategy.order_factor must be >= 1 (got " + std::to_string(order_factor) + ")");
+  if (!(defer_beyond >= 0.0) || !std::isfinite(defer_beyond))
+    fail("strategy.defer_beyond must be >= 0 and finite (got " + std::to_string(defer_beyond) + ")");
+  if (defer_beyond > 0.0 && planner != Planner::kShortestKnownFree)
+    fail("strategy.defer_beyond > 0 needs strategy.planner: shortest_known_free (the device moves lazily)");
   if (cast_from == CastFrom::kLine && planner != Planner::kShortestKnownFree)
     fail("strategy.cast_from: line needs strategy.planner: shortest_known_free (the device moves lazily)");
 }
@@ -224,6 +228,17 @@ struct Prober::Impl {
   std::deque<Vec3> blocked_hits;
   // ProbeOptions::reuse_lines: the rays cast along each Delaunay facet's dual line, keyed by its samples.
   std::unordered_map<uint64_t, std::vector<SideRecord>> line_memory;
+  // ProbeOptions::defer_beyond: sides whose ray would be cast far from the device, bucketed on the ball grid
+  // by where that ray would start; served nearest first when the device comes near or no bad ball is left.
+  struct DeferredSide {
+    int node;
+    int side;
+    Vec3 where;
+    uint64_t seq;
+  };
+  std::unordered_map<int64_t, std::vector<DeferredSide>> deferred;
+  uint64_t deferred_seq = 0;
+  size_t deferred_count = 0;  // entries in `deferred`, stale ones included
 
   Impl(ProbeDevice& d, const ProbeOptions& o) : device(d), opt(o) {
     opt.Validate();
@@ -1028,16 +1043,135 @@ struct Prober::Impl {
       ball_grid[GridKey(nodes[e.node].side[e.side].point)].push_back(e);
   }
 
+  // ProbeOptions::defer_beyond (issue 9): puts side (id, i) aside when no record answers it and its ray would
+  // start farther than defer_beyond epsilon from the device (at the edge's start, or, with line casts, at the
+  // point of its line nearest to the device). Most such sides are far parts of a new sample's Voronoi cell,
+  // which the next samples nearby cut away: served later, most are gone or shorter. Sound in any order:
+  // every insertion is still the centre of a surface Delaunay ball larger than epsilon, and the run ends
+  // only once no side is set aside and Closure() finds every edge of every active vertex answered.
+  bool Defer(int id, int i, const SideGeometry& g) {
+    if (!(opt.defer_beyond > 0.0) || !lazy_motion) return false;
+    if (KnownAnswer(id, i, g) >= 0) return false;
+    const uint64_t key = opt.reuse_lines ? LineKey(id, i) : 0;
+    SideRecord remembered;
+    if (key != 0 && Remember(key, g, &remembered)) return false;
+    const Vec3 here = device.position();
+    Vec3 x = g.origin;
+    if (opt.cast_from == CastFrom::kLine) {
+      double s = (here - g.origin).dot(g.dir);
+      if (nodes[id].outside) s = std::max(0.0, s);
+      x = g.origin + std::min(s, g.length) * g.dir;
+    }
+    if ((x - here).norm() <= opt.defer_beyond * opt.epsilon) return false;
+    deferred[GridKey(x)].push_back(DeferredSide{id, i, x, deferred_seq++});
+    ++deferred_count;
+    ++costs.deferred_sides;
+    return true;
+  }
+
+  // The set-aside side nearest to the device within `within` [m] (kInf: any), removed from the pool.
+  bool PopDeferred(double within, DeferredSide* out) {
+    if (deferred_count == 0) return false;
+    const Vec3 dev = device.position();
+    const Vec3 q = (dev - opt.omega.center) / grid_cell;
+    const int64_t cx = static_cast<int64_t>(std::floor(q.x())), cy = static_cast<int64_t>(std::floor(q.y())),
+                  cz = static_cast<int64_t>(std::floor(q.z()));
+    const double span = std::min(within, 2.0 * opt.omega.Inflated(opt.standoff).CircumRadius());
+    const int rings = static_cast<int>(std::ceil(span / grid_cell)) + 2;
+    double best_d = within;
+    int64_t best_key = 0;
+    size_t best_k = 0;
+    uint64_t best_seq = 0;
+    bool found = false;
+    auto visit = [&](int64_t x, int64_t y, int64_t z) {
+      const int64_t key = ((x + (1 << 20)) << 42) | ((y + (1 << 20)) << 21) | (z + (1 << 20));
+      auto it = deferred.find(key);
+      if (it == deferred.end()) return;
+      std::vector<DeferredSide>& v = it->second;
+      size_t keep = 0;
+      for (size_t k = 0; k < v.size(); ++k) {
+        if (!nodes[v[k].node].alive) {
+          --deferred_count;
+          continue;
+        }
+        v[keep] = v[k];
+        const double d = (v[keep].where - dev).norm();
+        if (d < best_d || (found && d == best_d && v[keep].seq < best_seq)) {
+          best_d = d, best_key = key, best_k = keep, best_seq = v[keep].seq, found = true;
+        }
+        ++keep;
+      }
+      v.resize(keep);
+      if (v.empty()) deferred.erase(it);
+    };
+    for (int k = 0; k <= rings; ++k) {
+      if ((k - 1) * grid_cell > best_d) break;
+      for (int dx = -k; dx <= k; ++dx) {
+        for (int dy = -k; dy <= k; ++dy) {
+          if (std::abs(dx) == k || std::abs(dy) == k) {
+            for (int dz = -k; dz <= k; ++dz) visit(cx + dx, cy + dy, cz + dz);
+          } else {
+            visit(cx + dx, cy + dy, cz - k);
+            if (k > 0) visit(cx + dx, cy + dy, cz + k);
+          }
+        }
+      }
+    }
+    if (!found) return false;
+    std::vector<DeferredSide>& v = deferred[best_key];
+    *out = v[best_k];
+    v[best_k] = v.back();
+    v.pop_back();
+    if (v.empty()) deferred.erase(best_key);
+    --deferred_count;
+    return true;
+  }
+
+  // Serves the set-aside sides within `within` of the device, nearest first, at most `limit` (0: all).
+  void ServeDeferred(double within, size_t limit) {
+    DeferredSide d;
+    for (size_t served = 0; (limit == 0 || served < limit) && PopDeferred(within, &d); ++served) {
+      const SideGeometry g = Side(d.node, d.side);
+      if (!g.finite_facet || !g.meets_omega) continue;
+      pending_positioning = true;
+      DetectAccess(d.node, d.side);
+      pending_positioning = false;
+    }
+  }
+
+  // Once nothing is set aside and no bad ball is left: the invariant of the paper's DETECT_ACCESS (every
+  // edge of an active vertex that meets Omega is answered, and a free one's other end is active), restored
+  // wherever a side set aside died with its node before it was served while its region lived on. Returns
+  // true when it answered something (the run then goes on).
+  bool Closure() {
+    if (!(opt.defer_beyond > 0.0) || !lazy_motion) return false;
+    const int64_t before = costs.probe_requests;
+    for (int id = 0; id < static_cast<int>(nodes.size()); ++id) {
+      if (!nodes[id].alive || nodes[id].prev < 0) continue;
+      for (int i = 0; i < 4; ++i) {
+        const SideGeometry g = Side(id, i);
+        if (!g.finite_facet || !g.meets_omega) continue;
+        const int a = KnownAnswer(id, i, g);
+        if (a == 1 || (a == 0 && nodes[g.neighbor].prev >= 0)) continue;
+        ++costs.closure_sides;
+        DetectAccess(id, i);
+      }
+    }
+    return costs.probe_requests > before;
+  }
+
   // DETECT_ACCESS(v_start) of Figure 2, without recursion.
   // @pre v_start is active; the device is at v_start when it is inside Omega.
-  void DetectAccess(int start) {
+  // only_side >= 0: start with that side of v_start alone (a deferred side), never deferred again.
+  void DetectAccess(int start, int only_side = -1) {
     struct Frame {
       int node;
       int next;
+      int end;
     };
-    std::vector<Frame> stack{{start, 0}};
+    std::vector<Frame> stack{{start, std::max(only_side, 0), only_side < 0 ? 4 : only_side + 1}};
     while (!stack.empty()) {
-      if (stack.back().next == 4) {
+      if (stack.back().next == stack.back().end) {
         const int child = stack.back().node;
         stack.pop_back();
         if (!stack.empty() && !lazy_motion) {  // MOVE the probing device from v back to v_start
@@ -1056,6 +1190,7 @@ struct Prober::Impl {
       const int i = stack.back().next++;
       const SideGeometry g = Side(id, i);
       if (!g.finite_facet) continue;
+      if (g.meets_omega && !(only_side >= 0 && stack.size() == 1) && Defer(id, i, g)) continue;
       ++costs.probe_requests;
       if (!g.meets_omega) continue;  // outside Omega: free, and the neighbour is outside too (a root)
       if (Resolve(id, i, g) == 1) continue;  // the dual facet is in Del^v
@@ -1078,7 +1213,7 @@ struct Prober::Impl {
       nodes[nb].prev = id;
       if (!nodes[id].outside) AddFreeEdge(id, nb);
       if (nodes[id].outside) nodes[nb].anchor = g.origin;
-      stack.push_back({nb, 0});
+      stack.push_back({nb, 0, 4});
     }
   }
 
@@ -1434,7 +1569,14 @@ struct Prober::Impl {
       Cell hint;
       BallEntry e;
       const bool blocked = PopBlockedHit(&p, &radius, &hint);
-      if (!blocked && !PopBall(&e)) return false;
+      if (!blocked && !PopBall(&e)) {
+        // ProbeOptions::defer_beyond: no bad ball known; the sides set aside may hold some.
+        if (deferred_count > 0) {
+          ServeDeferred(kInf, 1);
+          return true;
+        }
+        return Closure();
+      }
       if (opt.budgets.max_samples > 0 && static_cast<int64_t>(samples.size()) >= opt.budgets.max_samples) {
         if (blocked) blocked_hits.push_front(p);
         else queue.push(e);
@@ -1452,6 +1594,7 @@ struct Prober::Impl {
       const std::vector<int> created = Insert(p, hint);
       RecordSample(p, radius);
       Update(created, last_vertex);
+      if (deferred_count > 0) ServeDeferred(opt.defer_beyond * opt.epsilon, 0);
       Progress(radius);
       if (opt.check_invariants) CheckInvariants();
       return true;

@@ -66,6 +66,11 @@ struct ProbeOptions {
   /// lost), without moving or casting. Sound: a free stretch of the line covering e, or a hit of S on e.
   /// Off whenever the prober plans for a head.
   bool reuse_lines = false;
+  /// Issue 9: a side whose ray would be cast farther than this many epsilon from the device is set aside and
+  /// served when the device comes that near, or once no bad ball is known, nearest first (a new sample's
+  /// Voronoi cell reaches far; the next samples nearby cut most of that away before it is served). 0: off
+  /// (the paper's order). Needs Planner::kShortestKnownFree; off with a head.
+  double defer_beyond = 0.0;
   /// Head clearance [m], >= 0; the prober uses max(clearance, the device's head radius). A Voronoi vertex
   /// is entered only when the ray along the edge that reaches it stays free for twice this beyond it and
   /// its empty ball is wider than twice this; the surface point seen too close beyond it is inserted as a
@@ -108,6 +113,8 @@ struct Costs {
   int64_t clearance_samples = 0;  ///< samples inserted because the head could not enter a vertex (issue 5)
   int64_t guarded_stops = 0;      ///< moves the head's proximity guard stopped beside S (issue 5)
   int64_t reused_answers = 0;     ///< PROBE(e) answered by an earlier ray along e's line (reuse_lines, issue 9)
+  int64_t deferred_sides = 0;     ///< sides set aside to be served later (defer_beyond, issue 9)
+  int64_t closure_sides = 0;      ///< sides the final closure found unanswered (defer_beyond, issue 9)
   int64_t line_answers = 0;       ///< edges of vertices no head can enter, answered along their lines (issue 5)
   /// Current Voronoi edges that meet Omega with an active endpoint: the rays any edge-by-edge certification
   /// must have cast at least (issue 9). Each needs an answer, and a ray, cast along one line, answers at most

@@ -109,6 +109,8 @@ Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunE
   j["guarded_stops"] = c.guarded_stops;
   j["line_answers"] = c.line_answers;
   j["reused_answers"] = c.reused_answers;
+  j["deferred_sides"] = c.deferred_sides;
+  j["closure_sides"] = c.closure_sides;
   j["final_edges"] = c.final_edges;
   j["unanswered_edges"] = c.unanswered_edges;
   j["time"] = Json{{"core_s", c.time_core_s}, {"device_s", c.time_device_s}, {"wall_s", extras.wall_time_s}};

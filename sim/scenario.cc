@@ -469,7 +469,8 @@ Json ResolvedJson(const Scenario& s) {
                        {"planner", ToName(s.probe.planner)},
                        {"order_factor", s.probe.order_factor},
                        {"cast_from", ToName(s.probe.cast_from)},
-                       {"reuse_lines", s.probe.reuse_lines}};
+                       {"reuse_lines", s.probe.reuse_lines},
+                       {"defer_beyond", s.probe.defer_beyond}};
   j["output"] = Json{{"dir", s.output_dir}};
   return j;
 }
@@ -588,7 +589,7 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
       b.max_wall_time_s = internal::ReadNonNegative(*v, m.Child("max_wall_time_s"));
   }
   if (const YamlNode* n = top.Find("strategy")) {
-    MapReader m(*n, "strategy", {"order", "planner", "order_factor", "cast_from", "reuse_lines"});
+    MapReader m(*n, "strategy", {"order", "planner", "order_factor", "cast_from", "reuse_lines", "defer_beyond"});
     if (const YamlNode* v = m.Find("reuse_lines")) s.probe.reuse_lines = internal::ReadBool(*v, m.Child("reuse_lines"));
     if (const YamlNode* v = m.Find("order"))
       s.probe.order = internal::ReadEnum(*v, m.Child("order"), {"largest_first", "nearest_within_factor"}) == 0
@@ -609,6 +610,14 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
       if (s.probe.cast_from == CastFrom::kLine && s.probe.planner != Planner::kShortestKnownFree)
         internal::Fail(*v, m.Child("cast_from"), "line needs strategy.planner: shortest_known_free",
                        "vertex, or line with planner shortest_known_free");
+    }
+    if (const YamlNode* v = m.Find("defer_beyond")) {
+      const char* kAllowed = "a number >= 0 (epsilons; 0: off), > 0 only with planner shortest_known_free";
+      s.probe.defer_beyond = internal::ReadNumber(*v, m.Child("defer_beyond"), kAllowed);
+      if (!(s.probe.defer_beyond >= 0.0) || !std::isfinite(s.probe.defer_beyond))
+        internal::Fail(*v, m.Child("defer_beyond"), v->scalar + " is out of range", kAllowed);
+      if (s.probe.defer_beyond > 0.0 && s.probe.planner != Planner::kShortestKnownFree)
+        internal::Fail(*v, m.Child("defer_beyond"), "> 0 needs strategy.planner: shortest_known_free", kAllowed);
     }
   }
   s.output_dir = (fs::current_path() / "runs" / s.name).lexically_normal().string();

@@ -10,7 +10,7 @@
 //       overrides: [epsilon=0.2]               # optional: `--set key.path=value` items, applied in order
 //       strategy: {order: nearest_within_factor, planner: shortest_known_free}   # optional
 //
-// `strategy` takes the keys of the scenario's `strategy` map (order, planner, order_factor, cast_from, reuse_lines) and becomes the
+// `strategy` takes the keys of the scenario's `strategy` map (order, planner, order_factor, cast_from, reuse_lines, defer_beyond) and becomes the
 // overrides strategy.KEY=VALUE after the entry's own; the scenario loader validates them like the file.
 // Costs are deterministic (the core and the analytic world use no clock and no randomness beyond the seed),
 // so a suite run reproduces its costs bit for bit on one machine and build.
@@ -108,7 +108,8 @@ struct SuiteResult {
 
 /// "paper", "nearest", "shortest", "nearest_shortest", "shortest_line", "nearest_shortest_line": the name of
 /// an order + planner + cast origin combination.
-std::string StrategyName(RefineOrder order, Planner planner, CastFrom cast_from, bool reuse_lines = false);
+std::string StrategyName(RefineOrder order, Planner planner, CastFrom cast_from, bool reuse_lines = false,
+                         bool defer = false);
 
 /// Loads every entry's scenario first (so a bad one fails before any run), then runs them in order.
 /// A run that throws becomes an entry with status "error"; it does not stop the suite.

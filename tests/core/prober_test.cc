@@ -69,11 +69,13 @@ struct Strategy {
   Planner planner;
   CastFrom cast_from = CastFrom::kVertex;
   bool reuse_lines = false;
+  double defer_beyond = 0.0;
   void ApplyTo(ProbeOptions* o) const {
     o->order = order;
     o->planner = planner;
     o->cast_from = cast_from;
     o->reuse_lines = reuse_lines;
+    o->defer_beyond = defer_beyond;
   }
 };
 const Strategy kStrategies[] = {
@@ -83,7 +85,9 @@ const Strategy kStrategies[] = {
     {"fast", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree},
     {"fast_line", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine},
     {"paper_reuse", RefineOrder::kLargestFirst, Planner::kPaper, CastFrom::kVertex, true},
-    {"fast_line_reuse", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine, true}};
+    {"fast_line_reuse", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine, true},
+    {"fast_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kVertex, true, 1.0},
+    {"fast_line_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine, true, 1.0}};
 
 class ReferenceShapes : public ::testing::TestWithParam<std::tuple<ShapeCase, Strategy>> {};
 
@@ -143,7 +147,7 @@ INSTANTIATE_TEST_SUITE_P(
                                          ShapeCase{"genus2", 0.15, {2}}, ShapeCase{"tanglecube", 0.2, {5}},
                                          ShapeCase{"chair", 0.35, {3}}),
                        ::testing::Values(kStrategies[1], kStrategies[2], kStrategies[3], kStrategies[4],
-                                         kStrategies[5], kStrategies[6])),
+                                         kStrategies[5], kStrategies[6], kStrategies[7], kStrategies[8])),
     CaseName);
 
 // Section 4.2: P1 (every active vertex's stored path is free and reaches outside Omega) re-verified against
@@ -370,6 +374,40 @@ TEST(Prober, ReusedLinesSaveRays) {
   const double rays_a = double(ra.costs.probes) / ra.costs.samples, rays_b = double(rb.costs.probes) / rb.costs.samples;
   EXPECT_LT(rays_b, (1.0 - kMinSaving) * rays_a);
   EXPECT_GE(rb.costs.probes, rb.costs.final_edges);
+}
+
+// Issue 9: defer_beyond sets aside the sides whose ray would start far from the device and serves them
+// nearest first later; most are cut away by the next samples first. Measured on the torus at 0.15 with line
+// casts and reuse: displacement per sample 4.17 -> 1.69 m (-59 %), rays per sample 21.0 -> 16.6 (-21 %);
+// the mesh keeps every guarantee (ReferenceShapes, Invariants under fast_defer and fast_line_defer).
+TEST(Prober, DeferringFarSidesSavesMotionAndRays) {
+  constexpr double kMinMotionSaving = 0.4, kMinRaySaving = 0.12;
+  World a = LoadWorld("torus", 0.15);
+  World b = LoadWorld("torus", 0.15);
+  kStrategies[6].ApplyTo(&a.scenario.probe);  // fast_line_reuse
+  kStrategies[8].ApplyTo(&b.scenario.probe);  // fast_line_defer: the same, deferring beyond 1 epsilon
+  ASSERT_EQ(b.scenario.probe.defer_beyond, 1.0);
+  const ProbeResult ra = Probe(*a.device, a.scenario.probe);
+  const ProbeResult rb = Probe(*b.device, b.scenario.probe);
+  ASSERT_EQ(ra.status, RunStatus::kConverged) << ra.message;
+  ASSERT_EQ(rb.status, RunStatus::kConverged) << rb.message;
+  const MeshTopology topo = AnalyzeTopology(rb.mesh);
+  EXPECT_TRUE(topo.closed_manifold()) << topo.Describe();
+  EXPECT_EQ(topo.genus, std::vector<int>{1});
+  EXPECT_EQ(ra.costs.deferred_sides, 0);
+  EXPECT_GT(rb.costs.deferred_sides, 0);
+  EXPECT_EQ(rb.costs.unanswered_edges, 0);
+  const double move_a = ra.costs.displacement_total / ra.costs.samples;
+  const double move_b = rb.costs.displacement_total / rb.costs.samples;
+  EXPECT_LT(move_b, (1.0 - kMinMotionSaving) * move_a) << move_a << " -> " << move_b;
+  const double rays_a = double(ra.costs.probes) / ra.costs.samples, rays_b = double(rb.costs.probes) / rb.costs.samples;
+  EXPECT_LT(rays_b, (1.0 - kMinRaySaving) * rays_a) << rays_a << " -> " << rays_b;
+  // Bitwise reproducible.
+  World c = LoadWorld("torus", 0.15);
+  kStrategies[8].ApplyTo(&c.scenario.probe);
+  const ProbeResult rc = Probe(*c.device, c.scenario.probe);
+  EXPECT_EQ(rc.samples, rb.samples);
+  EXPECT_EQ(rc.costs.displacement_total, rb.costs.displacement_total);
 }
 
 TEST(Prober, SeedChangesTheRunNotTheTopology) {

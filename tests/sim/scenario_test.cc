@@ -111,6 +111,7 @@ TEST(Scenario, MinimalLoadsWithDocumentedDefaults) {
   EXPECT_EQ(s.probe.order_factor, 2.0);
   EXPECT_EQ(s.probe.cast_from, CastFrom::kVertex);
   EXPECT_FALSE(s.probe.reuse_lines);
+  EXPECT_EQ(s.probe.defer_beyond, 0.0);
   EXPECT_EQ(s.output_dir, (fs::current_path() / "runs" / "minimal").string());
   EXPECT_NE(s.resolved_yaml.find("epsilon: 0.5"), std::string::npos) << s.resolved_yaml;
   EXPECT_NE(s.resolved_json.find("\"epsilon\": 0.5"), std::string::npos) << s.resolved_json;
@@ -139,7 +140,7 @@ TEST(Scenario, FullSchemaIsRead) {
       "device: {max_range: 7, head_radius: 0.01}\n"
       "budgets: {max_samples: 100, max_probes: 2000, max_displacement: 30.5, max_wall_time_s: 12}\n"
       "strategy: {order: nearest_within_factor, planner: shortest_known_free, order_factor: 3, cast_from: line, "
-      "reuse_lines: true}\n"
+      "reuse_lines: true, defer_beyond: 1.5}\n"
       "output: {dir: out/here}\n";
   const std::string path = WriteScenario(text);
   const Scenario s = LoadScenario(path);
@@ -176,6 +177,7 @@ TEST(Scenario, FullSchemaIsRead) {
   EXPECT_EQ(s.probe.order_factor, 3.0);
   EXPECT_EQ(s.probe.cast_from, CastFrom::kLine);
   EXPECT_TRUE(s.probe.reuse_lines);
+  EXPECT_EQ(s.probe.defer_beyond, 1.5);
   EXPECT_EQ(s.output_dir, (fs::absolute(TestDir()) / "out" / "here").lexically_normal().string());
 }
 
@@ -277,6 +279,10 @@ TEST(Scenario, OutOfRangeValuesAreRejected) {
               "strategy.cast_from", "not a valid choice");
   ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {reuse_lines: often}"), ":7:25",
               "strategy.reuse_lines", "");
+  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {defer_beyond: -1}"), ":7:26",
+              "strategy.defer_beyond", "out of range (allowed: a number >= 0");
+  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {defer_beyond: 1}"), ":7:26",
+              "strategy.defer_beyond", "> 0 needs strategy.planner: shortest_known_free");
   ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\ndevice: {head_radius: -0.01}"), ":7:23",
               "device.head_radius", "out of range");
   ExpectError(Replace(kGood, "  shape:", "  reach: 0.5\n  shape:"), ":8:12", "epsilon_s",
