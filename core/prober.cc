@@ -497,7 +497,9 @@ struct Prober::Impl {
   // completed either through the other end's prev chain or out through an anchor and along the shell.
   // Bounded: after kMaxExpansions settled nodes the best completion found so far is taken, and the paper's
   // path when there is none, so the planner never costs more than a small multiple of the paper's.
-  Polyline ShortestPath(int target_node, const Vec3& target) const {
+  // A path is wanted only when shorter than `bound` [m]: the search stops at that distance and returns an
+  // empty path when it found none (CastFrom::kLine compares the planned way with a hop onto the line).
+  Polyline ShortestPath(int target_node, const Vec3& target, double bound = kInf) const {
     constexpr int kMaxExpansions = 4000;
     const bool to_node = target_node >= 0;
     const int root = to_node ? target_node : device_node;
@@ -541,7 +543,7 @@ struct Prober::Impl {
       const auto [d, x] = open.top();
       open.pop();
       if (d > search_dist[x]) continue;
-      if (d >= best || ++expansions > kMaxExpansions) break;
+      if (d >= best || d >= bound || ++expansions > kMaxExpansions) break;
       auto it = other_chain.find(x);
       if (it != other_chain.end() && d + it->second < best) best = d + it->second, best_node = x, best_via_shell = false;
       const int p = nodes[x].prev;
@@ -553,7 +555,7 @@ struct Prober::Impl {
       }
       for (int y : free_adj[x]) relax(y, d + (nodes[y].pos - nodes[x].pos).norm(), x);
     }
-    if (best_node < 0) return PlanPath(target_node, target);
+    if (best_node < 0) return bound < kInf ? Polyline{} : PlanPath(target_node, target);
     // x -> ... -> root, following the search tree.
     std::vector<int> tree;
     for (int x = best_node; x >= 0; x = search_parent[x]) tree.push_back(x);
@@ -703,8 +705,8 @@ struct Prober::Impl {
         // sample and epsilon at the old core time; with the planner 32.6 at twice the core time).
         if (GoStraightToStart(id, g)) return false;
       } else {
-        const Polyline planned = root ? Plan(-1, g.origin) : Plan(id, Vec3::Zero());
-        if (hop >= PathLength(planned)) {
+        const Polyline planned = root ? ShortestPath(-1, g.origin, hop) : ShortestPath(id, Vec3::Zero(), hop);
+        if (!planned.empty() && hop >= PathLength(planned)) {
           MoveAlong(planned, TrajectoryEvent::Motion::kDetection);
           device_node = root ? -1 : id;
           return false;
