@@ -82,6 +82,7 @@ struct Strategy {
   CastFrom cast_from = CastFrom::kVertex;
   bool reuse_lines = false;
   double defer_beyond = 0.0;  ///< [epsilon]
+  double ray_cost = 3.0;      ///< [epsilon]
 };
 
 const std::vector<Strategy>& Strategies() {
@@ -99,7 +100,7 @@ const std::vector<Strategy>& Strategies() {
       {"nearest_shortest_reuse_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree,
        CastFrom::kVertex, true, 1.0},
       {"nearest_shortest_line_reuse_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree,
-       CastFrom::kLine, true, 1.0},
+       CastFrom::kLine, true, 1.0, 1.5},
   };
   return all;
 }
@@ -192,6 +193,7 @@ Json RunProber(const Job& job, const BenchOptions& bench) {
   options.cast_from = job.strategy->cast_from;
   options.reuse_lines = job.strategy->reuse_lines;
   options.defer_beyond = job.strategy->defer_beyond;
+  options.ray_cost = job.strategy->ray_cost;
   options.record_trajectory = false;
   options.check_invariants = bench.check_invariants;
   if (bench.max_samples > 0) options.budgets.max_samples = bench.max_samples;

@@ -69,6 +69,8 @@ void ProbeOptions::Validate() const {
   if (!(clearance >= 0.0) || !std::isfinite(clearance))
     fail("clearance must be >= 0 (got " + std::to_string(clearance) + ")");
   if (!(order_factor >= 1.0)) fail("strategy.order_factor must be >= 1 (got " + std::to_string(order_factor) + ")");
+  if (!(ray_cost >= 0.0) || !std::isfinite(ray_cost))
+    fail("strategy.ray_cost must be >= 0 and finite (got " + std::to_string(ray_cost) + ")");
   if (!(defer_beyond >= 0.0) || !std::isfinite(defer_beyond))
     fail("strategy.defer_beyond must be >= 0 and finite (got " + std::to_string(defer_beyond) + ")");
   if (defer_beyond > 0.0 && planner != Planner::kShortestKnownFree)
@@ -100,9 +102,6 @@ Vec3 ToVec(const Point& p) { return Vec3(p.x(), p.y(), p.z()); }
 Point ToPoint(const Vec3& v) { return Point(v.x(), v.y(), v.z()); }
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-// CastFrom::kLine: what one extra ray is worth in motion, in units of epsilon. Torus at epsilon 0.1:
-// 1 -> 33.5 probes/N, 32.1 displacement/(N eps); 3 -> 29.3, 33.3; 6 -> 25.5, 38.1.
-constexpr double kHopProbeCost = 3.0;
 
 // What is known of the ray cast from a node along one facet's dual line (toward the neighbour).
 // A physical ray answers every question asked along it from the same origin: when the facet's dual edge
@@ -188,7 +187,7 @@ struct Prober::Impl {
   ProbeDevice& device;
   ProbeOptions opt;
   Dt dt;
-  std::vector<Node> nodes;
+  std::deque<Node> nodes;  // a deque: growth neither copies the (large) nodes nor invalidates references
   std::vector<Vec3> samples;
   std::priority_queue<BallEntry> queue;
   uint64_t ball_seq = 0;
@@ -474,7 +473,6 @@ struct Prober::Impl {
         break;
       }
     }
-    const double step = ShellStep();
     if (meet_up >= 0) {
       for (int k = 1; k <= meet_up; ++k) path.push_back(nodes[up[k]].pos);
       for (int k = meet_down - 1; k >= 0; --k) path.push_back(nodes[down[k]].pos);
@@ -484,13 +482,23 @@ struct Prober::Impl {
     if (!up.empty()) path.push_back(nodes[up.back()].anchor);
     const Vec3 exit = path.back();
     const Vec3 entry = down.empty() ? target : nodes[down.back()].anchor;
-    const Polyline shell = ShellPath(opt.omega, opt.standoff, exit, entry, step);
+    const Polyline shell = Shell(exit, entry);
     path.insert(path.end(), shell.begin() + 1, shell.end());
     for (int k = static_cast<int>(down.size()) - 1; k >= 0; --k) path.push_back(nodes[down[k]].pos);
     return path;
   }
 
   double ShellStep() const { return 0.1 * opt.omega.CircumRadius(); }
+
+  // The way around Omega from a to b. Planner::kShortestKnownFree rises only as far as a short hop needs (a
+  // quarter of the chord; at least kMinLift of the standoff, at most the standoff): anything outside Omega is
+  // free (A2). The paper's planner and a head keep the full standoff.
+  Polyline Shell(const Vec3& a, const Vec3& b) const {
+    constexpr double kMinLift = 0.05, kLiftPerChord = 0.25;
+    const double lift = clear > 0.0 || opt.planner == Planner::kPaper ? opt.standoff
+                                    : std::clamp(kLiftPerChord * (b - a).norm(), kMinLift * opt.standoff, opt.standoff);
+    return ShellPath(opt.omega, lift, a, b, ShellStep());
+  }
 
   // Planner::kShortestKnownFree (issue 9): Dijkstra over every segment known to be free (stored paths and
   // free Voronoi edges between roadmap nodes, current and former), grown from the inside end of the move,
@@ -549,7 +557,7 @@ struct Prober::Impl {
       const int p = nodes[x].prev;
       if (p >= 0 && nodes[p].outside) {
         const double c = d + (nodes[x].pos - nodes[x].anchor).norm() +
-                         PathLength(ShellPath(opt.omega, opt.standoff, nodes[x].anchor, other_exit, ShellStep())) +
+                         PathLength(Shell(nodes[x].anchor, other_exit)) +
                          other_exit_cost;
         if (c < best) best = c, best_node = x, best_via_shell = true;
       }
@@ -566,7 +574,7 @@ struct Prober::Impl {
           for (size_t k = 1; k < chain.size(); ++k) path.push_back(nodes[chain[k]].pos);
           path.push_back(other_exit);
         }
-        const Polyline shell = ShellPath(opt.omega, opt.standoff, path.back(), nodes[best_node].anchor, ShellStep());
+        const Polyline shell = Shell(path.back(), nodes[best_node].anchor);
         path.insert(path.end(), shell.begin() + 1, shell.end());
       } else {
         for (size_t k = 1; k < chain.size() && chain[k - 1] != best_node; ++k) path.push_back(nodes[chain[k]].pos);
@@ -575,7 +583,7 @@ struct Prober::Impl {
     } else {
       for (int k = static_cast<int>(tree.size()) - 1; k >= 0; --k) path.push_back(nodes[tree[k]].pos);
       path.push_back(nodes[best_node].anchor);
-      const Polyline shell = ShellPath(opt.omega, opt.standoff, nodes[best_node].anchor, target, ShellStep());
+      const Polyline shell = Shell(nodes[best_node].anchor, target);
       path.insert(path.end(), shell.begin() + 1, shell.end());
     }
     return path;
@@ -673,7 +681,7 @@ struct Prober::Impl {
   // answers when it meets S on the edge (Del_|S holds the facet; the hit enters O, as a cast from the edge's
   // start would); otherwise a ray from x back toward the edge's start must find that part free too. When x
   // would lie past the far end, x is the far end and only the ray back answers (the edge free). When
-  // the hop (kHopProbeCost epsilon per extra ray) is not the cheapest way, or fails, the device goes to the
+  // the hop (ProbeOptions::ray_cost epsilon per extra ray) is not the cheapest way, or fails, the device goes to the
   // edge's start straight under a ray when that ray is free, else along the planned way.
   // Fills the record and returns true when it answered; false (record untouched) to cast the paper's way
   // from the edge's start, where the device then usually stands.
@@ -695,10 +703,11 @@ struct Prober::Impl {
     // Hop onto the line (one extra ray), straight to the edge's start (one extra ray), or the planned way
     // (known free segments; for a root out of Omega and along the shell), which is at least `direct` long:
     // the cheapest is taken, and the planner runs only when the hop does not beat `direct`.
-    const double hop = d + kHopProbeCost * opt.epsilon;
+    const double ray = opt.ray_cost * opt.epsilon;
+    const double hop = d + ray;
     const double direct = (g.origin - here).norm();
     if (hop >= direct) {
-      if (hop >= direct + kHopProbeCost * opt.epsilon && GoStraightToStart(id, g)) return false;
+      if (hop >= direct + ray && GoStraightToStart(id, g)) return false;
       if (past_end) {
         // No planner for the far end (it would run for most sides of a vertex the device left): straight to
         // the start when that is free, else the hop (measured: torus 0.05, 42.1 -> 33.9 displacement per

@@ -61,6 +61,10 @@ struct ProbeOptions {
   Planner planner = Planner::kPaper;
   double order_factor = 2.0;  ///< kNearestWithinFactor: take the nearest bad ball of radius >= max/factor
   CastFrom cast_from = CastFrom::kVertex;
+  /// CastFrom::kLine: what one extra ray is worth in motion [epsilon], >= 0: a hop onto a line costs a ray
+  /// that certifies it. Torus at epsilon 0.1 with line casts: 1 -> 33.5 probes/N, 32.1 displacement/(N eps);
+  /// 3 -> 29.3, 33.3; 6 -> 25.5, 38.1. With defer_beyond 1 (and reuse): 1.5 -> 19.9, 9.05; 3 -> 18.2, 10.2.
+  double ray_cost = 3.0;
   /// Issue 9: answer PROBE(e) from the rays cast before along e's line (a Voronoi edge keeps its dual facet's
   /// line; an insertion shortens it and makes its vertices new, so the paper's records, kept per vertex, are
   /// lost), without moving or casting. Sound: a free stretch of the line covering e, or a hit of S on e.

@@ -470,6 +470,7 @@ Json ResolvedJson(const Scenario& s) {
                        {"order_factor", s.probe.order_factor},
                        {"cast_from", ToName(s.probe.cast_from)},
                        {"reuse_lines", s.probe.reuse_lines},
+                       {"ray_cost", s.probe.ray_cost},
                        {"defer_beyond", s.probe.defer_beyond}};
   j["output"] = Json{{"dir", s.output_dir}};
   return j;
@@ -589,7 +590,8 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
       b.max_wall_time_s = internal::ReadNonNegative(*v, m.Child("max_wall_time_s"));
   }
   if (const YamlNode* n = top.Find("strategy")) {
-    MapReader m(*n, "strategy", {"order", "planner", "order_factor", "cast_from", "reuse_lines", "defer_beyond"});
+    MapReader m(*n, "strategy", {"order", "planner", "order_factor", "cast_from", "reuse_lines", "ray_cost",
+                                 "defer_beyond"});
     if (const YamlNode* v = m.Find("reuse_lines")) s.probe.reuse_lines = internal::ReadBool(*v, m.Child("reuse_lines"));
     if (const YamlNode* v = m.Find("order"))
       s.probe.order = internal::ReadEnum(*v, m.Child("order"), {"largest_first", "nearest_within_factor"}) == 0
@@ -610,6 +612,12 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
       if (s.probe.cast_from == CastFrom::kLine && s.probe.planner != Planner::kShortestKnownFree)
         internal::Fail(*v, m.Child("cast_from"), "line needs strategy.planner: shortest_known_free",
                        "vertex, or line with planner shortest_known_free");
+    }
+    if (const YamlNode* v = m.Find("ray_cost")) {
+      const char* kAllowed = "a number >= 0 (epsilons of motion one extra ray is worth, with cast_from: line)";
+      s.probe.ray_cost = internal::ReadNumber(*v, m.Child("ray_cost"), kAllowed);
+      if (!(s.probe.ray_cost >= 0.0) || !std::isfinite(s.probe.ray_cost))
+        internal::Fail(*v, m.Child("ray_cost"), v->scalar + " is out of range", kAllowed);
     }
     if (const YamlNode* v = m.Find("defer_beyond")) {
       const char* kAllowed = "a number >= 0 (epsilons; 0: off), > 0 only with planner shortest_known_free";

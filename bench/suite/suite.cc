@@ -83,7 +83,7 @@ SuiteEntry ReadEntry(const YamlNode& node, const std::string& path, const fs::pa
   }
   if (const YamlNode* strategy = map.Find("strategy")) {
     const MapReader s(*strategy, map.Child("strategy"),
-                      {"order", "planner", "order_factor", "cast_from", "reuse_lines", "defer_beyond"});
+                      {"order", "planner", "order_factor", "cast_from", "reuse_lines", "ray_cost", "defer_beyond"});
     for (const auto& [key, value] : strategy->entries) {
       entry.overrides.push_back("strategy." + key.scalar + "=" + ScalarText(value, s.Child(key.scalar)));
     }

@@ -10,7 +10,7 @@
 //       overrides: [epsilon=0.2]               # optional: `--set key.path=value` items, applied in order
 //       strategy: {order: nearest_within_factor, planner: shortest_known_free}   # optional
 //
-// `strategy` takes the keys of the scenario's `strategy` map (order, planner, order_factor, cast_from, reuse_lines, defer_beyond) and becomes the
+// `strategy` takes the keys of the scenario's `strategy` map (order, planner, order_factor, cast_from, reuse_lines, ray_cost, defer_beyond) and becomes the
 // overrides strategy.KEY=VALUE after the entry's own; the scenario loader validates them like the file.
 // Costs are deterministic (the core and the analytic world use no clock and no randomness beyond the seed),
 // so a suite run reproduces its costs bit for bit on one machine and build.

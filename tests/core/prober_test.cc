@@ -70,12 +70,14 @@ struct Strategy {
   CastFrom cast_from = CastFrom::kVertex;
   bool reuse_lines = false;
   double defer_beyond = 0.0;
+  double ray_cost = 3.0;
   void ApplyTo(ProbeOptions* o) const {
     o->order = order;
     o->planner = planner;
     o->cast_from = cast_from;
     o->reuse_lines = reuse_lines;
     o->defer_beyond = defer_beyond;
+    o->ray_cost = ray_cost;
   }
 };
 const Strategy kStrategies[] = {
@@ -87,7 +89,8 @@ const Strategy kStrategies[] = {
     {"paper_reuse", RefineOrder::kLargestFirst, Planner::kPaper, CastFrom::kVertex, true},
     {"fast_line_reuse", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine, true},
     {"fast_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kVertex, true, 1.0},
-    {"fast_line_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine, true, 1.0}};
+    {"fast_line_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine, true, 1.0,
+     1.5}};
 
 class ReferenceShapes : public ::testing::TestWithParam<std::tuple<ShapeCase, Strategy>> {};
 
@@ -378,10 +381,11 @@ TEST(Prober, ReusedLinesSaveRays) {
 
 // Issue 9: defer_beyond sets aside the sides whose ray would start far from the device and serves them
 // nearest first later; most are cut away by the next samples first. Measured on the torus at 0.15 with line
-// casts and reuse: displacement per sample 4.17 -> 1.69 m (-59 %), rays per sample 21.0 -> 16.6 (-21 %);
-// the mesh keeps every guarantee (ReferenceShapes, Invariants under fast_defer and fast_line_defer).
+// casts and reuse: displacement per sample 4.17 -> 1.39 m (-67 %), rays per sample 21.0 -> 18.2 (-13 %),
+// deferring beyond 1 epsilon with a ray worth 1.5 epsilon; the mesh keeps every guarantee (ReferenceShapes,
+// Invariants under fast_defer and fast_line_defer).
 TEST(Prober, DeferringFarSidesSavesMotionAndRays) {
-  constexpr double kMinMotionSaving = 0.4, kMinRaySaving = 0.12;
+  constexpr double kMinMotionSaving = 0.5, kMinRaySaving = 0.08;
   World a = LoadWorld("torus", 0.15);
   World b = LoadWorld("torus", 0.15);
   kStrategies[6].ApplyTo(&a.scenario.probe);  // fast_line_reuse

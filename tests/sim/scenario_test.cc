@@ -112,6 +112,7 @@ TEST(Scenario, MinimalLoadsWithDocumentedDefaults) {
   EXPECT_EQ(s.probe.cast_from, CastFrom::kVertex);
   EXPECT_FALSE(s.probe.reuse_lines);
   EXPECT_EQ(s.probe.defer_beyond, 0.0);
+  EXPECT_EQ(s.probe.ray_cost, 3.0);
   EXPECT_EQ(s.output_dir, (fs::current_path() / "runs" / "minimal").string());
   EXPECT_NE(s.resolved_yaml.find("epsilon: 0.5"), std::string::npos) << s.resolved_yaml;
   EXPECT_NE(s.resolved_json.find("\"epsilon\": 0.5"), std::string::npos) << s.resolved_json;
@@ -140,7 +141,7 @@ TEST(Scenario, FullSchemaIsRead) {
       "device: {max_range: 7, head_radius: 0.01}\n"
       "budgets: {max_samples: 100, max_probes: 2000, max_displacement: 30.5, max_wall_time_s: 12}\n"
       "strategy: {order: nearest_within_factor, planner: shortest_known_free, order_factor: 3, cast_from: line, "
-      "reuse_lines: true, defer_beyond: 1.5}\n"
+      "reuse_lines: true, ray_cost: 2, defer_beyond: 1.5}\n"
       "output: {dir: out/here}\n";
   const std::string path = WriteScenario(text);
   const Scenario s = LoadScenario(path);
@@ -178,6 +179,7 @@ TEST(Scenario, FullSchemaIsRead) {
   EXPECT_EQ(s.probe.cast_from, CastFrom::kLine);
   EXPECT_TRUE(s.probe.reuse_lines);
   EXPECT_EQ(s.probe.defer_beyond, 1.5);
+  EXPECT_EQ(s.probe.ray_cost, 2.0);
   EXPECT_EQ(s.output_dir, (fs::absolute(TestDir()) / "out" / "here").lexically_normal().string());
 }
 
@@ -279,6 +281,8 @@ TEST(Scenario, OutOfRangeValuesAreRejected) {
               "strategy.cast_from", "not a valid choice");
   ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {reuse_lines: often}"), ":7:25",
               "strategy.reuse_lines", "");
+  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {ray_cost: -1}"), ":7:22",
+              "strategy.ray_cost", "out of range (allowed: a number >= 0");
   ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {defer_beyond: -1}"), ":7:26",
               "strategy.defer_beyond", "out of range (allowed: a number >= 0");
   ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {defer_beyond: 1}"), ":7:26",
