@@ -533,14 +533,17 @@ struct Prober::Impl {
       search_stamp.resize(nodes.size(), 0);
     }
     ++search_id;
-    using Item = std::pair<double, int>;
+    // A*: every completion ends at `goal` (the device, or the outside target), so the straight distance
+    // to it bounds the rest of the way from below (and is consistent).
+    const Vec3 goal = to_node ? device.position() : target;
+    using Item = std::pair<double, int>;  // (distance so far + straight distance to the goal, node)
     std::priority_queue<Item, std::vector<Item>, std::greater<Item>> open;
     auto relax = [&](int x, double d, int parent) {
       if (search_stamp[x] == search_id && search_dist[x] <= d) return;
       search_stamp[x] = search_id;
       search_dist[x] = d;
       search_parent[x] = parent;
-      open.emplace(d, x);
+      open.emplace(d + (nodes[x].pos - goal).norm(), x);
     };
     relax(root, 0.0, -1);
     double best = kInf;
@@ -548,18 +551,21 @@ struct Prober::Impl {
     bool best_via_shell = false;
     int expansions = 0;
     while (!open.empty()) {
-      const auto [d, x] = open.top();
+      const auto [f, x] = open.top();
       open.pop();
-      if (d > search_dist[x]) continue;
-      if (d >= best || d >= bound || ++expansions > kMaxExpansions) break;
+      const double d = search_dist[x];
+      if (f > d + (nodes[x].pos - goal).norm()) continue;  // superseded
+      if (f >= best || f >= bound || ++expansions > kMaxExpansions) break;
       auto it = other_chain.find(x);
       if (it != other_chain.end() && d + it->second < best) best = d + it->second, best_node = x, best_via_shell = false;
       const int p = nodes[x].prev;
       if (p >= 0 && nodes[p].outside) {
-        const double c = d + (nodes[x].pos - nodes[x].anchor).norm() +
-                         PathLength(Shell(nodes[x].anchor, other_exit)) +
-                         other_exit_cost;
-        if (c < best) best = c, best_node = x, best_via_shell = true;
+        // The way around Omega is at least its chord: build it only when that could beat the best.
+        const double out = d + (nodes[x].pos - nodes[x].anchor).norm() + other_exit_cost;
+        if (out + (other_exit - nodes[x].anchor).norm() < std::min(best, bound)) {
+          const double c = out + PathLength(Shell(nodes[x].anchor, other_exit));
+          if (c < best) best = c, best_node = x, best_via_shell = true;
+        }
       }
       for (int y : free_adj[x]) relax(y, d + (nodes[y].pos - nodes[x].pos).norm(), x);
     }
