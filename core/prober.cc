@@ -22,6 +22,7 @@
 #include <initializer_list>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <queue>
 #include <random>
 #include <sstream>
@@ -161,6 +162,24 @@ void Fill(SideRecord* r, const SideGeometry& g, bool hit, double t_hit, const Ve
   ++r->version;
 }
 
+// Storage by index in chunks: growth neither copies the elements nor invalidates references to them, and
+// allocates once per kChunk elements (a std::deque of Nodes allocates once per Node).
+template <typename T, size_t kChunk = 1024>
+class ChunkedVector {
+ public:
+  T& operator[](size_t i) { return chunks_[i / kChunk][i % kChunk]; }
+  const T& operator[](size_t i) const { return chunks_[i / kChunk][i % kChunk]; }
+  size_t size() const { return size_; }
+  void push_back(T value) {
+    if (size_ % kChunk == 0) chunks_.push_back(std::make_unique<T[]>(kChunk));
+    (*this)[size_++] = std::move(value);
+  }
+
+ private:
+  std::vector<std::unique_ptr<T[]>> chunks_;
+  size_t size_ = 0;
+};
+
 struct BallEntry {
   double radius;
   int node;
@@ -187,7 +206,7 @@ struct Prober::Impl {
   ProbeDevice& device;
   ProbeOptions opt;
   Dt dt;
-  std::deque<Node> nodes;  // a deque: growth neither copies the (large) nodes nor invalidates references
+  ChunkedVector<Node> nodes;  // growth neither copies the (large) nodes nor invalidates references
   std::vector<Vec3> samples;
   std::priority_queue<BallEntry> queue;
   uint64_t ball_seq = 0;
