@@ -523,11 +523,14 @@ struct Prober::Impl {
   // free Voronoi edges between roadmap nodes, current and former), grown from the inside end of the move,
   // completed either through the other end's prev chain or out through an anchor and along the shell.
   // Bounded: after kMaxExpansions settled nodes the best completion found so far is taken, and the paper's
-  // path when there is none, so the planner never costs more than a small multiple of the paper's.
+  // path when there is none.
   // A path is wanted only when shorter than `bound` [m]: the search stops at that distance and returns an
   // empty path when it found none (CastFrom::kLine compares the planned way with a hop onto the line).
   Polyline ShortestPath(int target_node, const Vec3& target, double bound = kInf) const {
-    constexpr int kMaxExpansions = 4000;
+    // A move that must be made (no bound) searches wider: when the search gives up, the paper's way is taken,
+    // which can cross the whole shell (chair at 0.05 with line casts: 53 moves of 46 m on average; 11.8 ->
+    // 11.4 displacement per sample and epsilon with the wider search, at the same core time).
+    const int kMaxExpansions = bound < kInf ? 4000 : 100000;
     const bool to_node = target_node >= 0;
     const int root = to_node ? target_node : device_node;
     if (root < 0) return PlanPath(target_node, target);
