@@ -527,10 +527,11 @@ struct Prober::Impl {
   // A path is wanted only when shorter than `bound` [m]: the search stops at that distance and returns an
   // empty path when it found none (CastFrom::kLine compares the planned way with a hop onto the line).
   Polyline ShortestPath(int target_node, const Vec3& target, double bound = kInf) const {
-    // A move that must be made (no bound) searches wider: when the search gives up, the paper's way is taken,
-    // which can cross the whole shell (chair at 0.05 with line casts: 53 moves of 46 m on average; 11.8 ->
-    // 11.4 displacement per sample and epsilon with the wider search, at the same core time).
-    const int kMaxExpansions = bound < kInf ? 4000 : 100000;
+    // With line casts a move that must be made (no bound) is rare and searches wider: when the search gives
+    // up, the paper's way is taken, which can cross the whole shell (chair at 0.05: 53 moves of 46 m on
+    // average; 11.8 -> 11.4 displacement per sample and epsilon, at the same core time). With vertex casts
+    // every ray needs such a move: 100000 took the torus at 0.025 from 91.8 to 73.8 at 1.5-2x the core time.
+    const int kMaxExpansions = bound < kInf || opt.cast_from != CastFrom::kLine ? 4000 : 100000;
     const bool to_node = target_node >= 0;
     const int root = to_node ? target_node : device_node;
     if (root < 0) return PlanPath(target_node, target);
@@ -1076,6 +1077,30 @@ struct Prober::Impl {
     return (x << 42) | (y << 21) | z;
   }
 
+  // Visits the keys of the grid cells around p ring by ring (cells at Chebyshev distance k = 0, 1, ...,
+  // `rings` from p's cell), stopping before ring k when done(k).
+  template <typename Done, typename Visit>
+  void VisitRings(const Vec3& p, int rings, Done done, Visit visit) const {
+    const Vec3 q = (p - opt.omega.center) / grid_cell;
+    const int64_t cx = static_cast<int64_t>(std::floor(q.x())), cy = static_cast<int64_t>(std::floor(q.y())),
+                  cz = static_cast<int64_t>(std::floor(q.z()));
+    const auto at = [&](int64_t x, int64_t y, int64_t z) {
+      visit(((x + (1 << 20)) << 42) | ((y + (1 << 20)) << 21) | (z + (1 << 20)));
+    };
+    for (int k = 0; k <= rings && !done(k); ++k) {
+      for (int dx = -k; dx <= k; ++dx) {
+        for (int dy = -k; dy <= k; ++dy) {
+          if (std::abs(dx) == k || std::abs(dy) == k) {
+            for (int dz = -k; dz <= k; ++dz) at(cx + dx, cy + dy, cz + dz);
+          } else {
+            at(cx + dx, cy + dy, cz - k);
+            if (k > 0) at(cx + dx, cy + dy, cz + k);
+          }
+        }
+      }
+    }
+  }
+
   void PushBall(const BallEntry& e) {
     queue.push(e);
     if (opt.order == RefineOrder::kNearestWithinFactor)
@@ -1112,9 +1137,6 @@ struct Prober::Impl {
   bool PopDeferred(double within, DeferredSide* out) {
     if (deferred_count == 0) return false;
     const Vec3 dev = device.position();
-    const Vec3 q = (dev - opt.omega.center) / grid_cell;
-    const int64_t cx = static_cast<int64_t>(std::floor(q.x())), cy = static_cast<int64_t>(std::floor(q.y())),
-                  cz = static_cast<int64_t>(std::floor(q.z()));
     const double span = std::min(within, 2.0 * opt.omega.Inflated(opt.standoff).CircumRadius());
     const int rings = static_cast<int>(std::ceil(span / grid_cell)) + 2;
     double best_d = within;
@@ -1122,8 +1144,7 @@ struct Prober::Impl {
     size_t best_k = 0;
     uint64_t best_seq = 0;
     bool found = false;
-    auto visit = [&](int64_t x, int64_t y, int64_t z) {
-      const int64_t key = ((x + (1 << 20)) << 42) | ((y + (1 << 20)) << 21) | (z + (1 << 20));
+    auto visit = [&](int64_t key) {
       auto it = deferred.find(key);
       if (it == deferred.end()) return;
       std::vector<DeferredSide>& v = it->second;
@@ -1143,19 +1164,7 @@ struct Prober::Impl {
       v.resize(keep);
       if (v.empty()) deferred.erase(it);
     };
-    for (int k = 0; k <= rings; ++k) {
-      if ((k - 1) * grid_cell > best_d) break;
-      for (int dx = -k; dx <= k; ++dx) {
-        for (int dy = -k; dy <= k; ++dy) {
-          if (std::abs(dx) == k || std::abs(dy) == k) {
-            for (int dz = -k; dz <= k; ++dz) visit(cx + dx, cy + dy, cz + dz);
-          } else {
-            visit(cx + dx, cy + dy, cz - k);
-            if (k > 0) visit(cx + dx, cy + dy, cz + k);
-          }
-        }
-      }
-    }
+    VisitRings(dev, rings, [&](int k) { return (k - 1) * grid_cell > best_d; }, visit);
     if (!found) return false;
     std::vector<DeferredSide>& v = deferred[best_key];
     *out = v[best_k];
@@ -1556,14 +1565,10 @@ struct Prober::Impl {
   // Any such order keeps the guarantees (Section 5's bounds survive a constant factor).
   bool NearestBall(double threshold, BallEntry* out) {
     const Vec3 dev = device.position();
-    const Vec3 q = (dev - opt.omega.center) / grid_cell;
-    const int64_t cx = static_cast<int64_t>(std::floor(q.x())), cy = static_cast<int64_t>(std::floor(q.y())),
-                  cz = static_cast<int64_t>(std::floor(q.z()));
     const int rings = static_cast<int>(std::ceil(2.0 * opt.omega.Inflated(opt.standoff).CircumRadius() / grid_cell)) + 2;
     bool found = false;
     double best_d = kInf;
-    auto visit = [&](int64_t x, int64_t y, int64_t z) {
-      const int64_t key = ((x + (1 << 20)) << 42) | ((y + (1 << 20)) << 21) | (z + (1 << 20));
+    auto visit = [&](int64_t key) {
       auto it = ball_grid.find(key);
       if (it == ball_grid.end()) return;
       std::vector<BallEntry>& v = it->second;
@@ -1583,19 +1588,7 @@ struct Prober::Impl {
       v.resize(keep);
       if (v.empty()) ball_grid.erase(it);
     };
-    for (int k = 0; k <= rings; ++k) {
-      if (found && (k - 1) * grid_cell > best_d) break;
-      for (int dx = -k; dx <= k; ++dx) {
-        for (int dy = -k; dy <= k; ++dy) {
-          if (std::abs(dx) == k || std::abs(dy) == k) {
-            for (int dz = -k; dz <= k; ++dz) visit(cx + dx, cy + dy, cz + dz);
-          } else {
-            visit(cx + dx, cy + dy, cz - k);
-            if (k > 0) visit(cx + dx, cy + dy, cz + k);
-          }
-        }
-      }
-    }
+    VisitRings(dev, rings, [&](int k) { return found && (k - 1) * grid_cell > best_d; }, visit);
     return found;
   }
 
