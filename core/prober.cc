@@ -709,9 +709,9 @@ struct Prober::Impl {
   // the roadmap (a node without a cell, joined to where the device stood). The ray from x along the edge
   // answers when it meets S on the edge (Del_|S holds the facet; the hit enters O, as a cast from the edge's
   // start would); otherwise a ray from x back toward the edge's start must find that part free too. When x
-  // would lie past the far end, x is the far end and only the ray back answers (the edge free). When
-  // the hop (ProbeOptions::ray_cost epsilon per extra ray) is not the cheapest way, or fails, the device goes to the
-  // edge's start straight under a ray when that ray is free, else along the planned way.
+  // would lie past the far end, x is the far end and only the ray back answers (the edge free). When the
+  // hop (ProbeOptions::ray_cost epsilon per extra ray) is not the cheapest way, or fails, the device goes to
+  // the edge's start straight under a ray when that ray is free, else along the planned way.
   // Fills the record and returns true when it answered; false (record untouched) to cast the paper's way
   // from the edge's start, where the device then usually stands.
   bool CastAlongLine(int id, int i, const SideGeometry& g) {
