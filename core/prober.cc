@@ -1116,9 +1116,6 @@ struct Prober::Impl {
   bool Defer(int id, int i, const SideGeometry& g) {
     if (!(opt.defer_beyond > 0.0) || !lazy_motion) return false;
     if (KnownAnswer(id, i, g) >= 0) return false;
-    const uint64_t key = opt.reuse_lines ? LineKey(id, i) : 0;
-    SideRecord remembered;
-    if (key != 0 && Remember(key, g, &remembered)) return false;
     const Vec3 here = device.position();
     Vec3 x = g.origin;
     if (opt.cast_from == CastFrom::kLine) {
@@ -1127,6 +1124,10 @@ struct Prober::Impl {
       x = g.origin + std::min(s, g.length) * g.dir;
     }
     if ((x - here).norm() <= opt.defer_beyond * opt.epsilon) return false;
+    // An earlier ray along the line answers it without a move (Resolve asks again: only for far sides).
+    const uint64_t key = opt.reuse_lines ? LineKey(id, i) : 0;
+    SideRecord remembered;
+    if (key != 0 && Remember(key, g, &remembered)) return false;
     deferred[GridKey(x)].push_back(DeferredSide{id, i, x, deferred_seq++});
     ++deferred_count;
     ++costs.deferred_sides;

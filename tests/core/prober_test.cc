@@ -359,6 +359,15 @@ TEST(Prober, LineCastsAreDeterministicAndCutMotion) {
   EXPECT_GT(ra.costs.probes * rv.costs.samples, rv.costs.probes * ra.costs.samples) << "no extra rays: no hops?";
 }
 
+// The issue-9 saving tests: the run converged to a closed genus-1 mesh.
+void ExpectClosedTorus(const ProbeResult& r) {
+  ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
+  const MeshTopology topo = AnalyzeTopology(r.mesh);
+  EXPECT_TRUE(topo.closed_manifold()) << topo.Describe();
+  EXPECT_EQ(topo.genus, std::vector<int>{1});
+}
+double RaysPerSample(const ProbeResult& r) { return double(r.costs.probes) / double(r.costs.samples); }
+
 // Issue 9: reuse_lines answers PROBE(e) from earlier rays along e's line and saves rays (torus at 0.15 on
 // the paper's strategy: 22 %); a reused hit may be another point of S on the edge, so samples may differ.
 TEST(Prober, ReusedLinesSaveRays) {
@@ -368,14 +377,10 @@ TEST(Prober, ReusedLinesSaveRays) {
   b.scenario.probe.reuse_lines = true;
   const ProbeResult ra = Probe(*a.device, a.scenario.probe);
   const ProbeResult rb = Probe(*b.device, b.scenario.probe);
-  ASSERT_EQ(rb.status, RunStatus::kConverged) << rb.message;
-  const MeshTopology topo = AnalyzeTopology(rb.mesh);
-  EXPECT_TRUE(topo.closed_manifold()) << topo.Describe();
-  EXPECT_EQ(topo.genus, std::vector<int>{1});
+  ExpectClosedTorus(rb);
   EXPECT_GT(rb.costs.reused_answers, 0);
   EXPECT_EQ(ra.costs.reused_answers, 0);
-  const double rays_a = double(ra.costs.probes) / ra.costs.samples, rays_b = double(rb.costs.probes) / rb.costs.samples;
-  EXPECT_LT(rays_b, (1.0 - kMinSaving) * rays_a);
+  EXPECT_LT(RaysPerSample(rb), (1.0 - kMinSaving) * RaysPerSample(ra));
   EXPECT_GE(rb.costs.probes, rb.costs.final_edges);
 }
 
@@ -394,18 +399,15 @@ TEST(Prober, DeferringFarSidesSavesMotionAndRays) {
   const ProbeResult ra = Probe(*a.device, a.scenario.probe);
   const ProbeResult rb = Probe(*b.device, b.scenario.probe);
   ASSERT_EQ(ra.status, RunStatus::kConverged) << ra.message;
-  ASSERT_EQ(rb.status, RunStatus::kConverged) << rb.message;
-  const MeshTopology topo = AnalyzeTopology(rb.mesh);
-  EXPECT_TRUE(topo.closed_manifold()) << topo.Describe();
-  EXPECT_EQ(topo.genus, std::vector<int>{1});
+  ExpectClosedTorus(rb);
   EXPECT_EQ(ra.costs.deferred_sides, 0);
   EXPECT_GT(rb.costs.deferred_sides, 0);
   EXPECT_EQ(rb.costs.unanswered_edges, 0);
   const double move_a = ra.costs.displacement_total / ra.costs.samples;
   const double move_b = rb.costs.displacement_total / rb.costs.samples;
   EXPECT_LT(move_b, (1.0 - kMinMotionSaving) * move_a) << move_a << " -> " << move_b;
-  const double rays_a = double(ra.costs.probes) / ra.costs.samples, rays_b = double(rb.costs.probes) / rb.costs.samples;
-  EXPECT_LT(rays_b, (1.0 - kMinRaySaving) * rays_a) << rays_a << " -> " << rays_b;
+  EXPECT_LT(RaysPerSample(rb), (1.0 - kMinRaySaving) * RaysPerSample(ra))
+      << RaysPerSample(ra) << " -> " << RaysPerSample(rb);
   // Bitwise reproducible.
   World c = LoadWorld("torus", 0.15);
   kStrategies[8].ApplyTo(&c.scenario.probe);
