@@ -111,29 +111,33 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr size_t kLineMemoryDepth = 4;
 
 struct SideRecord {
-  bool cast = false;  // a ray's answer is known
   Vec3 origin = Vec3::Zero();
   Vec3 dir = Vec3::Zero();
-  bool hit = false;
+  Vec3 point = Vec3::Zero();
   double t_hit = 0.0;    // [m] from origin, when hit
   double free_to = 0.0;  // [m] known free from origin (t_hit when hit)
   double free_from = 0.0;  // [m] known free on [free_from, free_to]; > 0 only for a ray cast from a point of
                            // the line past origin (CastFrom::kLine), which says nothing of [0, free_from]
-  Vec3 point = Vec3::Zero();
-  bool exits = false;    // the hit is where S is left going along dir (seen by a ray cast the other way)
   uint32_t version = 0;  // bumped whenever the record changes (lazy queue invalidation)
+  bool cast = false;     // a ray's answer is known
+  bool hit = false;
+  bool exits = false;    // the hit is where S is left going along dir (seen by a ray cast the other way)
 };
+using SideRecords = std::array<SideRecord, 4>;
 
+// A roadmap node: a Voronoi vertex (a Delaunay cell's circumcentre), current (alive) or former, or a waypoint
+// (a free point without a cell). Only a live node has side records: they sit in a pool slot that goes back
+// to the pool when the node dies (most nodes are former vertices kept for their stored paths).
 struct Node {
   Vec3 pos = Vec3::Zero();  // circumcentre; unused for infinite nodes
+  Vec3 anchor = Vec3::Zero();  // when prev is a root: where the path leaves Omega's boundary
+  Cell cell;                // valid while alive
+  int prev = -1;            // -1: inactive; self for roots; else the previous vertex on the stored path
+  int records = -1;         // slot in the side-record pool while alive
   bool infinite = false;
   bool outside = false;     // outside Omega (infinite nodes too): a root, reachable by definition
-  int prev = -1;            // -1: inactive; self for roots; else the previous vertex on the stored path
-  Vec3 anchor = Vec3::Zero();  // when prev is a root: where the path leaves Omega's boundary
   bool alive = true;
   bool line_visited = false;  // a head cannot enter it; its edges are answered along their lines (LineDetect)
-  Cell cell;                // valid while alive
-  std::array<SideRecord, 4> side;
 };
 
 // The dual edge of facet (node's cell, i) seen from the node, clipped to Omega.
@@ -206,7 +210,9 @@ struct Prober::Impl {
   ProbeDevice& device;
   ProbeOptions opt;
   Dt dt;
-  ChunkedVector<Node> nodes;  // growth neither copies the (large) nodes nor invalidates references
+  ChunkedVector<Node> nodes;  // growth neither copies the nodes nor invalidates references
+  ChunkedVector<SideRecords> side_records;  // live nodes' records (Node::records), slots reused
+  std::vector<int> free_side_records;
   std::vector<Vec3> samples;
   std::priority_queue<BallEntry> queue;
   uint64_t ball_seq = 0;
@@ -371,8 +377,19 @@ struct Prober::Impl {
                 CGAL::to_double(CGAL::exact(e.z())));
   }
 
+  SideRecord& Rec(int id, int i) { return side_records[nodes[id].records][i]; }
+  const SideRecord& Rec(int id, int i) const { return side_records[nodes[id].records][i]; }
+
   int CreateNode(Cell c) {
     Node n;
+    if (free_side_records.empty()) {
+      n.records = static_cast<int>(side_records.size());
+      side_records.push_back(SideRecords{});
+    } else {
+      n.records = free_side_records.back();
+      free_side_records.pop_back();
+      side_records[n.records] = SideRecords{};
+    }
     n.cell = c;
     n.infinite = dt.is_infinite(c);
     if (n.infinite) {
@@ -644,11 +661,11 @@ struct Prober::Impl {
     if (known >= 0) return known;
     const int w = g.neighbor;
     const uint64_t key = opt.reuse_lines && clear == 0.0 ? LineKey(id, i) : 0;
-    if (key != 0 && Remember(key, g, &nodes[id].side[i])) {
+    if (key != 0 && Remember(key, g, &Rec(id, i))) {
       ++costs.reused_answers;
     } else {
       const bool answered = opt.cast_from == CastFrom::kLine && clear == 0.0 && CastAlongLine(id, i, g);
-      SideRecord& cast = nodes[id].side[i];  // CastAlongLine may have grown `nodes`
+      SideRecord& cast = Rec(id, i);  // CastAlongLine may have grown `nodes`
       if (!answered) {
         if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
         else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
@@ -659,7 +676,7 @@ struct Prober::Impl {
         if (seen.size() < kLineMemoryDepth) seen.push_back(cast);
       }
     }
-    SideRecord& rec = nodes[id].side[i];
+    SideRecord& rec = Rec(id, i);
     if (rec.hit && rec.t_hit <= g.length) {
       const double radius = BallRadius(g, rec.point);
       if (radius > opt.epsilon) PushBall(BallEntry{radius, id, i, rec.version, ball_seq++});
@@ -764,7 +781,7 @@ struct Prober::Impl {
       MoveAlong({here, x}, TrajectoryEvent::Motion::kDetection);
       device_node = waypoint;
     }
-    SideRecord& r = nodes[id].side[i];
+    SideRecord& r = Rec(id, i);
     if (past_end) {
       const RayHit back = Cast(-g.dir);
       if (back.hit && back.distance <= g.length) {  // S on the edge, seen from its far end
@@ -840,7 +857,7 @@ struct Prober::Impl {
     const Node& far = nodes[g.neighbor];
     const Cell fc = far.cell;
     if ((far.pos - ToVec(fc->vertex(0)->point())).norm() <= 2.0 * clear) return false;
-    SideRecord& r = nodes[id].side[i];
+    SideRecord& r = Rec(id, i);
     if (!r.cast || r.origin != g.origin || r.dir != g.dir) {
       if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
       else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
@@ -920,7 +937,7 @@ struct Prober::Impl {
     auto settle = [&](int b, int j, const SideGeometry& g, int known) {
       if (known < 0) return;
       if (known == 1) {
-        const SideRecord& r = nodes[b].side[j];
+        const SideRecord& r = Rec(b, j);
         const double radius = BallRadius(g, r.point);
         if (radius > opt.epsilon) PushBall(BallEntry{radius, b, j, r.version, ball_seq++});
       }
@@ -987,13 +1004,13 @@ struct Prober::Impl {
   // What the records of either end say of the edge dual to side (b, j): +1, 0, or -1 (unknown).
   int KnownAnswer(int b, int j, const SideGeometry& g) const {
     if (!g.meets_omega) return 0;
-    const int known = Answer(nodes[b].side[j], g);
+    const int known = Answer(Rec(b, j), g);
     if (known >= 0) return known;
     const Cell c = nodes[b].cell;
     const Cell nc = c->neighbor(j);
     const int n = g.neighbor, nj = nc->index(c);
     const SideGeometry gn = Side(n, nj);
-    return gn.finite_facet && gn.meets_omega ? Answer(nodes[n].side[nj], gn) : -1;
+    return gn.finite_facet && gn.meets_omega ? Answer(Rec(n, nj), gn) : -1;
   }
 
   // Fills the record of side (b, j) from a ray cast along g.dir from s behind the edge's start; returns the
@@ -1001,7 +1018,7 @@ struct Prober::Impl {
   int CastFromBehind(int b, int j, const SideGeometry& g, double s) {
     const RayHit ahead = Cast(g.dir);
     if (ahead.hit && ahead.distance <= s) return -1;
-    SideRecord& r = nodes[b].side[j];
+    SideRecord& r = Rec(b, j);
     Fill(&r, g, ahead.hit, ahead.distance - s, ahead.point, 0.0, ahead.hit ? ahead.distance - s : max_range - s);
     return Answer(r, g);
   }
@@ -1055,7 +1072,7 @@ struct Prober::Impl {
     if (back.hit && back.distance < s_out - g.length) return -1;  // S between the far end and the boundary
     // On the edge: any point of e and S centres a surface ball. The far end lies on the ray's free part, so
     // both ends are outside O and the ray's hit is where S is left going along the edge (`exits`).
-    SideRecord& r = nodes[b].side[j];
+    SideRecord& r = Rec(b, j);
     const bool hit = back.hit && back.distance <= s_out;
     Fill(&r, g, hit, s_out - back.distance, back.point, 0.0, hit ? s_out - back.distance : s_out, true);
     return Answer(r, g);
@@ -1104,7 +1121,7 @@ struct Prober::Impl {
   void PushBall(const BallEntry& e) {
     queue.push(e);
     if (opt.order == RefineOrder::kNearestWithinFactor)
-      ball_grid[GridKey(nodes[e.node].side[e.side].point)].push_back(e);
+      ball_grid[GridKey(Rec(e.node, e.side).point)].push_back(e);
   }
 
   // ProbeOptions::defer_beyond (issue 9): puts side (id, i) aside when no record answers it and its ray would
@@ -1280,6 +1297,8 @@ struct Prober::Impl {
       Node& n = nodes[c->info().node];
       n.alive = false;
       n.cell = Cell();
+      free_side_records.push_back(n.records);
+      n.records = -1;
     }
     const Vertex v = last_vertex = dt.insert_in_hole(pt, conflicts.begin(), conflicts.end(), boundary.front().first,
                                        boundary.front().second);
@@ -1318,7 +1337,7 @@ struct Prober::Impl {
       }
       const int mirror = nb->index(c);
       const SideGeometry g = Side(w, mirror);
-      if (g.finite_facet && g.meets_omega && Answer(nodes[w].side[mirror], g) == 1) continue;  // not free
+      if (g.finite_facet && g.meets_omega && Answer(Rec(w, mirror), g) == 1) continue;  // not free
       if (!nodes[w].outside && !lazy_motion) GoToNode(w, TrajectoryEvent::Motion::kPositioning);
       else pending_positioning = true;
       DetectAccess(w);
@@ -1331,7 +1350,7 @@ struct Prober::Impl {
     for (int i = 0; i < 4; ++i) {
       const SideGeometry g = Side(id, i);
       if (!g.finite_facet || !g.meets_omega) continue;
-      const int a = Answer(nodes[id].side[i], g);
+      const int a = Answer(Rec(id, i), g);
       if (a < 0) return false;
       if (a == 0 && nodes[g.neighbor].prev < 0) return false;
     }
@@ -1548,8 +1567,8 @@ struct Prober::Impl {
   // ---------------------------------------------------------------- refinement (Section 3.2)
   bool ValidBall(const BallEntry& e) const {
     const Node& n = nodes[e.node];
-    if (!n.alive || n.side[e.side].version != e.version) return false;
-    return Answer(n.side[e.side], Side(e.node, e.side)) == 1;
+    if (!n.alive || Rec(e.node, e.side).version != e.version) return false;
+    return Answer(Rec(e.node, e.side), Side(e.node, e.side)) == 1;
   }
 
   bool PopBall(BallEntry* out) {
@@ -1579,7 +1598,7 @@ struct Prober::Impl {
         v[keep++] = v[k];
         const BallEntry& e = v[k];
         if (e.radius < threshold) continue;
-        const double d = (nodes[e.node].side[e.side].point - dev).norm();
+        const double d = (Rec(e.node, e.side).point - dev).norm();
         if (d < best_d || (d == best_d && e.seq < out->seq)) {
           best_d = d;
           *out = e;
@@ -1619,10 +1638,10 @@ struct Prober::Impl {
       if (blocked) {
         ++costs.clearance_samples;
       } else {
-        p = nodes[e.node].side[e.side].point;
+        p = Rec(e.node, e.side).point;
         radius = e.radius;
         hint = nodes[e.node].cell;
-        ++nodes[e.node].side[e.side].version;  // this ball is consumed, whatever the insertion leaves of it
+        ++Rec(e.node, e.side).version;  // this ball is consumed, whatever the insertion leaves of it
       }
       const std::vector<int> created = Insert(p, hint);
       RecordSample(p, radius);
@@ -1658,7 +1677,7 @@ struct Prober::Impl {
     const int id = c->info().node;
     const SideGeometry g = Side(id, i);
     if (!g.finite_facet || !g.meets_omega) return false;
-    if (Answer(nodes[id].side[i], g) != 1) return false;
+    if (Answer(Rec(id, i), g) != 1) return false;
     if (g_out) *g_out = g;
     return true;
   }
@@ -1695,7 +1714,7 @@ struct Prober::Impl {
         if (j != side.second) tri[k++] = side.first->vertex(j)->info().sample;
       // Going along the edge, S is entered at the ball centre (left, for a hit seen from the far end): the
       // outward normal opposes the edge's direction (follows it).
-      const bool exits = nodes[side.first->info().node].side[side.second].exits;
+      const bool exits = Rec(side.first->info().node, side.second).exits;
       const Vec3 nrm = (samples[tri[1]] - samples[tri[0]]).cross(samples[tri[2]] - samples[tri[0]]);
       if ((nrm.dot(g.dir) > 0.0) != exits) std::swap(tri[1], tri[2]);
       std::rotate(tri.begin(), std::min_element(tri.begin(), tri.end()), tri.end());
@@ -1921,7 +1940,7 @@ struct Prober::Impl {
         const int w = nb->info().node;
         if (seen.count(w) || nodes[w].outside) continue;
         const SideGeometry g = Side(id, i);
-        if (!g.finite_facet || !g.meets_omega || Answer(n.side[i], g) != 0) continue;
+        if (!g.finite_facet || !g.meets_omega || Answer(Rec(id, i), g) != 0) continue;
         if (nodes[w].prev < 0) continue;  // P2: a free edge from an active vertex leads to an active one
         seen[w] = true;
         frontier.push_back(w);
