@@ -235,9 +235,15 @@ struct Prober::Impl {
   Vertex last_vertex;
   // Planner::kShortestKnownFree: every segment between two roadmap nodes known to be free.
   std::vector<std::vector<int>> free_adj;
-  mutable std::vector<double> search_dist;
-  mutable std::vector<int> search_parent;
-  mutable std::vector<uint32_t> search_stamp;
+  // ShortestPath's per-node state, valid when its stamp is the current search_id (one cache line per node).
+  struct SearchState {
+    double dist = 0.0;        // from the search's root
+    double chain_dist = 0.0;  // down the device's chain to the device (when chain_stamp is current)
+    int parent = -1;
+    uint32_t stamp = 0;
+    uint32_t chain_stamp = 0;
+  };
+  mutable std::vector<SearchState> search;
   mutable uint32_t search_id = 0;
   // Planner::kShortestKnownFree also moves lazily: DETECT_ACCESS visits vertices in the paper's order, but
   // the device travels (along known free segments) only to where a ray must physically be cast.
@@ -245,6 +251,8 @@ struct Prober::Impl {
   // RefineOrder::kNearestWithinFactor: bad balls bucketed on a grid by centre.
   std::unordered_map<int64_t, std::vector<BallEntry>> ball_grid;
   double grid_cell = 1.0;
+  double defer_cell = 1.0;  // the set-aside pool's grid
+  int defer_split = 1;      // grid_cell / defer_cell
   // Head clearance (issue 5): max(opt.clearance, the device's head radius); 0 for a point probe.
   double clear = 0.0;
   // Surface points seen within 2 * clear beyond a Voronoi vertex that the head may therefore not enter,
@@ -252,15 +260,17 @@ struct Prober::Impl {
   std::deque<Vec3> blocked_hits;
   // ProbeOptions::reuse_lines: the rays cast along each Delaunay facet's dual line, keyed by its samples.
   std::unordered_map<uint64_t, std::vector<SideRecord>> line_memory;
-  // ProbeOptions::defer_beyond: sides whose ray would be cast far from the device, bucketed on the ball grid
-  // by where that ray would start; served nearest first when the device comes near or no bad ball is left.
+  // ProbeOptions::defer_beyond: sides whose ray would be cast far from the device, bucketed on a fine grid
+  // (cells of about 2 defer_beyond epsilon, listed by the ball grid's cells) by where that ray would start;
+  // served nearest first when the device comes near or no bad ball is left.
   struct DeferredSide {
     int node;
     int side;
     Vec3 where;
     uint64_t seq;
   };
-  std::unordered_map<int64_t, std::vector<DeferredSide>> deferred;
+  std::unordered_map<int64_t, std::vector<DeferredSide>> deferred;  // by GridKey(where, defer_cell)
+  std::unordered_map<int64_t, std::vector<int64_t>> deferred_coarse;  // grid_cell -> its non-empty fine cells
   uint64_t deferred_seq = 0;
   size_t deferred_count = 0;  // entries in `deferred`, stale ones included
 
@@ -277,6 +287,9 @@ struct Prober::Impl {
     components.resize(opt.interior_points.size());
     attempted.assign(components.size(), false);
     grid_cell = opt.omega.CircumRadius() / 16.0;
+    // The pool's fine cells tile the ball grid's: defer_cell = grid_cell / m, m <= 32, near 2 D epsilon.
+    defer_split = static_cast<int>(std::clamp(std::floor(grid_cell / (2.0 * opt.defer_beyond * opt.epsilon)), 1.0, 32.0));
+    defer_cell = grid_cell / defer_split;
     lazy_motion = opt.planner == Planner::kShortestKnownFree;
     clear = std::max(opt.clearance, device.head_radius());
     // A head travels only along segments it has traversed once (guarded): no lazy motion, and the planner's
@@ -553,36 +566,43 @@ struct Prober::Impl {
     const int root = to_node ? target_node : device_node;
     if (root < 0) return PlanPath(target_node, target);
     // The other end of the move: the device's chain (to a node) or an outside point.
-    std::unordered_map<int, double> other_chain;
+    if (search.size() < nodes.size()) search.resize(nodes.size());
+    ++search_id;
     Vec3 other_exit = to_node ? device.position() : target;
     double other_exit_cost = 0.0;
     std::vector<int> chain;
     if (to_node && device_node >= 0) {
-      chain = Chain(device_node);
+      // Up the chain only as far as `bound`: a way through a vertex farther up (or around Omega from its
+      // top) is longer than the bound, and the bounded search returns only shorter ones.
       double d = 0.0;
-      for (size_t k = 0; k < chain.size(); ++k) {
-        if (k > 0) d += (nodes[chain[k]].pos - nodes[chain[k - 1]].pos).norm();
-        other_chain.emplace(chain[k], d);
+      bool truncated = false;
+      for (int x = device_node;;) {
+        if (!chain.empty()) d += (nodes[x].pos - nodes[chain.back()].pos).norm();
+        if (d > bound) {
+          truncated = true;
+          break;
+        }
+        chain.push_back(x);
+        if (search[x].chain_stamp != search_id) search[x].chain_stamp = search_id, search[x].chain_dist = d;
+        const int p = nodes[x].prev;
+        if (p < 0) throw std::logic_error("ShortestPath: inactive vertex on a stored path");
+        if (nodes[p].outside) break;
+        x = p;
       }
       other_exit = nodes[chain.back()].anchor;
-      other_exit_cost = d + (nodes[chain.back()].pos - other_exit).norm();
+      other_exit_cost = truncated ? kInf : d + (nodes[chain.back()].pos - other_exit).norm();
     }
-    if (search_dist.size() < nodes.size()) {
-      search_dist.resize(nodes.size());
-      search_parent.resize(nodes.size());
-      search_stamp.resize(nodes.size(), 0);
-    }
-    ++search_id;
     // A*: every completion ends at `goal` (the device, or the outside target), so the straight distance
     // to it bounds the rest of the way from below (and is consistent).
     const Vec3 goal = to_node ? device.position() : target;
     using Item = std::pair<double, int>;  // (distance so far + straight distance to the goal, node)
     std::priority_queue<Item, std::vector<Item>, std::greater<Item>> open;
     auto relax = [&](int x, double d, int parent) {
-      if (search_stamp[x] == search_id && search_dist[x] <= d) return;
-      search_stamp[x] = search_id;
-      search_dist[x] = d;
-      search_parent[x] = parent;
+      SearchState& st = search[x];
+      if (st.stamp == search_id && st.dist <= d) return;
+      st.stamp = search_id;
+      st.dist = d;
+      st.parent = parent;
       open.emplace(d + (nodes[x].pos - goal).norm(), x);
     };
     relax(root, 0.0, -1);
@@ -593,11 +613,11 @@ struct Prober::Impl {
     while (!open.empty()) {
       const auto [f, x] = open.top();
       open.pop();
-      const double d = search_dist[x];
+      const double d = search[x].dist;
       if (f > d + (nodes[x].pos - goal).norm()) continue;  // superseded
       if (f >= best || f >= bound || ++expansions > kMaxExpansions) break;
-      auto it = other_chain.find(x);
-      if (it != other_chain.end() && d + it->second < best) best = d + it->second, best_node = x, best_via_shell = false;
+      if (search[x].chain_stamp == search_id && d + search[x].chain_dist < best)
+        best = d + search[x].chain_dist, best_node = x, best_via_shell = false;
       const int p = nodes[x].prev;
       if (p >= 0 && nodes[p].outside) {
         // The way around Omega is at least its chord: build it only when that could beat the best.
@@ -612,7 +632,7 @@ struct Prober::Impl {
     if (best_node < 0) return bound < kInf ? Polyline{} : PlanPath(target_node, target);
     // x -> ... -> root, following the search tree.
     std::vector<int> tree;
-    for (int x = best_node; x >= 0; x = search_parent[x]) tree.push_back(x);
+    for (int x = best_node; x >= 0; x = search[x].parent) tree.push_back(x);
     Polyline path{device.position()};
     if (to_node) {
       if (best_via_shell) {
@@ -1086,25 +1106,32 @@ struct Prober::Impl {
     free_adj[b].push_back(a);
   }
 
-  int64_t GridKey(const Vec3& p) const {
-    const Vec3 q = (p - opt.omega.center) / grid_cell;
+  int64_t GridKey(const Vec3& p, double cell) const {
+    const Vec3 q = (p - opt.omega.center) / cell;
     const int64_t x = static_cast<int64_t>(std::floor(q.x())) + (1 << 20);
     const int64_t y = static_cast<int64_t>(std::floor(q.y())) + (1 << 20);
     const int64_t z = static_cast<int64_t>(std::floor(q.z())) + (1 << 20);
     return (x << 42) | (y << 21) | z;
   }
 
-  // Visits the keys of the grid cells around p ring by ring (cells at Chebyshev distance k = 0, 1, ...,
-  // `rings` from p's cell), stopping before ring k when done(k).
+  // Visits the keys of the grid cells (side `cell`) around p ring by ring (cells at Chebyshev distance
+  // k = 0, 1, ..., `rings` from p's cell), stopping before ring k when done(d), d a lower bound on the
+  // distance from p to any point of ring k.
   template <typename Done, typename Visit>
-  void VisitRings(const Vec3& p, int rings, Done done, Visit visit) const {
-    const Vec3 q = (p - opt.omega.center) / grid_cell;
+  void VisitRings(const Vec3& p, double cell, int rings, Done done, Visit visit) const {
+    const Vec3 q = (p - opt.omega.center) / cell;
     const int64_t cx = static_cast<int64_t>(std::floor(q.x())), cy = static_cast<int64_t>(std::floor(q.y())),
                   cz = static_cast<int64_t>(std::floor(q.z()));
+    // p's distance to its own cell's boundary, in cells: ring k lies at least k - 1 + margin away.
+    double margin = 1.0;
+    for (int a = 0; a < 3; ++a) {
+      const double f = q[a] - std::floor(q[a]);
+      margin = std::min({margin, f, 1.0 - f});
+    }
     const auto at = [&](int64_t x, int64_t y, int64_t z) {
       visit(((x + (1 << 20)) << 42) | ((y + (1 << 20)) << 21) | (z + (1 << 20)));
     };
-    for (int k = 0; k <= rings && !done(k); ++k) {
+    for (int k = 0; k <= rings && !(k > 0 && done((k - 1 + margin) * cell * (1.0 - 1e-12))); ++k) {
       for (int dx = -k; dx <= k; ++dx) {
         for (int dy = -k; dy <= k; ++dy) {
           if (std::abs(dx) == k || std::abs(dy) == k) {
@@ -1121,7 +1148,7 @@ struct Prober::Impl {
   void PushBall(const BallEntry& e) {
     queue.push(e);
     if (opt.order == RefineOrder::kNearestWithinFactor)
-      ball_grid[GridKey(Rec(e.node, e.side).point)].push_back(e);
+      ball_grid[GridKey(Rec(e.node, e.side).point, grid_cell)].push_back(e);
   }
 
   // ProbeOptions::defer_beyond (issue 9): puts side (id, i) aside when no record answers it and its ray would
@@ -1145,26 +1172,67 @@ struct Prober::Impl {
     const uint64_t key = opt.reuse_lines ? LineKey(id, i) : 0;
     SideRecord remembered;
     if (key != 0 && Remember(key, g, &remembered)) return false;
-    deferred[GridKey(x)].push_back(DeferredSide{id, i, x, deferred_seq++});
-    ++deferred_count;
+    AddDeferred(DeferredSide{id, i, x, deferred_seq++});
     ++costs.deferred_sides;
     return true;
   }
 
-  // The set-aside side nearest to the device within `within` [m] (kInf: any), removed from the pool.
+  // Lower bound on the distance from p to the grid cell `key` (side `cell`).
+  double CellDistance(const Vec3& p, int64_t key, double cell) const {
+    const int64_t mask = (int64_t{1} << 21) - 1;
+    const int64_t idx[3] = {(key >> 42) - (1 << 20), ((key >> 21) & mask) - (1 << 20), (key & mask) - (1 << 20)};
+    double d2 = 0.0;
+    for (int a = 0; a < 3; ++a) {
+      const double lo = opt.omega.center[a] + static_cast<double>(idx[a]) * cell, hi = lo + cell;
+      const double out = p[a] < lo ? lo - p[a] : (p[a] > hi ? p[a] - hi : 0.0);
+      d2 += out * out;
+    }
+    return std::sqrt(d2) * (1.0 - 1e-12);  // rounding must not make it exceed the distance to a point inside
+  }
+
+  // The ball-grid cell holding the pool's fine cell `key` (fine cells nest in it: grid_cell = m defer_cell).
+  int64_t CoarseOf(int64_t key) const {
+    const int64_t mask = (int64_t{1} << 21) - 1, off = int64_t{1} << 20;
+    const auto c = [&](int64_t i) {
+      const int64_t j = i - off;
+      return (j >= 0 ? j / defer_split : -((-j + defer_split - 1) / defer_split)) + off;
+    };
+    return (c(key >> 42) << 42) | (c((key >> 21) & mask) << 21) | c(key & mask);
+  }
+
+  void AddDeferred(const DeferredSide& d) {
+    const int64_t key = GridKey(d.where, defer_cell);
+    std::vector<DeferredSide>& v = deferred[key];
+    if (v.empty()) deferred_coarse[CoarseOf(key)].push_back(key);
+    v.push_back(d);
+    ++deferred_count;
+  }
+
+  // Removes the pool's (empty) fine cell `it` and its key from its coarse cell's list.
+  void EraseDeferredCell(std::unordered_map<int64_t, std::vector<DeferredSide>>::iterator it) {
+    const int64_t coarse = CoarseOf(it->first);
+    std::vector<int64_t>& keys = deferred_coarse[coarse];
+    keys.erase(std::find(keys.begin(), keys.end(), it->first));
+    if (keys.empty()) deferred_coarse.erase(coarse);
+    deferred.erase(it);
+  }
+
+  // The set-aside side nearest to the device within `within` [m] (kInf: any), removed from the pool; ties go
+  // to the side set aside first. Near searches walk the pool's fine grid (cells of 2 defer_beyond epsilon);
+  // far ones walk the coarse ball grid, whose cells list their non-empty fine cells.
   bool PopDeferred(double within, DeferredSide* out) {
     if (deferred_count == 0) return false;
     const Vec3 dev = device.position();
     const double span = std::min(within, 2.0 * opt.omega.Inflated(opt.standoff).CircumRadius());
-    const int rings = static_cast<int>(std::ceil(span / grid_cell)) + 2;
     double best_d = within;
     int64_t best_key = 0;
     size_t best_k = 0;
     uint64_t best_seq = 0;
     bool found = false;
-    auto visit = [&](int64_t key) {
+    // Scans fine cell `key`, dropping sides whose node died; returns false when the cell was erased.
+    auto scan = [&](int64_t key) {
       auto it = deferred.find(key);
-      if (it == deferred.end()) return;
+      if (it == deferred.end()) return false;
       std::vector<DeferredSide>& v = it->second;
       size_t keep = 0;
       for (size_t k = 0; k < v.size(); ++k) {
@@ -1180,16 +1248,35 @@ struct Prober::Impl {
         ++keep;
       }
       v.resize(keep);
-      if (v.empty()) deferred.erase(it);
+      if (!v.empty()) return true;
+      if (found && best_key == key) found = false;  // cannot happen (a kept side was best); kept safe
+      EraseDeferredCell(it);
+      return false;
     };
-    VisitRings(dev, rings, [&](int k) { return (k - 1) * grid_cell > best_d; }, visit);
+    const auto done = [&](double d) { return d > best_d; };
+    if (span <= 4.0 * defer_cell) {
+      const int rings = static_cast<int>(std::ceil(span / defer_cell)) + 2;
+      VisitRings(dev, defer_cell, rings, done, [&](int64_t key) {
+        scan(key);
+      });
+    } else {
+      const int rings = static_cast<int>(std::ceil(span / grid_cell)) + 2;
+      VisitRings(dev, grid_cell, rings, done, [&](int64_t coarse) {
+        const auto it = deferred_coarse.find(coarse);
+        if (it == deferred_coarse.end()) return;
+        const std::vector<int64_t> keys = it->second;  // scan() may erase from the list
+        for (int64_t key : keys)
+          if (CellDistance(dev, key, defer_cell) <= best_d) scan(key);
+      });
+    }
     if (!found) return false;
-    std::vector<DeferredSide>& v = deferred[best_key];
+    const auto it = deferred.find(best_key);
+    std::vector<DeferredSide>& v = it->second;
     *out = v[best_k];
     v[best_k] = v.back();
     v.pop_back();
-    if (v.empty()) deferred.erase(best_key);
     --deferred_count;
+    if (v.empty()) EraseDeferredCell(it);
     return true;
   }
 
@@ -1594,21 +1681,24 @@ struct Prober::Impl {
       std::vector<BallEntry>& v = it->second;
       size_t keep = 0;
       for (size_t k = 0; k < v.size(); ++k) {
-        if (!ValidBall(v[k])) continue;
-        v[keep++] = v[k];
-        const BallEntry& e = v[k];
-        if (e.radius < threshold) continue;
-        const double d = (Rec(e.node, e.side).point - dev).norm();
-        if (d < best_d || (d == best_d && e.seq < out->seq)) {
-          best_d = d;
-          *out = e;
-          found = true;
+        const BallEntry e = v[k];
+        if (!nodes[e.node].alive || Rec(e.node, e.side).version != e.version) continue;  // stale: dropped
+        if (e.radius >= threshold) {
+          const double d = (Rec(e.node, e.side).point - dev).norm();
+          // The record's answer (which needs the side's geometry) is checked only for a ball that would win.
+          if (d < best_d || (found && d == best_d && e.seq < out->seq)) {
+            if (!ValidBall(e)) continue;
+            best_d = d;
+            *out = e;
+            found = true;
+          }
         }
+        v[keep++] = e;
       }
       v.resize(keep);
       if (v.empty()) ball_grid.erase(it);
     };
-    VisitRings(dev, rings, [&](int k) { return found && (k - 1) * grid_cell > best_d; }, visit);
+    VisitRings(dev, grid_cell, rings, [&](double d) { return found && d > best_d; }, visit);
     return found;
   }
 
