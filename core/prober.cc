@@ -561,7 +561,11 @@ struct Prober::Impl {
     // up, the paper's way is taken, which can cross the whole shell (chair at 0.05: 53 moves of 46 m on
     // average; 11.8 -> 11.4 displacement per sample and epsilon, at the same core time). With vertex casts
     // every ray needs such a move: 100000 took the torus at 0.025 from 91.8 to 73.8 at 1.5-2x the core time.
-    const int kMaxExpansions = bound < kInf || opt.cast_from != CastFrom::kLine ? 4000 : 100000;
+    // A bounded search (is there a way shorter than a hop of a few epsilon?) settles in a few dozen nodes
+    // when there is one; 8 % of them ran into the thousands and made 81 % of the planner's work (torus
+    // 0.025): capped at 100, the costs stay within 1 % on the seven default shapes (at 40 the torus at 0.2
+    // went from 9.3 to 10.4 displacement per sample and epsilon).
+    const int kMaxExpansions = bound < kInf ? 100 : opt.cast_from != CastFrom::kLine ? 4000 : 100000;
     const bool to_node = target_node >= 0;
     const int root = to_node ? target_node : device_node;
     if (root < 0) return PlanPath(target_node, target);
