@@ -244,6 +244,8 @@ struct Prober::Impl {
     uint32_t chain_stamp = 0;
   };
   mutable std::vector<SearchState> search;
+  using SearchItem = std::pair<double, int>;
+  mutable std::vector<SearchItem> search_open;
   mutable uint32_t search_id = 0;
   // Planner::kShortestKnownFree also moves lazily: DETECT_ACCESS visits vertices in the paper's order, but
   // the device travels (along known free segments) only to where a ray must physically be cast.
@@ -599,15 +601,17 @@ struct Prober::Impl {
     // A*: every completion ends at `goal` (the device, or the outside target), so the straight distance
     // to it bounds the rest of the way from below (and is consistent).
     const Vec3 goal = to_node ? device.position() : target;
-    using Item = std::pair<double, int>;  // (distance so far + straight distance to the goal, node)
-    std::priority_queue<Item, std::vector<Item>, std::greater<Item>> open;
+    // A min-heap of (distance so far + straight distance to the goal, node), its storage reused.
+    std::vector<SearchItem>& open = search_open;
+    open.clear();
     auto relax = [&](int x, double d, int parent) {
       SearchState& st = search[x];
       if (st.stamp == search_id && st.dist <= d) return;
       st.stamp = search_id;
       st.dist = d;
       st.parent = parent;
-      open.emplace(d + (nodes[x].pos - goal).norm(), x);
+      open.emplace_back(d + (nodes[x].pos - goal).norm(), x);
+      std::push_heap(open.begin(), open.end(), std::greater<SearchItem>());
     };
     relax(root, 0.0, -1);
     double best = kInf;
@@ -615,8 +619,9 @@ struct Prober::Impl {
     bool best_via_shell = false;
     int expansions = 0;
     while (!open.empty()) {
-      const auto [f, x] = open.top();
-      open.pop();
+      std::pop_heap(open.begin(), open.end(), std::greater<SearchItem>());
+      const auto [f, x] = open.back();
+      open.pop_back();
       const double d = search[x].dist;
       if (f > d + (nodes[x].pos - goal).norm()) continue;  // superseded
       if (f >= best || f >= bound || ++expansions > kMaxExpansions) break;
@@ -1120,9 +1125,10 @@ struct Prober::Impl {
 
   // Visits the keys of the grid cells (side `cell`) around p ring by ring (cells at Chebyshev distance
   // k = 0, 1, ..., `rings` from p's cell), stopping before ring k when done(d), d a lower bound on the
-  // distance from p to any point of ring k.
-  template <typename Done, typename Visit>
-  void VisitRings(const Vec3& p, double cell, int rings, Done done, Visit visit) const {
+  // distance from p to any point of ring k. `map` holds the non-empty cells: once the rings would visit more
+  // cells than it has, its keys are visited instead (some a second time, which the callers do not mind).
+  template <typename Map, typename Done, typename Visit>
+  void VisitRings(const Vec3& p, double cell, int rings, const Map& map, Done done, Visit visit) const {
     const Vec3 q = (p - opt.omega.center) / cell;
     const int64_t cx = static_cast<int64_t>(std::floor(q.x())), cy = static_cast<int64_t>(std::floor(q.y())),
                   cz = static_cast<int64_t>(std::floor(q.z()));
@@ -1135,7 +1141,17 @@ struct Prober::Impl {
     const auto at = [&](int64_t x, int64_t y, int64_t z) {
       visit(((x + (1 << 20)) << 42) | ((y + (1 << 20)) << 21) | (z + (1 << 20)));
     };
+    size_t visited = 0;
     for (int k = 0; k <= rings && !(k > 0 && done((k - 1 + margin) * cell * (1.0 - 1e-12))); ++k) {
+      const size_t ring = k == 0 ? 1 : static_cast<size_t>(24 * k * k + 2);  // (2k+1)^3 - (2k-1)^3
+      if (visited + ring > map.size()) {
+        std::vector<int64_t> keys;
+        keys.reserve(map.size());
+        for (const auto& kv : map) keys.push_back(kv.first);
+        for (int64_t key : keys) visit(key);
+        return;
+      }
+      visited += ring;
       for (int dx = -k; dx <= k; ++dx) {
         for (int dy = -k; dy <= k; ++dy) {
           if (std::abs(dx) == k || std::abs(dy) == k) {
@@ -1260,12 +1276,10 @@ struct Prober::Impl {
     const auto done = [&](double d) { return d > best_d; };
     if (span <= 4.0 * defer_cell) {
       const int rings = static_cast<int>(std::ceil(span / defer_cell)) + 2;
-      VisitRings(dev, defer_cell, rings, done, [&](int64_t key) {
-        scan(key);
-      });
+      VisitRings(dev, defer_cell, rings, deferred, done, [&](int64_t key) { scan(key); });
     } else {
       const int rings = static_cast<int>(std::ceil(span / grid_cell)) + 2;
-      VisitRings(dev, grid_cell, rings, done, [&](int64_t coarse) {
+      VisitRings(dev, grid_cell, rings, deferred_coarse, done, [&](int64_t coarse) {
         const auto it = deferred_coarse.find(coarse);
         if (it == deferred_coarse.end()) return;
         const std::vector<int64_t> keys = it->second;  // scan() may erase from the list
@@ -1702,7 +1716,7 @@ struct Prober::Impl {
       v.resize(keep);
       if (v.empty()) ball_grid.erase(it);
     };
-    VisitRings(dev, grid_cell, rings, [&](double d) { return found && d > best_d; }, visit);
+    VisitRings(dev, grid_cell, rings, ball_grid, [&](double d) { return found && d > best_d; }, visit);
     return found;
   }
 
