@@ -1287,6 +1287,19 @@ struct Prober::Impl {
           if (CellDistance(dev, key, defer_cell) <= best_d) scan(key);
       });
     }
+    if (opt.check_invariants) {  // the grid walk against every side in the pool
+      bool any = false;
+      double d_min = within;
+      uint64_t seq_min = 0;
+      for (const auto& kv : deferred)
+        for (const DeferredSide& x : kv.second) {
+          if (!nodes[x.node].alive) continue;
+          const double d = (x.where - dev).norm();
+          if (d < d_min || (any && d == d_min && x.seq < seq_min)) d_min = d, seq_min = x.seq, any = true;
+        }
+      if (any != found || (found && (d_min != best_d || seq_min != best_seq)))
+        throw std::logic_error("PopDeferred: the grid walk missed the nearest set-aside side");
+    }
     if (!found) return false;
     const auto it = deferred.find(best_key);
     std::vector<DeferredSide>& v = it->second;
@@ -1717,6 +1730,19 @@ struct Prober::Impl {
       if (v.empty()) ball_grid.erase(it);
     };
     VisitRings(dev, grid_cell, rings, ball_grid, [&](double d) { return found && d > best_d; }, visit);
+    if (opt.check_invariants) {  // the grid walk against every ball in the grid
+      bool any = false;
+      double d_min = kInf;
+      uint64_t seq_min = 0;
+      for (const auto& kv : ball_grid)
+        for (const BallEntry& e : kv.second) {
+          if (e.radius < threshold || !ValidBall(e)) continue;
+          const double d = (Rec(e.node, e.side).point - dev).norm();
+          if (d < d_min || (any && d == d_min && e.seq < seq_min)) d_min = d, seq_min = e.seq, any = true;
+        }
+      if (any != found || (found && (d_min != best_d || seq_min != out->seq)))
+        throw std::logic_error("NearestBall: the grid walk missed the nearest bad ball");
+    }
     return found;
   }
 

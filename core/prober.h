@@ -86,7 +86,7 @@ struct ProbeOptions {
   /// 0 with a point probe.
   double clearance = 0.0;
   bool record_trajectory = true;
-  bool check_invariants = false;  ///< expensive O(n) checks after every insertion (tests)
+  bool check_invariants = false;  ///< expensive O(n) checks after every insertion and nearest-first search (tests)
   /// Called now and then with the state of the run (never from another thread).
   std::function<void(const struct ProbeProgress&)> progress;
 

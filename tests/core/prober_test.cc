@@ -155,7 +155,8 @@ INSTANTIATE_TEST_SUITE_P(
 
 // Section 4.2: P1 (every active vertex's stored path is free and reaches outside Omega) re-verified against
 // the world during the run; at the end P2 (no free edge joins an active and an inactive vertex) and
-// Del^v = Del_|S(E) by brute force on every dual edge (end of Section 4.3).
+// Del^v = Del_|S(E) by brute force on every dual edge (end of Section 4.3). With check_invariants the core
+// also checks each grid walk for the nearest bad ball and the nearest set-aside side against every entry.
 class Invariants : public ::testing::TestWithParam<Strategy> {};
 
 TEST_P(Invariants, HoldDuringAndAfterTheRun) {
