@@ -35,12 +35,6 @@ constexpr float kVoronoiEmission = 0.0f;      // [-] the scene lights lines abou
 constexpr const char* kGoodMesh = "replay_facets_good";
 constexpr const char* kBadMesh = "replay_facets_bad";
 
-std::string F(double v) {
-  std::ostringstream s;
-  s << std::setprecision(9) << v;
-  return s.str();
-}
-
 // `tetrahedra` disjoint unit tetrahedra as an MJCF mesh: a placeholder of 4 t vertices and 4 t faces whose
 // data is overwritten after compilation (a closed mesh with positive volume, so the compiler accepts it).
 std::string PlaceholderMesh(const char* name, int tetrahedra) {
