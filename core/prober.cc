@@ -234,7 +234,34 @@ struct Prober::Impl {
   double max_range = 0.0;
   Vertex last_vertex;
   // Planner::kShortestKnownFree: every segment between two roadmap nodes known to be free.
-  std::vector<std::vector<int>> free_adj;
+  // Stored as per-node chains of small blocks in insertion order (a vector per node cost a heap block each).
+  struct AdjBlock {
+    int next = -1;  // the node's next block, -1: last
+    int count = 0;
+    std::array<int, 6> to{};
+  };
+  struct AdjList {
+    int head = -1, tail = -1;
+  };
+  std::vector<AdjList> free_adj;
+  ChunkedVector<AdjBlock> adj_blocks;
+  template <typename F>
+  void ForEachFreeNeighbor(int a, F f) const {
+    for (int b = free_adj[a].head; b >= 0; b = adj_blocks[b].next)
+      for (int k = 0; k < adj_blocks[b].count; ++k) f(adj_blocks[b].to[k]);
+  }
+  void AppendFreeNeighbor(int a, int b) {
+    AdjList& l = free_adj[a];
+    if (l.tail < 0 || adj_blocks[l.tail].count == static_cast<int>(AdjBlock{}.to.size())) {
+      const int blk = static_cast<int>(adj_blocks.size());
+      adj_blocks.push_back(AdjBlock{});
+      if (l.tail >= 0) adj_blocks[l.tail].next = blk;
+      else l.head = blk;
+      l.tail = blk;
+    }
+    AdjBlock& t = adj_blocks[l.tail];
+    t.to[t.count++] = b;
+  }
   // ShortestPath's per-node state, valid when its stamp is the current search_id (one cache line per node).
   struct SearchState {
     double dist = 0.0;        // from the search's root
@@ -636,7 +663,7 @@ struct Prober::Impl {
           if (c < best) best = c, best_node = x, best_via_shell = true;
         }
       }
-      for (int y : free_adj[x]) relax(y, d + (nodes[y].pos - nodes[x].pos).norm(), x);
+      ForEachFreeNeighbor(x, [&](int y) { relax(y, d + (nodes[y].pos - nodes[x].pos).norm(), x); });
     }
     if (best_node < 0) return bound < kInf ? Polyline{} : PlanPath(target_node, target);
     // x -> ... -> root, following the search tree.
@@ -1109,10 +1136,11 @@ struct Prober::Impl {
 
   void AddFreeEdge(int a, int b) {
     if (opt.planner != Planner::kShortestKnownFree || a == b) return;
-    std::vector<int>& la = free_adj[a];
-    if (std::find(la.begin(), la.end(), b) != la.end()) return;
-    la.push_back(b);
-    free_adj[b].push_back(a);
+    bool known = false;
+    ForEachFreeNeighbor(a, [&](int y) { known = known || y == b; });
+    if (known) return;
+    AppendFreeNeighbor(a, b);
+    AppendFreeNeighbor(b, a);
   }
 
   int64_t GridKey(const Vec3& p, double cell) const {
