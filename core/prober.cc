@@ -110,9 +110,9 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 // ProbeOptions::reuse_lines keeps this many rays per facet line (an edge is usually answered by its first).
 constexpr size_t kLineMemoryDepth = 4;
 
+// What is known of a live node's side (id, i): the ray answers along the side's own edge geometry,
+// Side(id, i), which is fixed while the node lives (its origin and direction are not stored).
 struct SideRecord {
-  Vec3 origin = Vec3::Zero();
-  Vec3 dir = Vec3::Zero();
   Vec3 point = Vec3::Zero();
   double t_hit = 0.0;    // [m] from origin, when hit
   double free_to = 0.0;  // [m] known free from origin (t_hit when hit)
@@ -122,6 +122,12 @@ struct SideRecord {
   bool cast = false;     // a ray's answer is known
   bool hit = false;
   bool exits = false;    // the hit is where S is left going along dir (seen by a ray cast the other way)
+};
+// A record kept by ProbeOptions::reuse_lines, with the line it is parametrized along.
+struct LineRay {
+  Vec3 origin;
+  Vec3 dir;
+  SideRecord rec;
 };
 using SideRecords = std::array<SideRecord, 4>;
 
@@ -155,8 +161,6 @@ struct SideGeometry {
 void Fill(SideRecord* r, const SideGeometry& g, bool hit, double t_hit, const Vec3& point, double free_from,
           double free_to, bool exits = false) {
   r->cast = true;
-  r->origin = g.origin;
-  r->dir = g.dir;
   r->hit = hit;
   r->t_hit = hit ? t_hit : 0.0;
   r->free_to = free_to;
@@ -288,7 +292,7 @@ struct Prober::Impl {
   // inserted first-come first-served before any bad ball (see HasClearance).
   std::deque<Vec3> blocked_hits;
   // ProbeOptions::reuse_lines: the rays cast along each Delaunay facet's dual line, keyed by its samples.
-  std::unordered_map<uint64_t, std::vector<SideRecord>> line_memory;
+  std::unordered_map<uint64_t, std::vector<LineRay>> line_memory;
   // ProbeOptions::defer_beyond: sides whose ray would be cast far from the device, bucketed on a fine grid
   // (cells of about 2 defer_beyond epsilon, listed by the ball grid's cells) by where that ray would start;
   // served nearest first when the device comes near or no bad ball is left.
@@ -510,7 +514,7 @@ struct Prober::Impl {
 
   // What a record says of the current edge: +1 hit within, 0 free, -1 unknown.
   static int Answer(const SideRecord& r, const SideGeometry& g) {
-    if (!r.cast || r.origin != g.origin || r.dir != g.dir) return -1;
+    if (!r.cast) return -1;
     if (r.hit && r.t_hit <= g.length) return 1;
     if (r.free_from <= 0.0 && r.free_to >= g.length) return 0;
     return -1;
@@ -728,8 +732,8 @@ struct Prober::Impl {
         Record(&cast, g, Cast(g.dir));
       }
       if (key != 0) {
-        std::vector<SideRecord>& seen = line_memory[key];
-        if (seen.size() < kLineMemoryDepth) seen.push_back(cast);
+        std::vector<LineRay>& seen = line_memory[key];
+        if (seen.size() < kLineMemoryDepth) seen.push_back(LineRay{g.origin, g.dir, cast});
       }
     }
     SideRecord& rec = Rec(id, i);
@@ -761,9 +765,10 @@ struct Prober::Impl {
   bool Remember(uint64_t key, const SideGeometry& g, SideRecord* r) const {
     const auto it = line_memory.find(key);
     if (it == line_memory.end()) return false;
-    for (const SideRecord& m : it->second) {
-      const double same = m.dir.dot(g.dir) > 0.0 ? 1.0 : -1.0;
-      const double t0 = (g.origin - m.origin).dot(m.dir);  // g's start on m's line
+    for (const LineRay& ray : it->second) {
+      const SideRecord& m = ray.rec;
+      const double same = ray.dir.dot(g.dir) > 0.0 ? 1.0 : -1.0;
+      const double t0 = (g.origin - ray.origin).dot(ray.dir);  // g's start on m's line
       const double t1 = t0 + same * g.length;
       const double lo = std::min(t0, t1), hi = std::max(t0, t1);
       // A hit is taken from a ray cast the same way only: the ray enters O there, which orients the facet.
@@ -914,7 +919,7 @@ struct Prober::Impl {
     const Cell fc = far.cell;
     if ((far.pos - ToVec(fc->vertex(0)->point())).norm() <= 2.0 * clear) return false;
     SideRecord& r = Rec(id, i);
-    if (!r.cast || r.origin != g.origin || r.dir != g.dir) {
+    if (!r.cast) {
       if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
       else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
       Record(&r, g, Cast(g.dir));
