@@ -321,7 +321,8 @@ struct Prober::Impl {
     attempted.assign(components.size(), false);
     grid_cell = opt.omega.CircumRadius() / 16.0;
     // The pool's fine cells tile the ball grid's: defer_cell = grid_cell / m, m <= 32, near 2 D epsilon.
-    defer_split = static_cast<int>(std::clamp(std::floor(grid_cell / (2.0 * opt.defer_beyond * opt.epsilon)), 1.0, 32.0));
+    const double split = std::floor(grid_cell / (2.0 * opt.defer_beyond * opt.epsilon));
+    defer_split = static_cast<int>(std::clamp(split, 1.0, 32.0));
     defer_cell = grid_cell / defer_split;
     lazy_motion = opt.planner == Planner::kShortestKnownFree;
     clear = std::max(opt.clearance, device.head_radius());
