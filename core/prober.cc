@@ -27,6 +27,7 @@
 #include <random>
 #include <sstream>
 #include <stdexcept>
+#include <tuple>
 #include <unordered_map>
 
 #include "core/prober.h"
@@ -1271,6 +1272,23 @@ struct Prober::Impl {
     deferred.erase(it);
   }
 
+  // check_invariants: the nearest entry (the oldest among equally near ones) of a grid's buckets closer to p
+  // than `within` among those `ok` accepts, found by looking at every entry: {found, distance, seq}.
+  template <typename Map, typename Ok, typename Where>
+  std::tuple<bool, double, uint64_t> NearestByBruteForce(const Map& map, const Vec3& p, double within, Ok ok,
+                                                         Where where) const {
+    bool any = false;
+    double d_min = within;
+    uint64_t seq_min = 0;
+    for (const auto& kv : map)
+      for (const auto& x : kv.second) {
+        if (!ok(x)) continue;
+        const double d = (where(x) - p).norm();
+        if (d < d_min || (any && d == d_min && x.seq < seq_min)) d_min = d, seq_min = x.seq, any = true;
+      }
+    return {any, d_min, seq_min};
+  }
+
   // The set-aside side nearest to the device within `within` [m] (kInf: any), removed from the pool; ties go
   // to the side set aside first. Near searches walk the pool's fine grid (cells of 2 defer_beyond epsilon);
   // far ones walk the coarse ball grid, whose cells list their non-empty fine cells.
@@ -1322,15 +1340,9 @@ struct Prober::Impl {
       });
     }
     if (opt.check_invariants) {  // the grid walk against every side in the pool
-      bool any = false;
-      double d_min = within;
-      uint64_t seq_min = 0;
-      for (const auto& kv : deferred)
-        for (const DeferredSide& x : kv.second) {
-          if (!nodes[x.node].alive) continue;
-          const double d = (x.where - dev).norm();
-          if (d < d_min || (any && d == d_min && x.seq < seq_min)) d_min = d, seq_min = x.seq, any = true;
-        }
+      const auto [any, d_min, seq_min] = NearestByBruteForce(
+          deferred, dev, within, [&](const DeferredSide& x) { return nodes[x.node].alive; },
+          [](const DeferredSide& x) { return x.where; });
       if (any != found || (found && (d_min != best_d || seq_min != best_seq)))
         throw std::logic_error("PopDeferred: the grid walk missed the nearest set-aside side");
     }
@@ -1765,15 +1777,9 @@ struct Prober::Impl {
     };
     VisitRings(dev, grid_cell, rings, ball_grid, [&](double d) { return found && d > best_d; }, visit);
     if (opt.check_invariants) {  // the grid walk against every ball in the grid
-      bool any = false;
-      double d_min = kInf;
-      uint64_t seq_min = 0;
-      for (const auto& kv : ball_grid)
-        for (const BallEntry& e : kv.second) {
-          if (e.radius < threshold || !ValidBall(e)) continue;
-          const double d = (Rec(e.node, e.side).point - dev).norm();
-          if (d < d_min || (any && d == d_min && e.seq < seq_min)) d_min = d, seq_min = e.seq, any = true;
-        }
+      const auto [any, d_min, seq_min] = NearestByBruteForce(
+          ball_grid, dev, kInf, [&](const BallEntry& e) { return e.radius >= threshold && ValidBall(e); },
+          [&](const BallEntry& e) { return Rec(e.node, e.side).point; });
       if (any != found || (found && (d_min != best_d || seq_min != out->seq)))
         throw std::logic_error("NearestBall: the grid walk missed the nearest bad ball");
     }
