@@ -81,6 +81,9 @@ std::string Replace(std::string text, const std::string& from, const std::string
   return text.replace(pos, from.size(), to);
 }
 
+// kGood with `line` as its line 7 (after `epsilon`): the errors below name line 7 and a column on it.
+std::string WithLine7(const std::string& line) { return Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\n" + line); }
+
 TEST(Scenario, MinimalLoadsWithDocumentedDefaults) {
   const std::string path = WriteScenario(kGood, "minimal.yaml");
   const Scenario s = LoadScenario(path);
@@ -240,13 +243,12 @@ TEST(Scenario, WrongTypesAreRejected) {
               "expected 3 numbers, got 2");
   ExpectError(Replace(kGood, "center: [0, 0, 0]", "center: [0, x, 0]"), ":4:28", "omega.ball.center[1]",
               "expected a number");
-  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nseed: 1.5"), ":7:7", "seed", "expected an integer");
-  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nbudgets: {max_samples: ten}"), ":7:24",
-              "budgets.max_samples", "expected an integer");
+  ExpectError(WithLine7("seed: 1.5"), ":7:7", "seed", "expected an integer");
+  ExpectError(WithLine7("budgets: {max_samples: ten}"), ":7:24", "budgets.max_samples", "expected an integer");
   ExpectError(Replace(kGood, "interior_points: [{name: ball, point: [0, 0, 0]}]", "interior_points: {name: ball}"),
               ":5:18", "interior_points", "expected a sequence");
   ExpectError(Replace(kGood, "{ball: {center: [0, 0, 0], radius: 2}}", "[ball]"), ":4:8", "omega", "expected a map");
-  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {order: smallest_first}"), ":7:19",
+  ExpectError(WithLine7("strategy: {order: smallest_first}"), ":7:19",
               "strategy.order", "\"smallest_first\" is not a valid choice (allowed: largest_first, nearest_within_factor)");
   ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: .inf"), ":6:10", "epsilon", "expected a number");
   ExpectError("- 1\n- 2\n", ":1:1", "", "expected a map at the top level");
@@ -267,35 +269,32 @@ TEST(Scenario, OutOfRangeValuesAreRejected) {
               "-0.1 is out of range (allowed: a number > 0)");
   ExpectError(Replace(kGood, "epsilon_s: 1", "epsilon_s: 0"), ":7:12", "epsilon_s", "out of range");
   ExpectError(Replace(kGood, "radius: 2", "radius: -2"), ":4:43", "omega.ball.radius", "out of range");
-  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstandoff: 0"), ":7:11", "standoff", "out of range");
+  ExpectError(WithLine7("standoff: 0"), ":7:11", "standoff", "out of range");
   ExpectError(Replace(kGood, "point: [0, 0, 0]", "point: [3, 0, 0]"), ":5:39", "interior_points[0].point",
               "lies outside omega (ball center [0, 0, 0] radius 2)");
   ExpectError(Replace(kGood, "{ball: {center: [0, 0, 0], radius: 2}}", "{box: {min: [-1, -1, -1], max: [1, -1, 1]}}"),
               ":4:43", "omega.box.max[1]", "-1 is not greater than min[1] = -1");
-  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nseed: -1"), ":7:7", "seed", "out of range");
-  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {order_factor: 0.5}"), ":7:26",
+  ExpectError(WithLine7("seed: -1"), ":7:7", "seed", "out of range");
+  ExpectError(WithLine7("strategy: {order_factor: 0.5}"), ":7:26",
               "strategy.order_factor", "out of range (allowed: a number >= 1)");
-  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {cast_from: line}"), ":7:23",
+  ExpectError(WithLine7("strategy: {cast_from: line}"), ":7:23",
               "strategy.cast_from", "line needs strategy.planner: shortest_known_free");
-  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {cast_from: there}"), ":7:23",
-              "strategy.cast_from", "not a valid choice");
-  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {reuse_lines: often}"), ":7:25",
-              "strategy.reuse_lines", "");
-  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {ray_cost: -1}"), ":7:22",
+  ExpectError(WithLine7("strategy: {cast_from: there}"), ":7:23", "strategy.cast_from", "not a valid choice");
+  ExpectError(WithLine7("strategy: {reuse_lines: often}"), ":7:25", "strategy.reuse_lines", "");
+  ExpectError(WithLine7("strategy: {ray_cost: -1}"), ":7:22",
               "strategy.ray_cost", "out of range (allowed: a number >= 0");
-  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {defer_beyond: -1}"), ":7:26",
+  ExpectError(WithLine7("strategy: {defer_beyond: -1}"), ":7:26",
               "strategy.defer_beyond", "out of range (allowed: a number >= 0");
-  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nstrategy: {defer_beyond: 1}"), ":7:26",
+  ExpectError(WithLine7("strategy: {defer_beyond: 1}"), ":7:26",
               "strategy.defer_beyond", "> 0 needs strategy.planner: shortest_known_free");
-  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\ndevice: {head_radius: -0.01}"), ":7:23",
-              "device.head_radius", "out of range");
+  ExpectError(WithLine7("device: {head_radius: -0.01}"), ":7:23", "device.head_radius", "out of range");
   ExpectError(Replace(kGood, "  shape:", "  reach: 0.5\n  shape:"), ":8:12", "epsilon_s",
               "1 exceeds world.reach = 0.5");
   ExpectError(Replace(kGood, "point: [0, 0, 0]}]", "point: [0, 0, 0]}, {name: ball, point: [0.1, 0, 0]}]"), ":5:58",
               "interior_points[1].name", "duplicate name 'ball' (first at ");
   ExpectError(Replace(kGood, "interior_points: [{name: ball, point: [0, 0, 0]}]", "interior_points: []"), ":5:18",
               "interior_points", "empty");
-  ExpectError(Replace(kGood, "epsilon: 0.5", "epsilon: 0.5\nname: a/b"), ":7:7", "name", "not a usable name");
+  ExpectError(WithLine7("name: a/b"), ":7:7", "name", "not a usable name");
 }
 
 TEST(Scenario, ShapeNodesAreChecked) {
