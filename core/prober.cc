@@ -278,6 +278,7 @@ struct Prober::Impl {
   mutable std::vector<SearchState> search;
   using SearchItem = std::pair<double, int>;
   mutable std::vector<SearchItem> search_open;
+  mutable std::vector<int> search_chain;  // the device's chain, up to the bound
   mutable uint32_t search_id = 0;
   // Planner::kShortestKnownFree also moves lazily: DETECT_ACCESS visits vertices in the paper's order, but
   // the device travels (along known free segments) only to where a ray must physically be cast.
@@ -305,6 +306,7 @@ struct Prober::Impl {
   };
   std::unordered_map<int64_t, std::vector<DeferredSide>> deferred;  // by GridKey(where, defer_cell)
   std::unordered_map<int64_t, std::vector<int64_t>> deferred_coarse;  // grid_cell -> its non-empty fine cells
+  std::vector<int64_t> deferred_keys_scratch;  // PopDeferred's copy of a coarse cell's list (storage reused)
   uint64_t deferred_seq = 0;
   size_t deferred_count = 0;  // entries in `deferred`, stale ones included
 
@@ -609,7 +611,8 @@ struct Prober::Impl {
     ++search_id;
     Vec3 other_exit = to_node ? device.position() : target;
     double other_exit_cost = 0.0;
-    std::vector<int> chain;
+    std::vector<int>& chain = search_chain;
+    chain.clear();
     if (to_node && device_node >= 0) {
       // Up the chain only as far as `bound`: a way through a vertex farther up (or around Omega from its
       // top) is longer than the bound, and the bounded search returns only shorter ones.
@@ -1334,7 +1337,8 @@ struct Prober::Impl {
       VisitRings(dev, grid_cell, rings, deferred_coarse, done, [&](int64_t coarse) {
         const auto it = deferred_coarse.find(coarse);
         if (it == deferred_coarse.end()) return;
-        const std::vector<int64_t> keys = it->second;  // scan() may erase from the list
+        std::vector<int64_t>& keys = deferred_keys_scratch;  // scan() may erase from the list: a copy
+        keys.assign(it->second.begin(), it->second.end());
         for (int64_t key : keys)
           if (CellDistance(dev, key, defer_cell) <= best_d) scan(key);
       });
