@@ -121,6 +121,9 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
                 "by the guard; %lld edges answered along their lines\n",
                 static_cast<long long>(c.clearance_samples), static_cast<long long>(c.guarded_stops),
                 static_cast<long long>(c.line_answers));
+  if (c.shortcuts > 0)
+    std::printf("  shortcuts      %lld straight guarded moves instead of the planned way (planner: shortest_known_free)\n",
+                static_cast<long long>(c.shortcuts));
   std::printf("  time           %s s (core %s s, device %s s)\n", Short(extras.wall_time_s).c_str(),
               Short(c.time_core_s).c_str(), Short(c.time_device_s).c_str());
   std::printf("  output         %s\n", s.output_dir.c_str());

@@ -707,8 +707,35 @@ struct Prober::Impl {
 
   void GoToNode(int id, TrajectoryEvent::Motion motion) {
     if (device_node == id) return;
-    MoveAlong(Plan(id, Vec3::Zero()), motion);
+    const Polyline planned = Plan(id, Vec3::Zero());
+    if (clear > 0.0 && opt.planner == Planner::kShortestKnownFree && Shortcut(id, planned, motion)) return;
+    MoveAlong(planned, motion);
     device_node = id;
+  }
+
+  // With a head the planner's way runs over segments the head has traversed (stored paths, earlier
+  // traversals), which wind along former Voronoi edges. Straight to the active node `id` (which the head
+  // has entered) is tried instead when it saves more than ProbeOptions::ray_cost epsilon: under a ray that
+  // finds the way free for twice the clearance beyond `id` (as for entering a vertex), guarded like every
+  // first traversal. Stopped by the guard, the device comes back along what it traversed, and the caller
+  // takes the planned way. The segment joins the roadmap.
+  // @returns whether the device is at `id`.
+  bool Shortcut(int id, const Polyline& planned, TrajectoryEvent::Motion motion) {
+    const Vec3 here = device.position(), to = nodes[id].pos;
+    const double d = (to - here).norm();
+    if (!(d > 0.0) || PathLength(planned) <= d + opt.ray_cost * opt.epsilon) return false;
+    const RayHit way = Cast((to - here) / d);
+    if (way.hit && way.distance <= d + 2.0 * clear) return false;
+    const int from = device_node;
+    if (!MoveAlong({here, to}, motion, /*guarded=*/true)) {
+      ++costs.guarded_stops;
+      MoveAlong({device.position(), here}, motion);
+      return false;
+    }
+    device_node = id;
+    if (from >= 0 && !nodes[from].outside) AddFreeEdge(from, id);
+    ++costs.shortcuts;
+    return true;
   }
   void GoToOutsidePoint(const Vec3& p, TrajectoryEvent::Motion motion) {
     if (device_node < 0 && device.position() == p) return;
@@ -725,7 +752,7 @@ struct Prober::Impl {
     const int known = KnownAnswer(id, i, g);
     if (known >= 0) return known;
     const int w = g.neighbor;
-    const uint64_t key = opt.reuse_lines && clear == 0.0 ? LineKey(id, i) : 0;
+    const uint64_t key = opt.reuse_lines ? LineKey(id, i) : 0;
     if (key != 0 && Remember(key, g, &Rec(id, i))) {
       ++costs.reused_answers;
     } else {
@@ -780,7 +807,9 @@ struct Prober::Impl {
       const bool hit = same > 0.0 && m.hit && m.t_hit >= lo && m.t_hit <= hi;
       if (!hit && !(lo >= m.free_from && hi <= m.free_to)) continue;
       const double t_hit = hit ? std::clamp(same * (m.t_hit - t0), 0.0, g.length) : 0.0;
-      Fill(r, g, hit, t_hit, m.point, 0.0, hit ? t_hit : g.length);
+      // Free as far along g as m saw (HasClearance asks how far past g's end the line is free).
+      const double free_to = same > 0.0 ? m.free_to - t0 : t0 - m.free_from;
+      Fill(r, g, hit, t_hit, m.point, 0.0, hit ? t_hit : std::max(free_to, g.length));
       return true;
     }
     return false;
@@ -1216,7 +1245,7 @@ struct Prober::Impl {
   // every insertion is still the centre of a surface Delaunay ball larger than epsilon, and the run ends
   // only once no side is set aside and Closure() finds every edge of every active vertex answered.
   bool Defer(int id, int i, const SideGeometry& g) {
-    if (!(opt.defer_beyond > 0.0) || !lazy_motion) return false;
+    if (!(opt.defer_beyond > 0.0) || (!lazy_motion && !nodes[id].outside)) return false;
     if (KnownAnswer(id, i, g) >= 0) return false;
     const Vec3 here = device.position();
     Vec3 x = g.origin;
@@ -1367,6 +1396,7 @@ struct Prober::Impl {
     for (size_t served = 0; (limit == 0 || served < limit) && PopDeferred(within, &d); ++served) {
       const SideGeometry g = Side(d.node, d.side);
       if (!g.finite_facet || !g.meets_omega) continue;
+      if (!lazy_motion && !nodes[d.node].outside) GoToNode(d.node, TrajectoryEvent::Motion::kPositioning);
       pending_positioning = true;
       DetectAccess(d.node, d.side);
       pending_positioning = false;
@@ -1378,7 +1408,7 @@ struct Prober::Impl {
   // wherever a side set aside died with its node before it was served while its region lived on. Returns
   // true when it answered something (the run then goes on).
   bool Closure() {
-    if (!(opt.defer_beyond > 0.0) || !lazy_motion) return false;
+    if (!(opt.defer_beyond > 0.0)) return false;
     const int64_t before = costs.probe_requests;
     for (int id = 0; id < static_cast<int>(nodes.size()); ++id) {
       if (!nodes[id].alive || nodes[id].prev < 0) continue;
@@ -1388,6 +1418,7 @@ struct Prober::Impl {
         const int a = KnownAnswer(id, i, g);
         if (a == 1 || (a == 0 && nodes[g.neighbor].prev >= 0)) continue;
         ++costs.closure_sides;
+        if (!lazy_motion && !nodes[id].outside) GoToNode(id, TrajectoryEvent::Motion::kPositioning);
         DetectAccess(id, i);
       }
     }
@@ -1485,7 +1516,9 @@ struct Prober::Impl {
   }
 
   // Section 3.1, "Update": make the new vertices reachable through free edges.
-  void Update(const std::vector<int>& created, Vertex new_vertex) {
+  void Update(const std::vector<int>& created_in, Vertex new_vertex) {
+    std::vector<int> created = created_in;
+    if (opt.update_order == UpdateOrder::kNearestFirst) GreedyOrder(&created, new_vertex);
     for (int v : created) {
       if (nodes[v].prev >= 0 && !nodes[v].outside) continue;  // reached already during this update
       if (nodes[v].outside) {
@@ -1510,6 +1543,41 @@ struct Prober::Impl {
       else pending_positioning = true;
       DetectAccess(w);
       pending_positioning = false;
+    }
+  }
+
+  // Where Update's visit of created node v starts the device: v's first side to answer when v is a root,
+  // else the neighbour across the new sample's facet (its first side when that is a root).
+  Vec3 UpdateEntry(int v, Vertex new_vertex) const {
+    int t = v;
+    if (!nodes[v].outside) {
+      const Cell c = nodes[v].cell;
+      t = c->neighbor(c->index(new_vertex))->info().node;
+      if (!nodes[t].outside) return nodes[t].pos;
+    }
+    for (int i = 0; i < 4; ++i) {
+      const SideGeometry g = Side(t, i);
+      if (g.finite_facet && g.meets_omega) return g.origin;
+    }
+    return device.position();
+  }
+
+  // Orders Update's visits as a nearest-neighbour chain from the device over their entry points.
+  void GreedyOrder(std::vector<int>* created, Vertex new_vertex) const {
+    const size_t n = created->size();
+    std::vector<Vec3> entry(n);
+    for (size_t k = 0; k < n; ++k) entry[k] = UpdateEntry((*created)[k], new_vertex);
+    Vec3 at = device.position();
+    for (size_t k = 0; k < n; ++k) {
+      size_t best = k;
+      double best_d = (entry[k] - at).squaredNorm();
+      for (size_t m = k + 1; m < n; ++m) {
+        const double d = (entry[m] - at).squaredNorm();
+        if (d < best_d) best = m, best_d = d;
+      }
+      std::swap((*created)[k], (*created)[best]);
+      std::swap(entry[k], entry[best]);
+      at = entry[k];
     }
   }
 

@@ -34,6 +34,11 @@ enum class Planner { kPaper, kShortestKnownFree };
 /// goes to e's start straight under a ray, or along the planned way. More rays, less motion. Needs
 /// Planner::kShortestKnownFree; not used while clearance > 0 (the clearance test casts from the vertex).
 enum class CastFrom { kVertex, kLine };
+/// In which order Update (Section 3.1) visits the Voronoi vertices an insertion created (issue 9).
+/// kCreation: CGAL's order (the paper leaves it open). kNearestFirst: a nearest-neighbour chain from the
+/// device over where each visit starts (a root's first edge entering Omega, else the vertex reached from the
+/// new sample's facet); the same visits, so the same guarantees, in another order.
+enum class UpdateOrder { kCreation, kNearestFirst };
 
 /// Limits of one run; 0 means unlimited.
 struct Budgets {
@@ -61,6 +66,7 @@ struct ProbeOptions {
   Planner planner = Planner::kPaper;
   double order_factor = 2.0;  ///< kNearestWithinFactor: take the nearest bad ball of radius >= max/factor
   CastFrom cast_from = CastFrom::kVertex;
+  UpdateOrder update_order = UpdateOrder::kCreation;
   /// CastFrom::kLine: what one extra ray is worth in motion [epsilon], >= 0: a hop onto a line costs a ray
   /// that certifies it. Torus at epsilon 0.1 with line casts: 1 -> 33.5 probes/N, 32.1 displacement/(N eps);
   /// 3 -> 29.3, 33.3; 6 -> 25.5, 38.1. With defer_beyond 1 (and reuse): 1.5 -> 19.9, 9.05; 3 -> 18.2, 10.2.
@@ -68,12 +74,14 @@ struct ProbeOptions {
   /// Issue 9: answer PROBE(e) from the rays cast before along e's line (a Voronoi edge keeps its dual facet's
   /// line; an insertion shortens it and makes its vertices new, so the paper's records, kept per vertex, are
   /// lost), without moving or casting. Sound: a free stretch of the line covering e, or a hit of S on e.
-  /// Off whenever the prober plans for a head.
+  /// With a head too: a remembered free stretch also tells how far past e's end the line is free.
   bool reuse_lines = false;
   /// Issue 9: a side whose ray would be cast farther than this many epsilon from the device is set aside and
   /// served when the device comes that near, or once no bad ball is known, nearest first (a new sample's
   /// Voronoi cell reaches far; the next samples nearby cut most of that away before it is served). 0: off
-  /// (the paper's order). Needs Planner::kShortestKnownFree; off with a head.
+  /// (the paper's order). Needs Planner::kShortestKnownFree. With a head (no lazy motion: the device stands
+  /// at the vertex whose edges it answers) only the edges of roots are set aside, those that enter Omega far
+  /// from the device, which it would reach along the shell.
   double defer_beyond = 0.0;
   /// Head clearance [m], >= 0; the prober uses max(clearance, the device's head radius). A Voronoi vertex
   /// is entered only when the ray along the edge that reaches it stays free for twice this beyond it and
@@ -116,6 +124,7 @@ struct Costs {
   int64_t roadmap_nodes = 0;   ///< Voronoi vertices kept in memory (current and former)
   int64_t clearance_samples = 0;  ///< samples inserted because the head could not enter a vertex (issue 5)
   int64_t guarded_stops = 0;      ///< moves the head's proximity guard stopped beside S (issue 5)
+  int64_t shortcuts = 0;  ///< straight guarded moves a head took instead of the planned way (issue 9)
   int64_t reused_answers = 0;     ///< PROBE(e) answered by an earlier ray along e's line (reuse_lines, issue 9)
   int64_t deferred_sides = 0;     ///< sides set aside to be served later (defer_beyond, issue 9)
   int64_t closure_sides = 0;      ///< sides the final closure found unanswered (defer_beyond, issue 9)

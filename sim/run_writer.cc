@@ -107,6 +107,7 @@ Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunE
   j["roadmap_nodes"] = c.roadmap_nodes;
   j["clearance_samples"] = c.clearance_samples;
   j["guarded_stops"] = c.guarded_stops;
+  j["shortcuts"] = c.shortcuts;
   j["line_answers"] = c.line_answers;
   j["reused_answers"] = c.reused_answers;
   j["deferred_sides"] = c.deferred_sides;

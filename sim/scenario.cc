@@ -410,6 +410,7 @@ Json ShapeJson(const ShapeSpec& s) {
 const char* ToName(RefineOrder o) { return o == RefineOrder::kLargestFirst ? "largest_first" : "nearest_within_factor"; }
 const char* ToName(Planner p) { return p == Planner::kPaper ? "paper" : "shortest_known_free"; }
 const char* ToName(CastFrom c) { return c == CastFrom::kVertex ? "vertex" : "line"; }
+const char* ToName(UpdateOrder u) { return u == UpdateOrder::kCreation ? "creation" : "nearest"; }
 
 Json ResolvedJson(const Scenario& s) {
   Json j;
@@ -469,6 +470,7 @@ Json ResolvedJson(const Scenario& s) {
                        {"planner", ToName(s.probe.planner)},
                        {"order_factor", s.probe.order_factor},
                        {"cast_from", ToName(s.probe.cast_from)},
+                       {"update_order", ToName(s.probe.update_order)},
                        {"reuse_lines", s.probe.reuse_lines},
                        {"ray_cost", s.probe.ray_cost},
                        {"defer_beyond", s.probe.defer_beyond}};
@@ -590,8 +592,7 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
       b.max_wall_time_s = internal::ReadNonNegative(*v, m.Child("max_wall_time_s"));
   }
   if (const YamlNode* n = top.Find("strategy")) {
-    MapReader m(*n, "strategy", {"order", "planner", "order_factor", "cast_from", "reuse_lines", "ray_cost",
-                                 "defer_beyond"});
+    MapReader m(*n, "strategy", StrategyKeys());
     if (const YamlNode* v = m.Find("reuse_lines")) s.probe.reuse_lines = internal::ReadBool(*v, m.Child("reuse_lines"));
     if (const YamlNode* v = m.Find("order"))
       s.probe.order = internal::ReadEnum(*v, m.Child("order"), {"largest_first", "nearest_within_factor"}) == 0
@@ -613,6 +614,10 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
         internal::Fail(*v, m.Child("cast_from"), "line needs strategy.planner: shortest_known_free",
                        "vertex, or line with planner shortest_known_free");
     }
+    if (const YamlNode* v = m.Find("update_order"))
+      s.probe.update_order = internal::ReadEnum(*v, m.Child("update_order"), {"creation", "nearest"}) == 0
+                                 ? UpdateOrder::kCreation
+                                 : UpdateOrder::kNearestFirst;
     if (const YamlNode* v = m.Find("ray_cost")) {
       const char* kAllowed = "a number >= 0 (epsilons of motion one extra ray is worth, with cast_from: line)";
       s.probe.ray_cost = internal::ReadNumber(*v, m.Child("ray_cost"), kAllowed);
@@ -638,6 +643,12 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
 }
 
 }  // namespace
+
+const std::vector<std::string>& StrategyKeys() {
+  static const std::vector<std::string> keys = {"order",    "planner",      "order_factor", "cast_from",
+                                                "reuse_lines", "ray_cost", "defer_beyond", "update_order"};
+  return keys;
+}
 
 Scenario LoadScenario(const std::string& path, const std::vector<std::string>& overrides) {
   const std::string text = internal::ReadTextFile(path);

@@ -80,4 +80,7 @@ class ScenarioError : public std::runtime_error {
 /// @throws ScenarioError whose what() reads "FILE:LINE:COL: KEY.PATH: what is wrong (what is allowed)".
 Scenario LoadScenario(const std::string& path, const std::vector<std::string>& overrides = {});
 
+/// The keys of a scenario's `strategy` map (a bench suite entry's `strategy` takes the same).
+const std::vector<std::string>& StrategyKeys();
+
 }  // namespace shapeprobe::sim

@@ -82,8 +82,7 @@ SuiteEntry ReadEntry(const YamlNode& node, const std::string& path, const fs::pa
     }
   }
   if (const YamlNode* strategy = map.Find("strategy")) {
-    const MapReader s(*strategy, map.Child("strategy"),
-                      {"order", "planner", "order_factor", "cast_from", "reuse_lines", "ray_cost", "defer_beyond"});
+    const MapReader s(*strategy, map.Child("strategy"), sim::StrategyKeys());
     for (const auto& [key, value] : strategy->entries) {
       entry.overrides.push_back("strategy." + key.scalar + "=" + ScalarText(value, s.Child(key.scalar)));
     }
@@ -162,10 +161,12 @@ SuiteDevice MakeSuiteDevice(const sim::Scenario& scenario) {
 #endif
 }
 
-std::string StrategyName(RefineOrder order, Planner planner, CastFrom cast_from, bool reuse_lines, bool defer) {
+std::string StrategyName(RefineOrder order, Planner planner, CastFrom cast_from, bool reuse_lines, bool defer,
+                         bool nearest_visits) {
   const bool nearest = order == RefineOrder::kNearestWithinFactor;
   const bool shortest = planner == Planner::kShortestKnownFree;
-  const std::string reuse = std::string(reuse_lines ? "_reuse" : "") + (defer ? "_defer" : "");
+  const std::string reuse =
+      std::string(reuse_lines ? "_reuse" : "") + (defer ? "_defer" : "") + (nearest_visits ? "_visits" : "");
   if (cast_from == CastFrom::kLine) return (nearest ? "nearest_shortest_line" : "shortest_line") + reuse;
   if (nearest && shortest) return "nearest_shortest" + reuse;
   if (nearest) return "nearest" + reuse;
@@ -193,6 +194,7 @@ SuiteResult RunSuite(const Suite& suite, const SuiteOptions& options) {
         s.probe.cast_from = CastFrom::kVertex;
         s.probe.reuse_lines = false;
         s.probe.defer_beyond = 0.0;
+        s.probe.update_order = UpdateOrder::kCreation;
         s.probe.standoff *= 2.0;
       }
       s.probe.Validate();
@@ -214,7 +216,7 @@ SuiteResult RunSuite(const Suite& suite, const SuiteOptions& options) {
     r.world = s.world.type == sim::WorldSpec::Type::kMujoco ? "mujoco" : "analytic";
     r.epsilon = s.probe.epsilon;
     r.strategy = StrategyName(s.probe.order, s.probe.planner, s.probe.cast_from, s.probe.reuse_lines,
-                              s.probe.defer_beyond > 0.0);
+                              s.probe.defer_beyond > 0.0, s.probe.update_order == UpdateOrder::kNearestFirst);
     if (options.log) {
       options.log("[" + std::to_string(i + 1) + "/" + std::to_string(suite.entries.size()) + "] " + e.name + " (" +
                   s.name + ", " + r.world + ", epsilon " + sim::internal::FormatDouble(r.epsilon) + ", " +

@@ -107,9 +107,9 @@ struct SuiteResult {
 };
 
 /// "paper", "nearest", "shortest", "nearest_shortest", "shortest_line", "nearest_shortest_line": the name of
-/// an order + planner + cast origin combination.
+/// an order + planner + cast origin combination, then "_reuse", "_defer", "_visits" (UpdateOrder::kNearestFirst).
 std::string StrategyName(RefineOrder order, Planner planner, CastFrom cast_from, bool reuse_lines = false,
-                         bool defer = false);
+                         bool defer = false, bool nearest_visits = false);
 
 /// Loads every entry's scenario first (so a bad one fails before any run), then runs them in order.
 /// A run that throws becomes an entry with status "error"; it does not stop the suite.

@@ -78,6 +78,8 @@ struct Strategy {
     o->reuse_lines = reuse_lines;
     o->defer_beyond = defer_beyond;
     o->ray_cost = ray_cost;
+    // As in the bench: the locality-aware strategies visit an insertion's new vertices nearest first too.
+    o->update_order = order == RefineOrder::kNearestWithinFactor ? UpdateOrder::kNearestFirst : UpdateOrder::kCreation;
   }
 };
 const Strategy kStrategies[] = {
@@ -261,8 +263,11 @@ TEST_P(Invariants, TrajectoryIsFree) {
 // surface points found there. The run keeps every guarantee and the head never touches S.
 // A run of the torus for a head: closed, genus 1, no contact, every move free, Hausdorff within epsilon,
 // replayed bitwise from its log (guarded stops included, as the viewer re-runs it).
-ProbeResult ExpectHeadRun(double epsilon, double head_radius) {
+double RaysPerSample(const ProbeResult& r) { return double(r.costs.probes) / double(r.costs.samples); }
+
+ProbeResult ExpectHeadRun(double epsilon, double head_radius, const Strategy* strategy = nullptr) {
   World w = LoadWorld("torus", epsilon);
+  if (strategy) strategy->ApplyTo(&w.scenario.probe);
   sim::AnalyticDeviceOptions d;
   d.max_range = w.device->max_range();
   d.feature_size = w.scenario.probe.epsilon_s;
@@ -309,6 +314,27 @@ TEST(ProberHead, PlansAroundTheObjectForAHead) {
   // The run exercised both mechanisms.
   EXPECT_GT(r.costs.clearance_samples, 0);
   EXPECT_GT(r.costs.guarded_stops, 0);
+  EXPECT_EQ(r.costs.shortcuts, 0);  // the paper's planner takes none
+}
+
+// Issue 9 with a head: the shortest planner's straight guarded shortcuts, nearest-first visits, reused lines
+// and roots' far edges set aside (a head's device stands at the vertex it probes from, so only roots' edges
+// can start far from it) keep every guarantee (ExpectHeadRun) and cut motion and rays. Measured on the torus
+// at 0.2 with a head of 0.02 beside the paper's strategy: displacement per sample 13.95 -> 6.93 m, rays per
+// sample 17.4 -> 13.3.
+TEST(ProberHead, LocalStrategiesCutAHeadsMotionAndRays) {
+  constexpr double kMaxMotionRatio = 0.65, kMaxRayRatio = 0.9;  // measured 0.50 and 0.77
+  const ProbeResult paper = ExpectHeadRun(0.2, 0.02);
+  const ProbeResult fast = ExpectHeadRun(0.2, 0.02, &kStrategies[7]);  // fast_defer
+  ASSERT_EQ(kStrategies[7].defer_beyond, 1.0);
+  EXPECT_GT(fast.costs.shortcuts, 0);
+  EXPECT_GT(fast.costs.deferred_sides, 0);
+  EXPECT_GT(fast.costs.reused_answers, 0);
+  const double move_paper = paper.costs.displacement_total / paper.costs.samples;
+  const double move_fast = fast.costs.displacement_total / fast.costs.samples;
+  EXPECT_LT(move_fast, kMaxMotionRatio * move_paper) << move_paper << " -> " << move_fast;
+  EXPECT_LT(RaysPerSample(fast), kMaxRayRatio * RaysPerSample(paper))
+      << RaysPerSample(paper) << " -> " << RaysPerSample(fast);
 }
 
 // Issue 5: a head 0.07 wide on a tube of radius 0.4 cannot enter many free Voronoi vertices; their edges
@@ -367,7 +393,6 @@ void ExpectClosedTorus(const ProbeResult& r) {
   EXPECT_TRUE(topo.closed_manifold()) << topo.Describe();
   EXPECT_EQ(topo.genus, std::vector<int>{1});
 }
-double RaysPerSample(const ProbeResult& r) { return double(r.costs.probes) / double(r.costs.samples); }
 
 // Issue 9: reuse_lines answers PROBE(e) from earlier rays along e's line and saves rays (torus at 0.15 on
 // the paper's strategy: 22 %); a reused hit may be another point of S on the edge, so samples may differ.

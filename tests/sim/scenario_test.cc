@@ -115,6 +115,7 @@ TEST(Scenario, MinimalLoadsWithDocumentedDefaults) {
   EXPECT_EQ(s.probe.cast_from, CastFrom::kVertex);
   EXPECT_FALSE(s.probe.reuse_lines);
   EXPECT_EQ(s.probe.defer_beyond, 0.0);
+  EXPECT_EQ(s.probe.update_order, UpdateOrder::kCreation);
   EXPECT_EQ(s.probe.ray_cost, 3.0);
   EXPECT_EQ(s.output_dir, (fs::current_path() / "runs" / "minimal").string());
   EXPECT_NE(s.resolved_yaml.find("epsilon: 0.5"), std::string::npos) << s.resolved_yaml;
@@ -144,7 +145,7 @@ TEST(Scenario, FullSchemaIsRead) {
       "device: {max_range: 7, head_radius: 0.01}\n"
       "budgets: {max_samples: 100, max_probes: 2000, max_displacement: 30.5, max_wall_time_s: 12}\n"
       "strategy: {order: nearest_within_factor, planner: shortest_known_free, order_factor: 3, cast_from: line, "
-      "reuse_lines: true, ray_cost: 2, defer_beyond: 1.5}\n"
+      "reuse_lines: true, ray_cost: 2, defer_beyond: 1.5, update_order: nearest}\n"
       "output: {dir: out/here}\n";
   const std::string path = WriteScenario(text);
   const Scenario s = LoadScenario(path);
@@ -182,6 +183,7 @@ TEST(Scenario, FullSchemaIsRead) {
   EXPECT_EQ(s.probe.cast_from, CastFrom::kLine);
   EXPECT_TRUE(s.probe.reuse_lines);
   EXPECT_EQ(s.probe.defer_beyond, 1.5);
+  EXPECT_EQ(s.probe.update_order, UpdateOrder::kNearestFirst);
   EXPECT_EQ(s.probe.ray_cost, 2.0);
   EXPECT_EQ(s.output_dir, (fs::absolute(TestDir()) / "out" / "here").lexically_normal().string());
 }
@@ -281,6 +283,7 @@ TEST(Scenario, OutOfRangeValuesAreRejected) {
               "strategy.cast_from", "line needs strategy.planner: shortest_known_free");
   ExpectError(WithLine7("strategy: {cast_from: there}"), ":7:23", "strategy.cast_from", "not a valid choice");
   ExpectError(WithLine7("strategy: {reuse_lines: often}"), ":7:25", "strategy.reuse_lines", "");
+  ExpectError(WithLine7("strategy: {update_order: random}"), ":7:26", "strategy.update_order", "not a valid choice");
   ExpectError(WithLine7("strategy: {ray_cost: -1}"), ":7:22",
               "strategy.ray_cost", "out of range (allowed: a number >= 0");
   ExpectError(WithLine7("strategy: {defer_beyond: -1}"), ":7:26",
