@@ -1,7 +1,7 @@
 # The suite CI checks on every submission (tests/CMakeLists.txt: bench_check_ci_suite) against
 # bench/baseline.json. Every reference shape at a coarse epsilon where it converges, the paper's strategy as
 # the reference and nearest + shortest (and with line casts, issue 9) beside it, and the MuJoCo gantry
-# (kinematic) on two primitives; each entry runs in seconds, the whole suite in ~20 s on one core.
+# (kinematic) on two primitives, the second also with the local strategy for a head; each entry runs in seconds, the whole suite in ~20 s on one core.
 # scenarios/ holds no MuJoCo scenario yet, so the two MuJoCo ones live in bench/scenarios/ (a tessellated
 # torus took 170 s: too slow for CI).
 # Rebaseline (from the repository root) after an intended change of costs:
@@ -99,3 +99,11 @@ entries:
   - {name: blobby_0.1, scenario: ../scenarios/blobby.yaml, overrides: [epsilon=0.1]}
   - {name: mujoco_sphere, scenario: scenarios/mujoco_sphere.yaml}
   - {name: mujoco_ellipsoid, scenario: scenarios/mujoco_ellipsoid.yaml}
+  # Issue 9: nearest-first visits of an insertion's new vertices, and the local strategy with a head.
+  - name: torus_0.15_nearest_shortest_reuse_visits
+    scenario: ../scenarios/torus.yaml
+    overrides: [epsilon=0.15]
+    strategy: {order: nearest_within_factor, planner: shortest_known_free, reuse_lines: true, update_order: nearest}
+  - name: mujoco_ellipsoid_nearest_shortest_reuse_defer_visits
+    scenario: scenarios/mujoco_ellipsoid.yaml
+    strategy: {order: nearest_within_factor, planner: shortest_known_free, reuse_lines: true, defer_beyond: 1, update_order: nearest}

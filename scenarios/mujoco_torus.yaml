@@ -22,4 +22,4 @@ interior_points: [{name: torus, point: [0.1, 0, 0]}]
 epsilon: 0.015
 epsilon_s: 0.04
 device: {head_radius: 0.001}
-strategy: {order: nearest_within_factor, planner: shortest_known_free}
+strategy: {order: nearest_within_factor, planner: shortest_known_free, reuse_lines: true, defer_beyond: 1, update_order: nearest}
