@@ -180,6 +180,19 @@ TEST(Cli, SmallRunConvergesAndWritesTheRunDirectory) {
   EXPECT_TRUE(Contains(ReadAll(out / "trajectory.jsonl"), "{\"kind\":\"probe\""));
 }
 
+// A strategy option a head cannot use is named, not dropped silently.
+TEST(Cli, RunSaysWhichStrategyOptionAHeadDoesNotUse) {
+  const std::string args = "run " + Scenario("sphere.yaml") +
+                           " --set epsilon=0.5 --set strategy.planner=shortest_known_free --set strategy.cast_from=line";
+  const Outcome head = Shapeprobe(args + " --set device.head_radius=0.01 --out " + Quote((TestDir() / "h").string()));
+  ASSERT_EQ(head.code, 0) << head.output;
+  EXPECT_TRUE(Contains(head.output, "note: strategy.cast_from: line is not used with a head")) << head.output;
+  EXPECT_TRUE(Metrics(TestDir() / "h").contains("shortcuts"));
+  const Outcome point = Shapeprobe(args + " --out " + Quote((TestDir() / "p").string()));
+  ASSERT_EQ(point.code, 0) << point.output;
+  EXPECT_FALSE(Contains(point.output, "note:")) << point.output;
+}
+
 TEST(Cli, DefaultOutputIsRunsNameInTheWorkingFolder) {
   const Outcome o = Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.5 --set name=tiny");
   ASSERT_EQ(o.code, 0) << o.output;
