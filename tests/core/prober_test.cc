@@ -2,7 +2,9 @@
 // Section 4.2, Del^v = Del_|S, free motion, determinism, bad input and budgets.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -78,8 +80,9 @@ struct Strategy {
     o->reuse_lines = reuse_lines;
     o->defer_beyond = defer_beyond;
     o->ray_cost = ray_cost;
-    // As in the bench: the locality-aware strategies visit an insertion's new vertices nearest first too.
-    o->update_order = order == RefineOrder::kNearestWithinFactor ? UpdateOrder::kNearestFirst : UpdateOrder::kCreation;
+    // As in the bench: the locality-aware strategies that set nothing aside visit new vertices nearest first.
+    o->update_order = order == RefineOrder::kNearestWithinFactor && defer_beyond == 0.0 ? UpdateOrder::kNearestFirst
+                                                                                        : UpdateOrder::kCreation;
   }
 };
 const Strategy kStrategies[] = {
@@ -265,9 +268,9 @@ TEST_P(Invariants, TrajectoryIsFree) {
 // replayed bitwise from its log (guarded stops included, as the viewer re-runs it).
 double RaysPerSample(const ProbeResult& r) { return double(r.costs.probes) / double(r.costs.samples); }
 
-ProbeResult ExpectHeadRun(double epsilon, double head_radius, const Strategy* strategy = nullptr) {
+ProbeResult ExpectHeadRun(double epsilon, double head_radius, const std::function<void(ProbeOptions*)>& configure = {}) {
   World w = LoadWorld("torus", epsilon);
-  if (strategy) strategy->ApplyTo(&w.scenario.probe);
+  if (configure) configure(&w.scenario.probe);
   sim::AnalyticDeviceOptions d;
   d.max_range = w.device->max_range();
   d.feature_size = w.scenario.probe.epsilon_s;
@@ -325,8 +328,11 @@ TEST(ProberHead, PlansAroundTheObjectForAHead) {
 TEST(ProberHead, LocalStrategiesCutAHeadsMotionAndRays) {
   constexpr double kMaxMotionRatio = 0.65, kMaxRayRatio = 0.9;  // measured 0.50 and 0.77
   const ProbeResult paper = ExpectHeadRun(0.2, 0.02);
-  const ProbeResult fast = ExpectHeadRun(0.2, 0.02, &kStrategies[7]);  // fast_defer
-  ASSERT_EQ(kStrategies[7].defer_beyond, 1.0);
+  const ProbeResult fast = ExpectHeadRun(0.2, 0.02, [](ProbeOptions* o) {
+    kStrategies[7].ApplyTo(o);  // fast_defer, as scenarios/mujoco_torus.yaml: with nearest-first visits
+    ASSERT_EQ(o->defer_beyond, 1.0);
+    o->update_order = UpdateOrder::kNearestFirst;
+  });
   EXPECT_GT(fast.costs.shortcuts, 0);
   EXPECT_GT(fast.costs.deferred_sides, 0);
   EXPECT_GT(fast.costs.reused_answers, 0);
