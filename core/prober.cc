@@ -578,11 +578,15 @@ struct Prober::Impl {
 
   // The way around Omega from a to b. Planner::kShortestKnownFree rises only as far as a short hop needs (a
   // quarter of the chord; at least kMinLift of the standoff, at most the standoff): anything outside Omega is
-  // free (A2). The paper's planner and a head keep the full standoff.
+  // free (A2). A head rises at least four radii: ShellPath's chords dip by up to half the lift toward Omega,
+  // so it keeps two radii from Omega, which holds O (measured, MuJoCo scenarios with a 1 mm head, nearest +
+  // shortest with reuse, deferral and nearest-first visits: ellipsoid 16.3 -> 14.7, two spheres 28.0 -> 24.1,
+  // torus 33.0 -> 31.9 displacement per sample and epsilon). The paper's planner keeps the full standoff.
   Polyline Shell(const Vec3& a, const Vec3& b) const {
     constexpr double kMinLift = 0.05, kLiftPerChord = 0.25;
-    const double lift = clear > 0.0 || opt.planner == Planner::kPaper ? opt.standoff
-                                    : std::clamp(kLiftPerChord * (b - a).norm(), kMinLift * opt.standoff, opt.standoff);
+    const double low = std::min(std::max(kMinLift * opt.standoff, 4.0 * clear), opt.standoff);
+    const double lift = opt.planner == Planner::kPaper ? opt.standoff
+                                                       : std::clamp(kLiftPerChord * (b - a).norm(), low, opt.standoff);
     return ShellPath(opt.omega, lift, a, b, ShellStep());
   }
 
