@@ -424,7 +424,7 @@ Json ResolvedJson(const Scenario& s) {
     Json mj;
     mj["mode"] = s.world.mujoco.mode;
     mj["step"] = s.world.mujoco.step;
-    mj["guard"] = s.world.mujoco.guard;
+    if (s.world.mujoco.guard >= 0.0) mj["guard"] = s.world.mujoco.guard;  // -1: unset (the pose step)
     if (!s.world.mujoco.velocity_limits.empty())
       mj["limits"] = Json{{"velocity", s.world.mujoco.velocity_limits},
                           {"acceleration", s.world.mujoco.acceleration_limits}};

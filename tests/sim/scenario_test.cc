@@ -510,6 +510,11 @@ TEST(Scenario, ShippedScenariosLoad) {
     Scenario s;
     ASSERT_NO_THROW(s = LoadScenario(entry.path().string())) << entry.path();
     names.insert(entry.path().stem().string());
+    // The resolved scenario (metrics.json, the viewer's source for the object) loads back to itself.
+    Scenario again;
+    ASSERT_NO_THROW(again = LoadScenario(WriteScenario(s.resolved_yaml, "resolved_" + entry.path().filename().string())))
+        << s.resolved_yaml;
+    EXPECT_EQ(again.resolved_yaml, s.resolved_yaml);
     EXPECT_NO_THROW(s.probe.Validate());
     if (s.world.type != WorldSpec::Type::kAnalytic) continue;
     const auto shape = ImplicitShape::Compile(s.world.shape);
