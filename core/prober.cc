@@ -712,38 +712,45 @@ struct Prober::Impl {
   void GoToNode(int id, TrajectoryEvent::Motion motion) {
     if (device_node == id) return;
     const Polyline planned = Plan(id, Vec3::Zero());
-    if (clear > 0.0 && opt.planner == Planner::kShortestKnownFree && Shortcut(id, planned, motion)) return;
-    MoveAlong(planned, motion);
+    const int from = device_node;
+    if (Shortcut(nodes[id].pos, planned, motion)) {
+      if (from >= 0 && !nodes[from].outside) AddFreeEdge(from, id);  // traversed: the roadmap may use it
+    } else {
+      MoveAlong(planned, motion);
+    }
     device_node = id;
   }
 
   // With a head the planner's way runs over segments the head has traversed (stored paths, earlier
-  // traversals), which wind along former Voronoi edges. Straight to the active node `id` (which the head
-  // has entered) is tried instead when it saves more than ProbeOptions::ray_cost epsilon: under a ray that
-  // finds the way free for twice the clearance beyond `id` (as for entering a vertex), guarded like every
-  // first traversal. Stopped by the guard, the device comes back along what it traversed, and the caller
-  // takes the planned way. The segment joins the roadmap.
-  // @returns whether the device is at `id`.
-  bool Shortcut(int id, const Polyline& planned, TrajectoryEvent::Motion motion) {
-    const Vec3 here = device.position(), to = nodes[id].pos;
+  // traversals), which wind along former Voronoi edges, and around Omega. Straight to `to` (an active node,
+  // which the head has entered, or a point of Omega's boundary) is tried instead when that saves more than
+  // ProbeOptions::ray_cost epsilon: under a ray that finds the way free for twice the clearance beyond `to`
+  // (as for entering a vertex), guarded like every first traversal. Stopped by the guard, the device comes
+  // back along what it traversed, and the caller takes the planned way. Measured (MuJoCo, 1 mm head, nearest
+  // + shortest with reuse, deferral and nearest-first visits; to nodes, then to boundary points too): two
+  // spheres 28.0 -> 24.1 -> 19.0 displacement per sample and epsilon at 6.94 -> 6.94 -> 7.58 rays per sample,
+  // torus 33.0 -> 32.0 -> 31.2, ellipsoid 14.7 either way.
+  // @returns whether the device is at `to`.
+  bool Shortcut(const Vec3& to, const Polyline& planned, TrajectoryEvent::Motion motion) {
+    if (!(clear > 0.0) || opt.planner != Planner::kShortestKnownFree) return false;
+    const Vec3 here = device.position();
     const double d = (to - here).norm();
     if (!(d > 0.0) || PathLength(planned) <= d + opt.ray_cost * opt.epsilon) return false;
     const RayHit way = Cast((to - here) / d);
     if (way.hit && way.distance <= d + 2.0 * clear) return false;
-    const int from = device_node;
     if (!MoveAlong({here, to}, motion, /*guarded=*/true)) {
       ++costs.guarded_stops;
       MoveAlong({device.position(), here}, motion);
       return false;
     }
-    device_node = id;
-    if (from >= 0 && !nodes[from].outside) AddFreeEdge(from, id);
     ++costs.shortcuts;
     return true;
   }
+
   void GoToOutsidePoint(const Vec3& p, TrajectoryEvent::Motion motion) {
     if (device_node < 0 && device.position() == p) return;
-    MoveAlong(Plan(-1, p), motion);
+    const Polyline planned = Plan(-1, p);
+    if (!Shortcut(p, planned, motion)) MoveAlong(planned, motion);
     device_node = -1;
   }
 
