@@ -323,10 +323,10 @@ TEST(ProberHead, PlansAroundTheObjectForAHead) {
 // Issue 9 with a head: the shortest planner's straight guarded shortcuts, nearest-first visits, reused lines
 // and roots' far edges set aside (a head's device stands at the vertex it probes from, so only roots' edges
 // can start far from it) keep every guarantee (ExpectHeadRun) and cut motion and rays. Measured on the torus
-// at 0.2 with a head of 0.02 beside the paper's strategy: displacement per sample 13.95 -> 6.88 m, rays per
-// sample 17.4 -> 13.3.
+// at 0.2 with a head of 0.02 beside the paper's strategy: displacement per sample 13.95 -> 6.60 m, rays per
+// sample 17.4 -> 13.6.
 TEST(ProberHead, LocalStrategiesCutAHeadsMotionAndRays) {
-  constexpr double kMaxMotionRatio = 0.65, kMaxRayRatio = 0.9;  // measured 0.50 and 0.77
+  constexpr double kMaxMotionRatio = 0.65, kMaxRayRatio = 0.9;  // measured 0.47 and 0.78
   const ProbeResult paper = ExpectHeadRun(0.2, 0.02);
   const ProbeResult fast = ExpectHeadRun(0.2, 0.02, [](ProbeOptions* o) {
     kStrategies[7].ApplyTo(o);  // fast_defer, as scenarios/mujoco_torus.yaml: with nearest-first visits
