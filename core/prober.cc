@@ -283,8 +283,17 @@ struct Prober::Impl {
   // Planner::kShortestKnownFree also moves lazily: DETECT_ACCESS visits vertices in the paper's order, but
   // the device travels (along known free segments) only to where a ray must physically be cast.
   bool lazy_motion = false;
-  // RefineOrder::kNearestWithinFactor: bad balls bucketed on a grid by centre.
-  std::unordered_map<int64_t, std::vector<BallEntry>> ball_grid;
+  // RefineOrder::kNearestWithinFactor: bad balls bucketed on a grid by centre. A bucket keeps an upper bound
+  // on its entries' radii, so the nearest-ball search skips buckets of balls below the threshold unread:
+  // without deferral far buckets fill with small balls that wait for the largest to shrink (chair at 0.1 with
+  // vertex casts: 30 % of the run read them).
+  struct BallBucket {
+    std::vector<BallEntry> entries;
+    double max_radius = 0.0;  // >= every entry's radius
+    auto begin() const { return entries.begin(); }
+    auto end() const { return entries.end(); }
+  };
+  std::unordered_map<int64_t, BallBucket> ball_grid;
   double grid_cell = 1.0;
   double defer_cell = 1.0;  // the set-aside pool's grid
   int defer_split = 1;      // grid_cell / defer_cell
@@ -1204,7 +1213,9 @@ struct Prober::Impl {
   // Visits the keys of the grid cells (side `cell`) around p ring by ring (cells at Chebyshev distance
   // k = 0, 1, ..., `rings` from p's cell), stopping before ring k when done(d), d a lower bound on the
   // distance from p to any point of ring k. `map` holds the non-empty cells: once the rings would visit more
-  // cells than it has, its keys are visited instead (some a second time, which the callers do not mind).
+  // cells than it has, its keys are visited instead (some a second time, which the callers do not mind),
+  // nearest cell first, stopping before the first cell with done(its distance from p). (A far nearest ball:
+  // chair at 0.1 with vertex casts read all ~300 cells and ~3400 balls per search in hash order.)
   template <typename Map, typename Done, typename Visit>
   void VisitRings(const Vec3& p, double cell, int rings, const Map& map, Done done, Visit visit) const {
     const Vec3 q = (p - opt.omega.center) / cell;
@@ -1223,10 +1234,14 @@ struct Prober::Impl {
     for (int k = 0; k <= rings && !(k > 0 && done((k - 1 + margin) * cell * (1.0 - 1e-12))); ++k) {
       const size_t ring = k == 0 ? 1 : static_cast<size_t>(24 * k * k + 2);  // (2k+1)^3 - (2k-1)^3
       if (visited + ring > map.size()) {
-        std::vector<int64_t> keys;
+        std::vector<std::pair<double, int64_t>> keys;
         keys.reserve(map.size());
-        for (const auto& kv : map) keys.push_back(kv.first);
-        for (int64_t key : keys) visit(key);
+        for (const auto& kv : map) keys.emplace_back(CellDistance(p, kv.first, cell), kv.first);
+        std::sort(keys.begin(), keys.end());
+        for (const auto& [d, key] : keys) {
+          if (done(d)) return;
+          visit(key);
+        }
         return;
       }
       visited += ring;
@@ -1245,8 +1260,11 @@ struct Prober::Impl {
 
   void PushBall(const BallEntry& e) {
     queue.push(e);
-    if (opt.order == RefineOrder::kNearestWithinFactor)
-      ball_grid[GridKey(Rec(e.node, e.side).point, grid_cell)].push_back(e);
+    if (opt.order == RefineOrder::kNearestWithinFactor) {
+      BallBucket& b = ball_grid[GridKey(Rec(e.node, e.side).point, grid_cell)];
+      b.entries.push_back(e);
+      b.max_radius = std::max(b.max_radius, e.radius);
+    }
   }
 
   // ProbeOptions::defer_beyond (issue 9): puts side (id, i) aside when no record answers it and its ray would
@@ -1837,13 +1855,16 @@ struct Prober::Impl {
     double best_d = kInf;
     auto visit = [&](int64_t key) {
       auto it = ball_grid.find(key);
-      if (it == ball_grid.end()) return;
-      std::vector<BallEntry>& v = it->second;
+      if (it == ball_grid.end() || it->second.max_radius < threshold) return;
+      std::vector<BallEntry>& v = it->second.entries;
+      double max_radius = 0.0;
       size_t keep = 0;
       for (size_t k = 0; k < v.size(); ++k) {
         const BallEntry e = v[k];
-        if (!nodes[e.node].alive || Rec(e.node, e.side).version != e.version) continue;  // stale: dropped
+        // A ball below the threshold is kept unread (its record is a cache miss); a stale one goes once the
+        // threshold comes down to it.
         if (e.radius >= threshold) {
+          if (!nodes[e.node].alive || Rec(e.node, e.side).version != e.version) continue;  // stale: dropped
           const double d = (Rec(e.node, e.side).point - dev).norm();
           // The record's answer (which needs the side's geometry) is checked only for a ball that would win.
           if (d < best_d || (found && d == best_d && e.seq < out->seq)) {
@@ -1854,8 +1875,10 @@ struct Prober::Impl {
           }
         }
         v[keep++] = e;
+        max_radius = std::max(max_radius, e.radius);
       }
       v.resize(keep);
+      it->second.max_radius = max_radius;
       if (v.empty()) ball_grid.erase(it);
     };
     VisitRings(dev, grid_cell, rings, ball_grid, [&](double d) { return found && d > best_d; }, visit);
