@@ -1545,8 +1545,7 @@ struct Prober::Impl {
   }
 
   // Section 3.1, "Update": make the new vertices reachable through free edges.
-  void Update(const std::vector<int>& created_in, Vertex new_vertex) {
-    std::vector<int> created = created_in;
+  void Update(std::vector<int> created, Vertex new_vertex) {
     if (opt.update_order == UpdateOrder::kNearestFirst) GreedyOrder(&created, new_vertex);
     for (int v : created) {
       if (nodes[v].prev >= 0 && !nodes[v].outside) continue;  // reached already during this update
@@ -1923,9 +1922,9 @@ struct Prober::Impl {
         hint = nodes[e.node].cell;
         ++Rec(e.node, e.side).version;  // this ball is consumed, whatever the insertion leaves of it
       }
-      const std::vector<int> created = Insert(p, hint);
+      std::vector<int> created = Insert(p, hint);
       RecordSample(p, radius);
-      Update(created, last_vertex);
+      Update(std::move(created), last_vertex);
       if (deferred_count > 0) ServeDeferred(opt.defer_beyond * opt.epsilon, 0);
       Progress(radius);
       if (opt.check_invariants) CheckInvariants();
@@ -2275,9 +2274,9 @@ struct Prober::Impl {
       if (!built) return NextComponent();  // this one stays unmeshed; reported as such
       ++component_run;
       for (const Vec3& p : f) {
-        const std::vector<int> created = Insert(p, dt.locate(ToPoint(p)));
+        std::vector<int> created = Insert(p, dt.locate(ToPoint(p)));
         RecordSample(p, 0.0);
-        Update(created, last_vertex);
+        Update(std::move(created), last_vertex);
       }
       return true;
     } catch (const RunStopped& s) {
