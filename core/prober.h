@@ -25,6 +25,9 @@ const char* ToString(RunStatus status);
 /// Which bad ball is refined next (issue 9). kLargestFirst is the paper's (Section 3.2).
 enum class RefineOrder { kLargestFirst, kNearestWithinFactor };
 /// How the device travels between stored free paths. kPaper: up the prev chain, along the shell, down.
+/// kShortestKnownFree: the shortest way over segments known free (for a head: traversed), around Omega on a
+/// shell only as high as the hop needs; with a head also a straight guarded move to the target under a
+/// certifying ray when that saves more than ray_cost epsilon (Costs::shortcuts).
 enum class Planner { kPaper, kShortestKnownFree };
 /// Where the ray that answers PROBE(e) starts (issue 9). kVertex: at e's active endpoint, or where e enters
 /// Omega when that endpoint is a root (the paper's, with footnote 3). kLine: at the point x of e's supporting
