@@ -56,27 +56,56 @@ struct EdgeUse {
   int from;
 };
 
-/// Per undirected edge: the non-degenerate faces using it, and every face (degenerate included) touching it.
+/// Per undirected edge (sorted by key): the non-degenerate faces using it, and every face (degenerate
+/// included) touching it, each in face order. Flat arrays: edge e's faces are faces[face_begin[e] ..
+/// face_begin[e + 1]), its uses uses[use_begin[e] .. use_begin[e + 1]).
 struct EdgeTable {
-  std::unordered_map<uint64_t, std::vector<EdgeUse>> uses;  ///< non-degenerate faces only
-  std::unordered_map<uint64_t, std::vector<int>> faces;     ///< all faces, for connectivity
+  std::vector<uint64_t> keys;
+  std::vector<int> face_begin, faces;  ///< all faces, for connectivity
+  std::vector<int> use_begin;
+  std::vector<EdgeUse> uses;           ///< non-degenerate faces only
+  int size() const { return static_cast<int>(keys.size()); }
+  int FaceCount(int e) const { return face_begin[e + 1] - face_begin[e]; }
+  int UseCount(int e) const { return use_begin[e + 1] - use_begin[e]; }
+  const EdgeUse& Use(int e, int k) const { return uses[use_begin[e] + k]; }
 };
 
 EdgeTable BuildEdges(const TriMesh& mesh) {
-  EdgeTable table;
+  struct Entry {
+    uint64_t key;
+    int face;
+    int from;
+    bool degenerate;
+  };
+  std::vector<Entry> entries;
+  entries.reserve(3 * mesh.triangles.size());
   for (int f = 0; f < static_cast<int>(mesh.triangles.size()); ++f) {
     const auto& t = mesh.triangles[f];
     const bool degenerate = IsDegenerate(t);
     for (int k = 0; k < 3; ++k) {
       const int a = t[k];
       const int b = t[(k + 1) % 3];
-      if (a == b) continue;
-      const uint64_t key = EdgeKey(a, b);
-      auto& fs = table.faces[key];
-      if (fs.empty() || fs.back() != f) fs.push_back(f);
-      if (!degenerate) table.uses[key].push_back({f, a});
+      if (a != b) entries.push_back({EdgeKey(a, b), f, a, degenerate});
     }
   }
+  // Stable: an edge's entries stay in face order.
+  std::stable_sort(entries.begin(), entries.end(), [](const Entry& x, const Entry& y) { return x.key < y.key; });
+  EdgeTable table;
+  table.faces.reserve(entries.size());
+  table.uses.reserve(entries.size());
+  for (size_t k = 0; k < entries.size(); ++k) {
+    const Entry& x = entries[k];
+    if (k == 0 || x.key != entries[k - 1].key) {
+      table.keys.push_back(x.key);
+      table.face_begin.push_back(static_cast<int>(table.faces.size()));
+      table.use_begin.push_back(static_cast<int>(table.uses.size()));
+    }
+    if (table.faces.size() == static_cast<size_t>(table.face_begin.back()) || table.faces.back() != x.face)
+      table.faces.push_back(x.face);
+    if (!x.degenerate) table.uses.push_back({x.face, x.from});
+  }
+  table.face_begin.push_back(static_cast<int>(table.faces.size()));
+  table.use_begin.push_back(static_cast<int>(table.uses.size()));
   return table;
 }
 
@@ -84,17 +113,18 @@ EdgeTable BuildEdges(const TriMesh& mesh) {
 std::vector<int> FaceComponents(const TriMesh& mesh, const EdgeTable& edges, int* count) {
   const int nf = static_cast<int>(mesh.triangles.size());
   DisjointSets sets(nf);
-  for (const auto& [key, fs] : edges.faces) {
-    for (size_t i = 1; i < fs.size(); ++i) sets.Union(fs[0], fs[i]);
+  for (int e = 0; e < edges.size(); ++e) {
+    const int* fs = &edges.faces[edges.face_begin[e]];
+    for (int i = 1; i < edges.FaceCount(e); ++i) sets.Union(fs[0], fs[i]);
   }
+  // A root is its set's smallest face (Union keeps the smaller): ids in order of first face.
   std::vector<int> comp(nf, -1);
-  std::unordered_map<int, int> root_to_id;
+  int ids = 0;
   for (int f = 0; f < nf; ++f) {
     const int root = sets.Find(f);
-    auto [it, inserted] = root_to_id.emplace(root, static_cast<int>(root_to_id.size()));
-    comp[f] = it->second;
+    comp[f] = root == f ? ids++ : comp[root];
   }
-  *count = static_cast<int>(root_to_id.size());
+  *count = ids;
   return comp;
 }
 
@@ -138,35 +168,51 @@ MeshTopology AnalyzeTopology(const TriMesh& mesh) {
   topo.vertices = static_cast<int>(std::count(referenced.begin(), referenced.end(), 1));
 
   const EdgeTable edges = BuildEdges(mesh);
-  topo.edges = static_cast<int>(edges.faces.size());
-  for (const auto& [key, uses] : edges.uses) {
-    if (uses.size() == 1) ++topo.boundary_edges;
-    if (uses.size() > 2) ++topo.nonmanifold_edges;
-    if (uses.size() == 2 && uses[0].from == uses[1].from) ++topo.inconsistent_edges;
+  topo.edges = edges.size();
+  for (int e = 0; e < edges.size(); ++e) {
+    const int n = edges.UseCount(e);
+    if (n == 1) ++topo.boundary_edges;
+    if (n > 2) ++topo.nonmanifold_edges;
+    if (n == 2 && edges.Use(e, 0).from == edges.Use(e, 1).from) ++topo.inconsistent_edges;
   }
 
   // Umbrellas: at each vertex v, group the non-degenerate faces around v that share an edge (v, w).
   // A manifold vertex (interior or on the boundary) has exactly one group; more means the surface pinches.
-  std::vector<std::vector<int>> vertex_faces(nv);
+  // The non-degenerate faces at each vertex, flat: vertex v's are at_vertex[vertex_begin[v] ..
+  // vertex_begin[v + 1]), in face order.
+  std::vector<int> vertex_begin(nv + 1, 0);
   for (int f = 0; f < nf; ++f) {
     if (IsDegenerate(mesh.triangles[f])) continue;
-    for (int v : mesh.triangles[f]) vertex_faces[v].push_back(f);
+    for (int v : mesh.triangles[f]) ++vertex_begin[v + 1];
   }
+  std::partial_sum(vertex_begin.begin(), vertex_begin.end(), vertex_begin.begin());
+  std::vector<int> at_vertex(vertex_begin[nv]);
+  {
+    std::vector<int> fill(vertex_begin.begin(), vertex_begin.end() - 1);
+    for (int f = 0; f < nf; ++f) {
+      if (IsDegenerate(mesh.triangles[f])) continue;
+      for (int v : mesh.triangles[f]) at_vertex[fill[v]++] = f;
+    }
+  }
+  std::vector<std::pair<int, int>> first_face_at_w;  // (w, first face index at v with an edge v-w)
   for (int v = 0; v < nv; ++v) {
-    const auto& fs = vertex_faces[v];
-    if (fs.size() < 2) continue;
+    const int* fs = at_vertex.data() + vertex_begin[v];
+    const int n = vertex_begin[v + 1] - vertex_begin[v];
+    if (n < 2) continue;
     // Local union-find over the faces at v, joined through the other endpoint w of their edges at v.
-    std::unordered_map<int, int> first_face_at_w;
-    DisjointSets sets(static_cast<int>(fs.size()));
-    for (int i = 0; i < static_cast<int>(fs.size()); ++i) {
+    first_face_at_w.clear();
+    DisjointSets sets(n);
+    for (int i = 0; i < n; ++i) {
       for (int w : mesh.triangles[fs[i]]) {
         if (w == v) continue;
-        auto [it, inserted] = first_face_at_w.emplace(w, i);
-        if (!inserted) sets.Union(it->second, i);
+        const auto it = std::find_if(first_face_at_w.begin(), first_face_at_w.end(),
+                                     [w](const std::pair<int, int>& x) { return x.first == w; });
+        if (it == first_face_at_w.end()) first_face_at_w.emplace_back(w, i);
+        else sets.Union(it->second, i);
       }
     }
     int groups = 0;
-    for (int i = 0; i < static_cast<int>(fs.size()); ++i) groups += sets.Find(i) == i;
+    for (int i = 0; i < n; ++i) groups += sets.Find(i) == i;
     if (groups > 1) ++topo.nonmanifold_vertices;
   }
 
@@ -176,30 +222,29 @@ MeshTopology AnalyzeTopology(const TriMesh& mesh) {
   std::vector<int> comp = FaceComponents(mesh, edges, &topo.components);
   std::vector<int64_t> comp_v(topo.components, 0), comp_e(topo.components, 0), comp_f(topo.components, 0);
   for (int f = 0; f < nf; ++f) ++comp_f[comp[f]];
-  for (const auto& [key, fs] : edges.faces) ++comp_e[comp[fs[0]]];
-  std::vector<std::vector<int>> vertex_comps(nv);
+  for (int e = 0; e < edges.size(); ++e) ++comp_e[comp[edges.faces[edges.face_begin[e]]]];
+  // Each vertex counts once in every component it belongs to: (vertex, component) pairs, deduplicated.
+  std::vector<std::pair<int, int>> vertex_comps;
+  vertex_comps.reserve(3 * static_cast<size_t>(nf));
   for (int f = 0; f < nf; ++f) {
-    for (int v : mesh.triangles[f]) vertex_comps[v].push_back(comp[f]);
+    for (int v : mesh.triangles[f]) vertex_comps.emplace_back(v, comp[f]);
   }
-  for (auto& cs : vertex_comps) {
-    std::sort(cs.begin(), cs.end());
-    cs.erase(std::unique(cs.begin(), cs.end()), cs.end());
-    for (int c : cs) ++comp_v[c];
-  }
+  std::sort(vertex_comps.begin(), vertex_comps.end());
+  vertex_comps.erase(std::unique(vertex_comps.begin(), vertex_comps.end()), vertex_comps.end());
+  for (const auto& vc : vertex_comps) ++comp_v[vc.second];
   // Boundary loops: union the endpoints of boundary edges, count sets per component.
   DisjointSets boundary(nv);
-  for (const auto& [key, uses] : edges.uses) {
-    if (uses.size() != 1) continue;
-    const int a = static_cast<int>(key >> 32);
-    const int b = static_cast<int>(key & 0xffffffffu);
-    boundary.Union(a, b);
+  for (int e = 0; e < edges.size(); ++e) {
+    if (edges.UseCount(e) != 1) continue;
+    const uint64_t key = edges.keys[e];
+    boundary.Union(static_cast<int>(key >> 32), static_cast<int>(key & 0xffffffffu));
   }
   std::vector<int64_t> comp_loops(topo.components, 0);
-  std::unordered_map<int, int> loop_root_to_comp;
-  for (const auto& [key, uses] : edges.uses) {
-    if (uses.size() != 1) continue;
-    const int root = boundary.Find(static_cast<int>(key >> 32));
-    if (loop_root_to_comp.emplace(root, comp[uses[0].face]).second) ++comp_loops[comp[uses[0].face]];
+  std::vector<char> loop_counted(nv, 0);  // by the loop's root vertex
+  for (int e = 0; e < edges.size(); ++e) {
+    if (edges.UseCount(e) != 1) continue;
+    const int root = boundary.Find(static_cast<int>(edges.keys[e] >> 32));
+    if (!loop_counted[root]) loop_counted[root] = 1, ++comp_loops[comp[edges.Use(e, 0).face]];
   }
   topo.genus.resize(topo.components);
   for (int c = 0; c < topo.components; ++c) {
