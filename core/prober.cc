@@ -23,6 +23,7 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <queue>
 #include <random>
 #include <sstream>
@@ -226,6 +227,15 @@ struct Prober::Impl {
   RunStatus status = RunStatus::kConverged;
   std::string message;
   bool finished = false;
+  // The mesh and component reports NextComponent found when it ended the run (no component left to start),
+  // which Snapshot reuses: nothing changed in between (Step and Insert drop it). Extraction and the
+  // components' evaluation were half the paper strategy's core time on the torus at 0.1.
+  struct Evaluation {
+    TriMesh mesh;
+    std::vector<int> sample_index;
+    std::vector<ComponentReport> reports;
+  };
+  std::optional<Evaluation> final_evaluation;
   bool initialized = false;
   int device_node = -1;  // node whose position the device occupies, -1: at a point outside Omega's interior
   int first_root = -1;   // some root (outside Omega), for waypoints reached from outside Omega
@@ -1124,6 +1134,7 @@ struct Prober::Impl {
     const Cell c = nodes[b].cell;
     const Cell nc = c->neighbor(j);
     const int n = g.neighbor, nj = nc->index(c);
+    if (!Rec(n, nj).cast) return -1;  // nothing known from that end either (Answer's first test, before Side)
     const SideGeometry gn = Side(n, nj);
     return gn.finite_facet && gn.meets_omega ? Answer(Rec(n, nj), gn) : -1;
   }
@@ -1513,6 +1524,7 @@ struct Prober::Impl {
 
   // ---------------------------------------------------------------- insertion and update (Section 3.1)
   std::vector<int> Insert(const Vec3& p, Cell hint) {
+    final_evaluation.reset();
     Dt::Locate_type lt;
     int li = 0, lj = 0;
     const Point pt = ToPoint(p);
@@ -1892,6 +1904,7 @@ struct Prober::Impl {
   }
 
   bool Step() {
+    final_evaluation.reset();
     if (!initialized && !Initialize()) return false;
     if (finished) return false;
     try {
@@ -2015,31 +2028,29 @@ struct Prober::Impl {
 
   // Section 6, (C2): label the regions that Del^v bounds by flooding tetrahedra across facets not in Del^v;
   // label 0 is the exterior (it holds the infinite cells). Every tetrahedron lies wholly inside or outside.
-  std::unordered_map<Cell, int> RegionLabels() const {
-    std::unordered_map<Cell, int> label;
-    std::vector<Cell> all;
-    for (auto c = dt.all_cells_begin(); c != dt.all_cells_end(); ++c) {
-      label[c] = -1;
-      all.push_back(c);
-    }
+  // Labels by node id (a live cell's node): -1 for ids of dead nodes.
+  std::vector<int> RegionLabels() const {
+    std::vector<int> label(nodes.size(), -1);
+    const auto at = [&label](Cell c) -> int& { return label[c->info().node]; };
     int next = 1;
+    std::vector<Cell> frontier;
     auto flood = [&](Cell seed, int id) {
-      std::vector<Cell> frontier{seed};
-      label[seed] = id;
+      frontier.assign(1, seed);
+      at(seed) = id;
       while (!frontier.empty()) {
         const Cell c = frontier.back();
         frontier.pop_back();
         for (int i = 0; i < 4; ++i) {
           const Cell nb = c->neighbor(i);
-          if (label[nb] >= 0 || FacetInDelV(Dt::Facet(c, i), nullptr, nullptr)) continue;
-          label[nb] = id;
+          if (at(nb) >= 0 || FacetInDelV(Dt::Facet(c, i), nullptr, nullptr)) continue;
+          at(nb) = id;
           frontier.push_back(nb);
         }
       }
     };
     flood(dt.infinite_cell(), 0);
-    for (Cell c : all)
-      if (label[c] < 0) flood(c, next++);
+    for (auto c = dt.all_cells_begin(); c != dt.all_cells_end(); ++c)
+      if (at(c) < 0) flood(c, next++);
     return label;
   }
 
@@ -2054,7 +2065,7 @@ struct Prober::Impl {
   std::vector<ComponentReport> EvaluateComponents(const TriMesh& mesh, const std::vector<int>& sample_index) const {
     std::vector<ComponentReport> reports = components;
     if (dt.dimension() < 3) return reports;
-    const std::unordered_map<Cell, int> region = RegionLabels();
+    const std::vector<int> region = RegionLabels();
     std::vector<int> sample_to_mesh(samples.size(), -1);
     for (size_t k = 0; k < sample_index.size(); ++k) sample_to_mesh[sample_index[k]] = static_cast<int>(k);
     // Mesh components through shared vertices (union-find), to attribute facets to interior points.
@@ -2073,7 +2084,7 @@ struct Prober::Impl {
       const Vec3& o = opt.interior_points[k].point;
       const Vertex nearest = dt.nearest_vertex(ToPoint(o));
       r.c1 = (ToVec(nearest->point()) - o).norm() < opt.epsilon_s;
-      r.region = region.at(dt.locate(ToPoint(o)));
+      r.region = region[dt.locate(ToPoint(o))->info().node];
       r.c2 = r.region > 0;
       // (C1) alone can report a component that holds orphan samples but no facets (shared/DESIGN.md).
       const int mesh_vertex = sample_to_mesh[nearest->info().sample];
@@ -2124,8 +2135,14 @@ struct Prober::Impl {
     out.message = message;
     out.certified = opt.epsilon < 0.091 * opt.epsilon_s;
     out.samples = samples;
-    out.mesh = ExtractMesh(&out.mesh_sample_index);
-    out.components = EvaluateComponents(out.mesh, out.mesh_sample_index);
+    if (final_evaluation) {
+      out.mesh = final_evaluation->mesh;
+      out.mesh_sample_index = final_evaluation->sample_index;
+      out.components = final_evaluation->reports;
+    } else {
+      out.mesh = ExtractMesh(&out.mesh_sample_index);
+      out.components = EvaluateComponents(out.mesh, out.mesh_sample_index);
+    }
     out.costs = costs;
     out.costs.samples = static_cast<int64_t>(samples.size());
     out.costs.facets = static_cast<int64_t>(out.mesh.triangles.size());
@@ -2230,9 +2247,10 @@ struct Prober::Impl {
 
   bool NextComponent() {
     if (finished) return false;
+    final_evaluation.reset();
     std::vector<int> sample_index;
-    const TriMesh mesh = ExtractMesh(&sample_index);
-    const std::vector<ComponentReport> now = EvaluateComponents(mesh, sample_index);
+    TriMesh mesh = ExtractMesh(&sample_index);
+    std::vector<ComponentReport> now = EvaluateComponents(mesh, sample_index);
     for (size_t k = 0; k < components.size(); ++k)
       if (now[k].meshed && components[k].run < 0) components[k].run = component_run;
     int target = -1;
@@ -2242,7 +2260,10 @@ struct Prober::Impl {
         break;
       }
     }
-    if (target < 0) return false;
+    if (target < 0) {
+      final_evaluation = Evaluation{std::move(mesh), std::move(sample_index), std::move(now)};
+      return false;
+    }
     attempted[target] = true;
     const Vec3& o = opt.interior_points[target].point;
     try {
