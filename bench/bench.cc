@@ -118,6 +118,7 @@ struct BenchOptions {
   bool probe = true;
   bool fork = true;
   bool check_invariants = false;
+  int repeat = 1;  ///< runs of each prober job: costs must match bitwise, the table keeps the fastest times
   std::string csv_path, json_path, markdown_path;
 };
 
@@ -185,6 +186,23 @@ struct Job {
   const Strategy* strategy = nullptr;  ///< null for the peer
 };
 
+/// FNV-1a over the mesh's coordinates (their bits) and triangles: equal hashes for bitwise equal meshes.
+std::string MeshHash(const TriMesh& mesh) {
+  uint64_t h = 1469598103934665603ull;
+  auto mix = [&h](const void* data, size_t n) {
+    const auto* bytes = static_cast<const unsigned char*>(data);
+    for (size_t k = 0; k < n; ++k) h = (h ^ bytes[k]) * 1099511628211ull;
+  };
+  for (const Vec3& v : mesh.vertices) {
+    const double xyz[3] = {v.x(), v.y(), v.z()};
+    mix(xyz, sizeof(xyz));
+  }
+  for (const auto& t : mesh.triangles) mix(t.data(), sizeof(int) * 3);
+  char text[17];
+  std::snprintf(text, sizeof(text), "%016llx", static_cast<unsigned long long>(h));
+  return text;
+}
+
 Json RunProber(const Job& job, const BenchOptions& bench) {
   ProbeOptions options = job.scenario->probe;
   options.epsilon = job.epsilon;
@@ -248,7 +266,44 @@ Json RunProber(const Job& job, const BenchOptions& bench) {
               {"components_meshed", meshed},
               {"components_expected", static_cast<int>(result.components.size())},
               {"area", MeshArea(result.mesh)},
+              {"mesh_hash", MeshHash(result.mesh)},
               {"topology", TopologyJson(result.mesh)}};
+}
+
+/// BenchOptions::repeat: runs a prober job `repeat` times. Every run must give the same costs and mesh,
+/// bitwise (else the record's status is "nondeterministic", a failure); the record keeps the first run's
+/// costs and each time's minimum over the runs (this machine's timings vary by up to ~30 % between
+/// identical runs; the fastest is the least disturbed), with every run's core time in "core_s_runs".
+Json RunRepeated(const std::function<Json()>& run, int repeat) {
+  Json first = run();
+  auto has_costs = [](const Json& r) { return r.is_object() && r.contains("samples"); };
+  if (repeat <= 1 || !has_costs(first)) return first;
+  Json core_runs = Json::array({first["time"]["core_s"]});
+  // Everything but the times and memory: the costs, the status, the mesh (its hash and topology).
+  auto costs = [](Json r) {
+    r.erase("time");
+    r.erase("memory_kb");
+    r.erase("memory_exact");
+    return r.dump();
+  };
+  const std::string expected = costs(first);
+  for (int k = 1; k < repeat; ++k) {
+    const Json again = run();
+    if (!has_costs(again) || costs(again) != expected) {
+      Json bad = first;
+      bad["status"] = "nondeterministic";
+      bad["message"] = "run " + std::to_string(k + 1) + " of " + std::to_string(repeat) +
+                       " differs from the first (costs or mesh)" +
+                       (again.contains("message") ? ": " + again.value("message", "") : "");
+      return bad;
+    }
+    for (const char* key : {"core_s", "device_s", "wall_s"})
+      first["time"][key] = std::min(first["time"][key].get<double>(), again["time"][key].get<double>());
+    core_runs.push_back(again["time"]["core_s"]);
+  }
+  first["time"]["core_s_runs"] = core_runs;
+  first["repeats"] = repeat;
+  return first;
 }
 
 Json RunPeer(const Job& job) {
@@ -771,6 +826,11 @@ int Main(int argc, char** argv) {
   app.add_flag("--peer-only", peer_only, "run only CGAL's mesher");
   app.add_flag("!--no-fork", bench.fork, "run in this process (memory is then a high-water mark)");
   app.add_flag("--check-invariants", bench.check_invariants, "expensive core checks after every insertion");
+  app.add_option("--repeat", bench.repeat,
+                 "run each strategy this many times: costs and mesh must match bitwise (else the run fails as "
+                 "nondeterministic); the times are the fastest run's")
+      ->check(CLI::Range(1, 100))
+      ->capture_default_str();
   app.add_option("--csv", bench.csv_path, "write the table as CSV");
   app.add_option("--json", bench.json_path, "write every record as JSON");
   app.add_option("--markdown", bench.markdown_path, "write the markdown table here instead of stdout");
@@ -860,7 +920,8 @@ int Main(int argc, char** argv) {
         if (strategy) {
           job.strategy = strategy;
           const auto start = std::chrono::steady_clock::now();
-          row.ours = RunMeasured([&] { return RunProber(job, bench); }, bench);
+          row.ours = RunRepeated([&] { return RunMeasured([&] { return RunProber(job, bench); }, bench); },
+                                 bench.repeat);
           const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
           std::fprintf(stderr, "[%zu/%zu] %s eps=%g %s: %s N=%lld %.2f s %.1f MB%s%s\n", ++done, total,
                        l.name.c_str(), eps, strategy->name.c_str(), row.ours.value("status", "?").c_str(),
