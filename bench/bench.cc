@@ -294,7 +294,7 @@ Json RunRepeated(const std::function<Json()>& run, int repeat) {
       bad["status"] = "nondeterministic";
       bad["message"] = "run " + std::to_string(k + 1) + " of " + std::to_string(repeat) +
                        " differs from the first (costs or mesh)" +
-                       (again.contains("message") ? ": " + again.value("message", "") : "");
+                       (again.value("message", "").empty() ? "" : ": " + again.value("message", ""));
       return bad;
     }
     for (const char* key : {"core_s", "device_s", "wall_s"})

@@ -47,3 +47,14 @@ if(TARGET shapeprobe)
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   set_tests_properties(bench_check_ci_suite PROPERTIES TIMEOUT 300)
 endif()
+
+# The bench's --repeat runs each strategy twice and fails (exit 1) when the two runs' costs or meshes differ:
+# the same scenario and seed give bitwise the same costs and mesh, across processes.
+if(TARGET shapeprobe_bench)
+  add_test(NAME bench_repeat_is_bitwise_deterministic
+           COMMAND $<TARGET_FILE:shapeprobe_bench> --scenarios scenarios --shapes sphere,torus --eps 0.2
+                   --strategy paper,nearest_shortest_line_reuse_defer --no-peer --repeat 2
+                   --json ${CMAKE_CURRENT_BINARY_DIR}/bench_repeat.json
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(bench_repeat_is_bitwise_deterministic PROPERTIES TIMEOUT 120)
+endif()
