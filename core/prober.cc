@@ -1976,9 +1976,11 @@ struct Prober::Impl {
   // A side answers "the dual facet is in Del^v" when its record hits within the current edge.
   bool SideInDelV(Cell c, int i, SideGeometry* g_out) const {
     const int id = c->info().node;
+    const SideRecord& r = Rec(id, i);
+    if (!r.cast || !r.hit) return false;  // Answer(r, g) == 1 needs a hit: most sides have none (no Side)
     const SideGeometry g = Side(id, i);
     if (!g.finite_facet || !g.meets_omega) return false;
-    if (Answer(Rec(id, i), g) != 1) return false;
+    if (Answer(r, g) != 1) return false;
     if (g_out) *g_out = g;
     return true;
   }
@@ -2129,9 +2131,10 @@ struct Prober::Impl {
       Dt::Facet side = *f;
       if (dt.is_infinite(side.first)) side = dt.mirror_facet(side);  // view from the finite cell
       const int id = side.first->info().node;
+      const Node &a = nodes[id], &b = nodes[side.first->neighbor(side.second)->info().node];
+      if (a.prev < 0 && !a.line_visited && b.prev < 0 && !b.line_visited) continue;  // counts in neither
       const SideGeometry g = Side(id, side.second);
       if (!g.meets_omega) continue;
-      const Node &a = nodes[id], &b = nodes[g.neighbor];
       if (a.prev >= 0 || b.prev >= 0) ++*final_edges;
       if ((a.prev >= 0 || a.line_visited || b.prev >= 0 || b.line_visited) && KnownAnswer(id, side.second, g) < 0)
         ++*unanswered;
