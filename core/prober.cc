@@ -288,6 +288,7 @@ struct Prober::Impl {
   mutable std::vector<SearchState> search;
   using SearchItem = std::pair<double, int>;
   mutable std::vector<SearchItem> search_open;
+  mutable std::vector<std::pair<double, int64_t>> ring_scratch;  // VisitRings' whole-map walk
   mutable std::vector<int> search_chain;  // the device's chain, up to the bound
   mutable uint32_t search_id = 0;
   // Planner::kShortestKnownFree also moves lazily: DETECT_ACCESS visits vertices in the paper's order, but
@@ -1254,11 +1255,17 @@ struct Prober::Impl {
     for (int k = 0; k <= rings && !(k > 0 && done((k - 1 + margin) * cell * (1.0 - 1e-12))); ++k) {
       const size_t ring = k == 0 ? 1 : static_cast<size_t>(24 * k * k + 2);  // (2k+1)^3 - (2k-1)^3
       if (visited + ring > map.size()) {
-        std::vector<std::pair<double, int64_t>> keys;
+        // Nearest first through a heap: the walk usually stops after a few cells (a full sort was most of
+        // the far searches' work when the pool was spread over a few hundred cells).
+        std::vector<std::pair<double, int64_t>>& keys = ring_scratch;
+        keys.clear();
         keys.reserve(map.size());
         for (const auto& kv : map) keys.emplace_back(CellDistance(p, kv.first, cell), kv.first);
-        std::sort(keys.begin(), keys.end());
-        for (const auto& [d, key] : keys) {
+        const auto later = std::greater<std::pair<double, int64_t>>();
+        std::make_heap(keys.begin(), keys.end(), later);
+        for (auto end = keys.end(); end != keys.begin(); --end) {
+          std::pop_heap(keys.begin(), end, later);
+          const auto [d, key] = *(end - 1);
           if (done(d)) return;
           visit(key);
         }
