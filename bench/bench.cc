@@ -118,7 +118,7 @@ struct BenchOptions {
   bool probe = true;
   bool fork = true;
   bool check_invariants = false;
-  int repeat = 1;  ///< runs of each prober job: costs must match bitwise, the table keeps the fastest times
+  int repeat = 1;  ///< rounds of the whole grid: costs must match bitwise, the table keeps the fastest times
   std::string csv_path, json_path, markdown_path;
 };
 
@@ -270,40 +270,35 @@ Json RunProber(const Job& job, const BenchOptions& bench) {
               {"topology", TopologyJson(result.mesh)}};
 }
 
-/// BenchOptions::repeat: runs a prober job `repeat` times. Every run must give the same costs and mesh,
-/// bitwise (else the record's status is "nondeterministic", a failure); the record keeps the first run's
-/// costs and each time's minimum over the runs (this machine's timings vary by up to ~30 % between
-/// identical runs; the fastest is the least disturbed), with every run's core time in "core_s_runs".
-Json RunRepeated(const std::function<Json()>& run, int repeat) {
-  Json first = run();
+/// BenchOptions::repeat: merges a later round's record of a prober job into the first round's. Every round
+/// must give the same costs and mesh, bitwise (else the record's status becomes "nondeterministic", a
+/// failure); the record keeps the first round's costs and each time's minimum over the rounds, with every
+/// round's core time in "core_s_runs". The rounds run the whole grid one after the other, so a slow spell of
+/// this machine (its timings drift by up to ~30 %) falls on every strategy alike; the fastest run of each is
+/// the least disturbed.
+void MergeRound(Json* first, const Json& again, int round) {
   auto has_costs = [](const Json& r) { return r.is_object() && r.contains("samples"); };
-  if (repeat <= 1 || !has_costs(first)) return first;
-  Json core_runs = Json::array({first["time"]["core_s"]});
+  if (!has_costs(*first) || first->value("status", "") == "nondeterministic") return;
   // Everything but the times and memory: the costs, the status, the mesh (its hash and topology).
   auto costs = [](Json r) {
     r.erase("time");
     r.erase("memory_kb");
     r.erase("memory_exact");
+    r.erase("repeats");
     return r.dump();
   };
-  const std::string expected = costs(first);
-  for (int k = 1; k < repeat; ++k) {
-    const Json again = run();
-    if (!has_costs(again) || costs(again) != expected) {
-      Json bad = first;
-      bad["status"] = "nondeterministic";
-      bad["message"] = "run " + std::to_string(k + 1) + " of " + std::to_string(repeat) +
-                       " differs from the first (costs or mesh)" +
-                       (again.value("message", "").empty() ? "" : ": " + again.value("message", ""));
-      return bad;
-    }
-    for (const char* key : {"core_s", "device_s", "wall_s"})
-      first["time"][key] = std::min(first["time"][key].get<double>(), again["time"][key].get<double>());
-    core_runs.push_back(again["time"]["core_s"]);
+  Json& time = (*first)["time"];
+  if (!time.contains("core_s_runs")) time["core_s_runs"] = Json::array({time["core_s"]});
+  if (!has_costs(again) || costs(again) != costs(*first)) {
+    (*first)["status"] = "nondeterministic";
+    (*first)["message"] = "round " + std::to_string(round + 1) + " differs from the first (costs or mesh)" +
+                          (again.value("message", "").empty() ? "" : ": " + again.value("message", ""));
+    return;
   }
-  first["time"]["core_s_runs"] = core_runs;
-  first["repeats"] = repeat;
-  return first;
+  for (const char* key : {"core_s", "device_s", "wall_s"})
+    time[key] = std::min(time[key].get<double>(), again["time"][key].get<double>());
+  time["core_s_runs"].push_back(again["time"]["core_s"]);
+  (*first)["repeats"] = round + 1;
 }
 
 Json RunPeer(const Job& job) {
@@ -827,8 +822,8 @@ int Main(int argc, char** argv) {
   app.add_flag("!--no-fork", bench.fork, "run in this process (memory is then a high-water mark)");
   app.add_flag("--check-invariants", bench.check_invariants, "expensive core checks after every insertion");
   app.add_option("--repeat", bench.repeat,
-                 "run each strategy this many times: costs and mesh must match bitwise (else the run fails as "
-                 "nondeterministic); the times are the fastest run's")
+                 "run the whole grid this many rounds: each run's costs and mesh must match its first round's "
+                 "bitwise (else it fails as nondeterministic); the times are each run's fastest round")
       ->check(CLI::Range(1, 100))
       ->capture_default_str();
   app.add_option("--csv", bench.csv_path, "write the table as CSV");
@@ -901,37 +896,50 @@ int Main(int argc, char** argv) {
   }
 
   std::vector<Row> rows;
-  const size_t total = loaded.size() * bench.epsilons.size() * (bench.probe ? chosen.size() : 1);
+  const size_t per_round = loaded.size() * bench.epsilons.size() * (bench.probe ? chosen.size() : 1);
+  const size_t total = per_round * static_cast<size_t>(bench.repeat);
   size_t done = 0;
-  for (const Loaded& l : loaded) {
-    for (double eps : bench.epsilons) {
-      Job job{&l.scenario, l.shape, l.name, eps, nullptr};
-      Json peer;
-      if (bench.peer) {
-        peer = RunMeasured([&] { return RunPeer(job); }, bench);
-        std::fprintf(stderr, "  peer %s eps=%g: %s N=%lld %.2f s %.1f MB\n", l.name.c_str(), eps,
-                     peer.value("status", "?").c_str(), static_cast<long long>(peer.value("samples", int64_t{0})),
-                     HasCosts(peer) ? peer["time"]["wall_s"].get<double>() : 0.0,
-                     peer.value("memory_kb", int64_t{0}) / 1024.0);
-      }
-      const std::vector<const Strategy*> runs = bench.probe ? chosen : std::vector<const Strategy*>{nullptr};
-      for (const Strategy* strategy : runs) {
-        Row row{l.name, l.scenario.path, eps, strategy ? strategy->name : "-", Json(), peer};
-        if (strategy) {
-          job.strategy = strategy;
-          const auto start = std::chrono::steady_clock::now();
-          row.ours = RunRepeated([&] { return RunMeasured([&] { return RunProber(job, bench); }, bench); },
-                                 bench.repeat);
-          const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-          std::fprintf(stderr, "[%zu/%zu] %s eps=%g %s: %s N=%lld %.2f s %.1f MB%s%s\n", ++done, total,
-                       l.name.c_str(), eps, strategy->name.c_str(), row.ours.value("status", "?").c_str(),
-                       static_cast<long long>(row.ours.value("samples", int64_t{0})), s,
-                       row.ours.value("memory_kb", int64_t{0}) / 1024.0,
-                       row.ours.value("message", "").empty() ? "" : " -- ", row.ours.value("message", "").c_str());
-        } else {
-          std::fprintf(stderr, "[%zu/%zu] %s eps=%g (peer only)\n", ++done, total, l.name.c_str(), eps);
+  for (int round = 0; round < bench.repeat; ++round) {
+    size_t index = 0;  // of the row this job fills (round 0) or merges into
+    for (const Loaded& l : loaded) {
+      for (double eps : bench.epsilons) {
+        Job job{&l.scenario, l.shape, l.name, eps, nullptr};
+        Json peer;
+        if (bench.peer && round == 0) {
+          peer = RunMeasured([&] { return RunPeer(job); }, bench);
+          std::fprintf(stderr, "  peer %s eps=%g: %s N=%lld %.2f s %.1f MB\n", l.name.c_str(), eps,
+                       peer.value("status", "?").c_str(), static_cast<long long>(peer.value("samples", int64_t{0})),
+                       HasCosts(peer) ? peer["time"]["wall_s"].get<double>() : 0.0,
+                       peer.value("memory_kb", int64_t{0}) / 1024.0);
         }
-        rows.push_back(std::move(row));
+        const std::vector<const Strategy*> runs = bench.probe ? chosen : std::vector<const Strategy*>{nullptr};
+        for (const Strategy* strategy : runs) {
+          const size_t at = index++;
+          if (round > 0 && !strategy) continue;  // the peer runs once
+          Json ours;
+          if (strategy) {
+            job.strategy = strategy;
+            const auto start = std::chrono::steady_clock::now();
+            ours = RunMeasured([&] { return RunProber(job, bench); }, bench);
+            const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+            std::fprintf(stderr, "[%zu/%zu] %s eps=%g %s%s: %s N=%lld %.2f s %.1f MB%s%s\n", ++done, total,
+                         l.name.c_str(), eps, strategy->name.c_str(),
+                         bench.repeat > 1 ? (" (round " + std::to_string(round + 1) + ")").c_str() : "",
+                         ours.value("status", "?").c_str(), static_cast<long long>(ours.value("samples", int64_t{0})),
+                         s, ours.value("memory_kb", int64_t{0}) / 1024.0,
+                         ours.value("message", "").empty() ? "" : " -- ", ours.value("message", "").c_str());
+          } else {
+            std::fprintf(stderr, "[%zu/%zu] %s eps=%g (peer only)\n", ++done, total, l.name.c_str(), eps);
+          }
+          if (round == 0) {
+            rows.push_back(Row{l.name, l.scenario.path, eps, strategy ? strategy->name : "-", std::move(ours), peer});
+          } else {
+            const bool was_bad = rows[at].ours.value("status", "") == "nondeterministic";
+            MergeRound(&rows[at].ours, ours, round);
+            if (!was_bad && rows[at].ours.value("status", "") == "nondeterministic")
+              std::fprintf(stderr, "    %s\n", rows[at].ours.value("message", "").c_str());
+          }
+        }
       }
     }
   }
