@@ -146,6 +146,7 @@ struct Node {
   bool outside = false;     // outside Omega (infinite nodes too): a root, reachable by definition
   bool alive = true;
   bool line_visited = false;  // a head cannot enter it; its edges are answered along their lines (LineDetect)
+  bool deep = false;          // inside Omega by more than Impl::omega_tolerance (Side needs no clipping)
 };
 
 // The dual edge of facet (node's cell, i) seen from the node, clipped to Omega.
@@ -470,7 +471,9 @@ struct Prober::Impl {
       n.outside = true;
     } else {
       n.pos = Circumcenter(c);
-      n.outside = !opt.omega.Contains(n.pos);
+      const double depth = opt.omega.SignedDistance(n.pos);
+      n.outside = depth > 0.0;  // !Contains
+      n.deep = depth < -omega_tolerance;
     }
     const int id = static_cast<int>(nodes.size());
     if (n.outside) n.prev = id;
@@ -524,6 +527,19 @@ struct Prober::Impl {
       base = ToVec(CGAL::circumcenter(pj, pk, pl));
       s_lo = -kInf;
       s_hi = (nodes[g.neighbor].pos - base).dot(u);
+    }
+    if (!n.infinite && n.deep && s_hi < kInf) {
+      // Without the clip when both ends of the edge, the node and its far end on this line, lie inside Omega
+      // by more than the tolerance: Omega is convex, so the clip would give lo = 0 and hi = s_hi (its roots
+      // are off by far less than the margin), and the origin is the node itself. (Torus 0.05: ~5 % of the
+      // core's instructions.)
+      if (!(s_hi > 0.0)) return g;
+      if (opt.omega.SignedDistance(base + s_hi * u) < -omega_tolerance) {
+        g.meets_omega = true;
+        g.origin = base;
+        g.length = s_hi;
+        return g;
+      }
     }
     double s_in = 0, s_out = 0;
     if (!opt.omega.ClipLine(base, u, &s_in, &s_out)) return g;
