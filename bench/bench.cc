@@ -270,6 +270,8 @@ Json RunProber(const Job& job, const BenchOptions& bench) {
               {"topology", TopologyJson(result.mesh)}};
 }
 
+bool HasCosts(const Json& record) { return record.is_object() && record.contains("samples"); }
+
 /// BenchOptions::repeat: merges a later round's record of a prober job into the first round's. Every round
 /// must give the same costs and mesh, bitwise (else the record's status becomes "nondeterministic", a
 /// failure); the record keeps the first round's costs and each time's minimum over the rounds, with every
@@ -277,8 +279,7 @@ Json RunProber(const Job& job, const BenchOptions& bench) {
 /// this machine (its timings drift by up to ~30 %) falls on every strategy alike; the fastest run of each is
 /// the least disturbed.
 void MergeRound(Json* first, const Json& again, int round) {
-  auto has_costs = [](const Json& r) { return r.is_object() && r.contains("samples"); };
-  if (!has_costs(*first) || first->value("status", "") == "nondeterministic") return;
+  if (!HasCosts(*first) || first->value("status", "") == "nondeterministic") return;
   // Everything but the times and memory: the costs, the status, the mesh (its hash and topology).
   auto costs = [](Json r) {
     r.erase("time");
@@ -289,7 +290,7 @@ void MergeRound(Json* first, const Json& again, int round) {
   };
   Json& time = (*first)["time"];
   if (!time.contains("core_s_runs")) time["core_s_runs"] = Json::array({time["core_s"]});
-  if (!has_costs(again) || costs(again) != costs(*first)) {
+  if (!HasCosts(again) || costs(again) != costs(*first)) {
     (*first)["status"] = "nondeterministic";
     (*first)["message"] = "round " + std::to_string(round + 1) + " differs from the first (costs or mesh)" +
                           (again.value("message", "").empty() ? "" : ": " + again.value("message", ""));
@@ -404,7 +405,6 @@ std::string Fmt(double value, int precision) {
   return out.str();
 }
 
-bool HasCosts(const Json& record) { return record.is_object() && record.contains("samples"); }
 
 /// "ok g=[1]" when closed, manifold, oriented and of the expected genus; otherwise what is wrong.
 std::string TopologyCell(const Json& record, const std::optional<std::vector<int>>& expected) {
@@ -897,7 +897,7 @@ int Main(int argc, char** argv) {
 
   std::vector<Row> rows;
   const size_t per_round = loaded.size() * bench.epsilons.size() * (bench.probe ? chosen.size() : 1);
-  const size_t total = per_round * static_cast<size_t>(bench.repeat);
+  const size_t total = per_round * (bench.probe ? static_cast<size_t>(bench.repeat) : 1);  // the peer runs once
   size_t done = 0;
   for (int round = 0; round < bench.repeat; ++round) {
     size_t index = 0;  // of the row this job fills (round 0) or merges into
