@@ -695,7 +695,11 @@ struct Prober::Impl {
       st.stamp = search_id;
       st.dist = d;
       st.parent = parent;
-      open.emplace_back(d + (nodes[x].pos - goal).norm(), x);
+      const double f = d + (nodes[x].pos - goal).norm();
+      // An item at or past the bound would only be popped to end the search: not queued. The heap's order
+      // of the others is that of their (f, node) pairs, so the search is the same.
+      if (f >= bound) return;
+      open.emplace_back(f, x);
       std::push_heap(open.begin(), open.end(), std::greater<SearchItem>());
     };
     relax(root, 0.0, -1);
