@@ -212,11 +212,7 @@ Json RunProber(const Job& job, const BenchOptions& bench) {
   options.reuse_lines = job.strategy->reuse_lines;
   options.defer_beyond = job.strategy->defer_beyond;
   options.ray_cost = job.strategy->ray_cost;
-  // The locality-aware strategies that set nothing aside visit an insertion's new vertices nearest first too
-  // (issue 9; with deferral the order gains nothing: bench/README.md).
-  options.update_order = job.strategy->order == RefineOrder::kNearestWithinFactor && job.strategy->defer_beyond == 0.0
-                             ? UpdateOrder::kNearestFirst
-                             : UpdateOrder::kCreation;
+  options.update_order = MeasuredUpdateOrder(job.strategy->order, job.strategy->defer_beyond);  // as in the tests
   options.record_trajectory = false;
   options.check_invariants = bench.check_invariants;
   if (bench.max_samples > 0) options.budgets.max_samples = bench.max_samples;

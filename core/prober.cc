@@ -46,6 +46,11 @@ const char* ToString(RunStatus status) {
   return "unknown";
 }
 
+UpdateOrder MeasuredUpdateOrder(RefineOrder order, double defer_beyond) {
+  return order == RefineOrder::kNearestWithinFactor && defer_beyond == 0.0 ? UpdateOrder::kNearestFirst
+                                                                          : UpdateOrder::kCreation;
+}
+
 void ProbeOptions::Validate() const {
   auto fail = [](const std::string& what) { throw std::invalid_argument(what); };
   auto finite = [](double v) { return std::isfinite(v); };

@@ -42,6 +42,10 @@ enum class CastFrom { kVertex, kLine };
 /// device over where each visit starts (a root's first edge entering Omega, else the vertex reached from the
 /// new sample's facet); the same visits, so the same guarantees, in another order.
 enum class UpdateOrder { kCreation, kNearestFirst };
+/// The update order measured best for a strategy (issue 9): nearest-first for a locality-aware order that sets
+/// nothing aside; with defer_beyond > 0 the far visits are set aside anyway and the order gained nothing
+/// (bench/README.md), so CGAL's. The bench's and the tests' strategy tables both use it.
+UpdateOrder MeasuredUpdateOrder(RefineOrder order, double defer_beyond);
 
 /// Limits of one run; 0 means unlimited.
 struct Budgets {

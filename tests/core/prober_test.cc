@@ -80,9 +80,7 @@ struct Strategy {
     o->reuse_lines = reuse_lines;
     o->defer_beyond = defer_beyond;
     o->ray_cost = ray_cost;
-    // As in the bench: the locality-aware strategies that set nothing aside visit new vertices nearest first.
-    o->update_order = order == RefineOrder::kNearestWithinFactor && defer_beyond == 0.0 ? UpdateOrder::kNearestFirst
-                                                                                        : UpdateOrder::kCreation;
+    o->update_order = MeasuredUpdateOrder(order, defer_beyond);  // as in the bench
   }
 };
 const Strategy kStrategies[] = {
