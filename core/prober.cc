@@ -1257,27 +1257,40 @@ struct Prober::Impl {
   }
 
   // Visits the keys of the grid cells (side `cell`) around p ring by ring (cells at Chebyshev distance
-  // k = 0, 1, ..., `rings` from p's cell), stopping before ring k when done(d), d a lower bound on the
-  // distance from p to any point of ring k. `map` holds the non-empty cells: once the rings would visit more
-  // cells than it has, its keys are visited instead (some a second time, which the callers do not mind),
-  // nearest cell first, stopping before the first cell with done(its distance from p). (A far nearest ball:
-  // chair at 0.1 with vertex casts read all ~300 cells and ~3400 balls per search in hash order.)
-  template <typename Map, typename Done, typename Visit>
-  void VisitRings(const Vec3& p, double cell, int rings, const Map& map, Done done, Visit visit) const {
+  // k = 0, 1, ..., `rings` from p's cell), skipping every cell farther from p than bound() (the callers' best
+  // distance so far, kInf before one is found) and stopping before a ring that lies wholly farther. A cell's
+  // lower bound comes from p's position in its own cell and the cell's offset, per axis: a whole plane or row
+  // of a ring is skipped unread (a near nearest entry leaves only the cells by the nearest faces of ring 1).
+  // `map` holds the non-empty cells: once the rings would visit more cells than it has, its keys are visited
+  // instead (some a second time, which the callers do not mind), nearest cell first, stopping at the first
+  // farther than bound(). (A far nearest ball: chair at 0.1 with vertex casts read all ~300 cells and ~3400
+  // balls per search in hash order.)
+  template <typename Map, typename Bound, typename Visit>
+  void VisitRings(const Vec3& p, double cell, int rings, const Map& map, Bound bound, Visit visit) const {
     const Vec3 q = (p - opt.omega.center) / cell;
-    const int64_t cx = static_cast<int64_t>(std::floor(q.x())), cy = static_cast<int64_t>(std::floor(q.y())),
-                  cz = static_cast<int64_t>(std::floor(q.z()));
-    // p's distance to its own cell's boundary, in cells: ring k lies at least k - 1 + margin away.
-    double margin = 1.0;
+    const int64_t c[3] = {static_cast<int64_t>(std::floor(q.x())), static_cast<int64_t>(std::floor(q.y())),
+                          static_cast<int64_t>(std::floor(q.z()))};
+    double f[3];  // p's position in its own cell, in cells
+    double margin = 1.0;  // p's distance to its own cell's boundary: ring k lies at least k - 1 + margin away
     for (int a = 0; a < 3; ++a) {
-      const double f = q[a] - std::floor(q[a]);
-      margin = std::min({margin, f, 1.0 - f});
+      f[a] = q[a] - static_cast<double>(c[a]);
+      margin = std::min({margin, f[a], 1.0 - f[a]});
     }
-    const auto at = [&](int64_t x, int64_t y, int64_t z) {
-      visit(((x + (1 << 20)) << 42) | ((y + (1 << 20)) << 21) | (z + (1 << 20)));
+    // The gap between p and the cells at offset o along axis a, in cells; squared below.
+    const auto gap = [&](int a, int o) {
+      const double g = o > 0 ? static_cast<double>(o - 1) + (1.0 - f[a]) : (o < 0 ? static_cast<double>(-o - 1) + f[a] : 0.0);
+      return g * g;
+    };
+    // The squared bound in cells, widened by 1e-9 cells: rounding in q stays far below it.
+    const auto reach2 = [&]() {
+      const double t = bound() / cell + 1e-9;
+      return t * t;
+    };
+    const auto at = [&](int dx, int dy, int dz) {
+      visit(((c[0] + dx + (1 << 20)) << 42) | ((c[1] + dy + (1 << 20)) << 21) | (c[2] + dz + (1 << 20)));
     };
     size_t visited = 0;
-    for (int k = 0; k <= rings && !(k > 0 && done((k - 1 + margin) * cell * (1.0 - 1e-12))); ++k) {
+    for (int k = 0; k <= rings && !(k > 0 && (k - 1 + margin) * cell * (1.0 - 1e-12) > bound()); ++k) {
       const size_t ring = k == 0 ? 1 : static_cast<size_t>(24 * k * k + 2);  // (2k+1)^3 - (2k-1)^3
       if (visited + ring > map.size()) {
         // Nearest first through a heap: the walk usually stops after a few cells (a full sort was most of
@@ -1291,20 +1304,25 @@ struct Prober::Impl {
         for (auto end = keys.end(); end != keys.begin(); --end) {
           std::pop_heap(keys.begin(), end, later);
           const auto [d, key] = *(end - 1);
-          if (done(d)) return;
+          if (d > bound()) return;
           visit(key);
         }
         return;
       }
       visited += ring;
+      if (k == 0) {
+        at(0, 0, 0);
+        continue;
+      }
       for (int dx = -k; dx <= k; ++dx) {
+        const double gx = gap(0, dx);
+        if (gx > reach2()) continue;
         for (int dy = -k; dy <= k; ++dy) {
-          if (std::abs(dx) == k || std::abs(dy) == k) {
-            for (int dz = -k; dz <= k; ++dz) at(cx + dx, cy + dy, cz + dz);
-          } else {
-            at(cx + dx, cy + dy, cz - k);
-            if (k > 0) at(cx + dx, cy + dy, cz + k);
-          }
+          const double gxy = gx + gap(1, dy);
+          if (gxy > reach2()) continue;
+          const bool face = std::abs(dx) == k || std::abs(dy) == k;  // else only dz = -k, k are on the ring
+          for (int dz = -k; dz <= k; dz += face ? 1 : 2 * k)
+            if (gxy + gap(2, dz) <= reach2()) at(dx, dy, dz);
         }
       }
     }
@@ -1438,13 +1456,13 @@ struct Prober::Impl {
       EraseDeferredCell(it);
       return false;
     };
-    const auto done = [&](double d) { return d > best_d; };
+    const auto bound = [&]() { return best_d; };
     if (span <= 4.0 * defer_cell) {
       const int rings = static_cast<int>(std::ceil(span / defer_cell)) + 2;
-      VisitRings(dev, defer_cell, rings, deferred, done, [&](int64_t key) { scan(key); });
+      VisitRings(dev, defer_cell, rings, deferred, bound, [&](int64_t key) { scan(key); });
     } else {
       const int rings = static_cast<int>(std::ceil(span / grid_cell)) + 2;
-      VisitRings(dev, grid_cell, rings, deferred_coarse, done, [&](int64_t coarse) {
+      VisitRings(dev, grid_cell, rings, deferred_coarse, bound, [&](int64_t coarse) {
         const auto it = deferred_coarse.find(coarse);
         if (it == deferred_coarse.end()) return;
         std::vector<int64_t>& keys = deferred_keys_scratch;  // scan() may erase from the list: a copy
@@ -1933,7 +1951,7 @@ struct Prober::Impl {
       it->second.max_radius = max_radius;
       if (v.empty()) ball_grid.erase(it);
     };
-    VisitRings(dev, grid_cell, rings, ball_grid, [&](double d) { return found && d > best_d; }, visit);
+    VisitRings(dev, grid_cell, rings, ball_grid, [&]() { return found ? best_d : kInf; }, visit);
     if (opt.check_invariants) {  // the grid walk against every ball in the grid
       const auto [any, d_min, seq_min] = NearestByBruteForce(
           ball_grid, dev, kInf, [&](const BallEntry& e) { return e.radius >= threshold && ValidBall(e); },
