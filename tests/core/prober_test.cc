@@ -93,7 +93,7 @@ const Strategy kStrategies[] = {
     {"fast_line_reuse", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine, true},
     {"fast_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kVertex, true, 1.0},
     {"fast_line_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine, true, 1.0,
-     1.5}};
+     0.75}};
 
 class ReferenceShapes : public ::testing::TestWithParam<std::tuple<ShapeCase, Strategy>> {};
 
@@ -416,8 +416,8 @@ TEST(Prober, ReusedLinesSaveRays) {
 
 // Issue 9: defer_beyond sets aside the sides whose ray would start far from the device and serves them
 // nearest first later; most are cut away by the next samples first. Measured on the torus at 0.15 with line
-// casts and reuse: displacement per sample 4.17 -> 1.39 m (-67 %), rays per sample 21.0 -> 18.2 (-13 %),
-// deferring beyond 1 epsilon with a ray worth 1.5 epsilon; the mesh keeps every guarantee (ReferenceShapes,
+// casts and reuse, a ray worth 0.75 epsilon in both: displacement per sample 3.13 -> 1.24 m (-60 %), rays per
+// sample 25.8 -> 19.3 (-25 %), deferring beyond 1 epsilon; the mesh keeps every guarantee (ReferenceShapes,
 // Invariants under fast_defer and fast_line_defer).
 TEST(Prober, DeferringFarSidesSavesMotionAndRays) {
   constexpr double kMinMotionSaving = 0.5, kMinRaySaving = 0.08;
@@ -425,6 +425,7 @@ TEST(Prober, DeferringFarSidesSavesMotionAndRays) {
   World b = LoadWorld("torus", 0.15);
   kStrategies[6].ApplyTo(&a.scenario.probe);  // fast_line_reuse
   kStrategies[8].ApplyTo(&b.scenario.probe);  // fast_line_defer: the same, deferring beyond 1 epsilon
+  a.scenario.probe.ray_cost = b.scenario.probe.ray_cost;  // only the deferral differs
   ASSERT_EQ(b.scenario.probe.defer_beyond, 1.0);
   const ProbeResult ra = Probe(*a.device, a.scenario.probe);
   const ProbeResult rb = Probe(*b.device, b.scenario.probe);
