@@ -74,15 +74,15 @@ entries:
   - name: torus_0.15_nearest_shortest_line_reuse_defer
     scenario: ../scenarios/torus.yaml
     overrides: [epsilon=0.15]
-    strategy: {order: nearest_within_factor, planner: shortest_known_free, cast_from: line, reuse_lines: true, ray_cost: 0.75, defer_beyond: 1}
+    strategy: {order: nearest_within_factor, planner: shortest_known_free, cast_from: line, reuse_lines: true, ray_cost: 0.75, defer_beyond: 0.625}
   - name: genus2_0.2_nearest_shortest_line_reuse_defer
     scenario: ../scenarios/genus2.yaml
     overrides: [epsilon=0.2]
-    strategy: {order: nearest_within_factor, planner: shortest_known_free, cast_from: line, reuse_lines: true, ray_cost: 0.75, defer_beyond: 1}
+    strategy: {order: nearest_within_factor, planner: shortest_known_free, cast_from: line, reuse_lines: true, ray_cost: 0.75, defer_beyond: 0.625}
   - name: sphere_0.1_nearest_shortest_line_reuse_defer
     scenario: ../scenarios/sphere.yaml
     overrides: [epsilon=0.1]
-    strategy: {order: nearest_within_factor, planner: shortest_known_free, cast_from: line, reuse_lines: true, ray_cost: 0.75, defer_beyond: 1}
+    strategy: {order: nearest_within_factor, planner: shortest_known_free, cast_from: line, reuse_lines: true, ray_cost: 0.75, defer_beyond: 0.625}
   - {name: tanglecube_0.2, scenario: ../scenarios/tanglecube.yaml, overrides: [epsilon=0.2]}
   - name: tanglecube_0.2_nearest_shortest
     scenario: ../scenarios/tanglecube.yaml

@@ -92,7 +92,7 @@ const Strategy kStrategies[] = {
     {"paper_reuse", RefineOrder::kLargestFirst, Planner::kPaper, CastFrom::kVertex, true},
     {"fast_line_reuse", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine, true},
     {"fast_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kVertex, true, 1.0},
-    {"fast_line_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine, true, 1.0,
+    {"fast_line_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine, true, 0.625,
      0.75}};
 
 class ReferenceShapes : public ::testing::TestWithParam<std::tuple<ShapeCase, Strategy>> {};
@@ -416,17 +416,17 @@ TEST(Prober, ReusedLinesSaveRays) {
 
 // Issue 9: defer_beyond sets aside the sides whose ray would start far from the device and serves them
 // nearest first later; most are cut away by the next samples first. Measured on the torus at 0.15 with line
-// casts and reuse, a ray worth 0.75 epsilon in both: displacement per sample 3.13 -> 1.24 m (-60 %), rays per
-// sample 25.8 -> 19.3 (-25 %), deferring beyond 1 epsilon; the mesh keeps every guarantee (ReferenceShapes,
+// casts and reuse, a ray worth 0.75 epsilon in both: displacement per sample 3.13 -> 1.17 m (-63 %), rays per
+// sample 25.8 -> 19.5 (-24 %), deferring beyond 0.625 epsilon; the mesh keeps every guarantee (ReferenceShapes,
 // Invariants under fast_defer and fast_line_defer).
 TEST(Prober, DeferringFarSidesSavesMotionAndRays) {
   constexpr double kMinMotionSaving = 0.5, kMinRaySaving = 0.08;
   World a = LoadWorld("torus", 0.15);
   World b = LoadWorld("torus", 0.15);
   kStrategies[6].ApplyTo(&a.scenario.probe);  // fast_line_reuse
-  kStrategies[8].ApplyTo(&b.scenario.probe);  // fast_line_defer: the same, deferring beyond 1 epsilon
+  kStrategies[8].ApplyTo(&b.scenario.probe);  // fast_line_defer: the same, deferring beyond 0.625 epsilon
   a.scenario.probe.ray_cost = b.scenario.probe.ray_cost;  // only the deferral differs
-  ASSERT_EQ(b.scenario.probe.defer_beyond, 1.0);
+  ASSERT_EQ(b.scenario.probe.defer_beyond, 0.625);
   const ProbeResult ra = Probe(*a.device, a.scenario.probe);
   const ProbeResult rb = Probe(*b.device, b.scenario.probe);
   ASSERT_EQ(ra.status, RunStatus::kConverged) << ra.message;
