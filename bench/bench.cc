@@ -100,7 +100,7 @@ const std::vector<Strategy>& Strategies() {
       {"nearest_shortest_reuse_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree,
        CastFrom::kVertex, true, 1.0},
       {"nearest_shortest_line_reuse_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree,
-       CastFrom::kLine, true, 0.625, 0.75},
+       CastFrom::kLine, true, kMeasuredLineDeferBeyond, kMeasuredLineRayCost},
   };
   return all;
 }

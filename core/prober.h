@@ -46,6 +46,11 @@ enum class UpdateOrder { kCreation, kNearestFirst };
 /// nothing aside; with defer_beyond > 0 the far visits are set aside anyway and the order gained nothing
 /// (bench/README.md), so CGAL's. The bench's and the tests' strategy tables both use it.
 UpdateOrder MeasuredUpdateOrder(RefineOrder order, double defer_beyond);
+/// The line strategy's measured settings (issue 9, bench/README.md: line casts with reuse): set aside beyond
+/// 0.625 epsilon, a ray worth 0.75 epsilon. The bench's and the tests' strategy tables both use them (the CI
+/// suite and scenarios/torus_low_motion.yaml spell them out).
+inline constexpr double kMeasuredLineDeferBeyond = 0.625;  ///< [epsilon]
+inline constexpr double kMeasuredLineRayCost = 0.75;       ///< [epsilon]
 
 /// Limits of one run; 0 means unlimited.
 struct Budgets {

@@ -92,8 +92,8 @@ const Strategy kStrategies[] = {
     {"paper_reuse", RefineOrder::kLargestFirst, Planner::kPaper, CastFrom::kVertex, true},
     {"fast_line_reuse", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine, true},
     {"fast_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kVertex, true, 1.0},
-    {"fast_line_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine, true, 0.625,
-     0.75}};
+    {"fast_line_defer", RefineOrder::kNearestWithinFactor, Planner::kShortestKnownFree, CastFrom::kLine, true,
+     kMeasuredLineDeferBeyond, kMeasuredLineRayCost}};
 
 class ReferenceShapes : public ::testing::TestWithParam<std::tuple<ShapeCase, Strategy>> {};
 
@@ -426,7 +426,7 @@ TEST(Prober, DeferringFarSidesSavesMotionAndRays) {
   kStrategies[6].ApplyTo(&a.scenario.probe);  // fast_line_reuse
   kStrategies[8].ApplyTo(&b.scenario.probe);  // fast_line_defer: the same, deferring beyond 0.625 epsilon
   a.scenario.probe.ray_cost = b.scenario.probe.ray_cost;  // only the deferral differs
-  ASSERT_EQ(b.scenario.probe.defer_beyond, 0.625);
+  ASSERT_EQ(b.scenario.probe.defer_beyond, kMeasuredLineDeferBeyond);
   const ProbeResult ra = Probe(*a.device, a.scenario.probe);
   const ProbeResult rb = Probe(*b.device, b.scenario.probe);
   ASSERT_EQ(ra.status, RunStatus::kConverged) << ra.message;
