@@ -333,7 +333,7 @@ struct Prober::Impl {
   };
   std::unordered_map<int64_t, std::vector<DeferredSide>> deferred;  // by GridKey(where, defer_cell)
   std::unordered_map<int64_t, std::vector<int64_t>> deferred_coarse;  // grid_cell -> its non-empty fine cells
-  std::vector<int64_t> deferred_keys_scratch;  // PopDeferred's copy of a coarse cell's list (storage reused)
+  std::vector<int64_t> deferred_emptied_scratch;  // PopDeferred's fine cells emptied by a coarse walk (storage reused)
   uint64_t deferred_seq = 0;
   size_t deferred_count = 0;  // entries in `deferred`, stale ones included
 
@@ -1432,11 +1432,16 @@ struct Prober::Impl {
     size_t best_k = 0;
     uint64_t best_seq = 0;
     bool found = false;
-    // Scans fine cell `key`, dropping sides whose node died; returns false when the cell was erased.
+    // Scans fine cell `key`, dropping sides whose node died. A cell left empty is erased at once, or, during
+    // the coarse walk (which reads the coarse cells' lists of fine cells in place), once the walk is done.
+    std::vector<int64_t>& emptied = deferred_emptied_scratch;
+    emptied.clear();
+    bool erase_later = false;
     auto scan = [&](int64_t key) {
       auto it = deferred.find(key);
-      if (it == deferred.end()) return false;
+      if (it == deferred.end()) return;
       std::vector<DeferredSide>& v = it->second;
+      if (v.empty()) return;  // emptied earlier in this walk (the whole-map walk may visit a cell twice)
       size_t keep = 0;
       for (size_t k = 0; k < v.size(); ++k) {
         if (!nodes[v[k].node].alive) {
@@ -1451,10 +1456,10 @@ struct Prober::Impl {
         ++keep;
       }
       v.resize(keep);
-      if (!v.empty()) return true;
+      if (!v.empty()) return;
       if (found && best_key == key) found = false;  // cannot happen (a kept side was best); kept safe
-      EraseDeferredCell(it);
-      return false;
+      if (erase_later) emptied.push_back(key);
+      else EraseDeferredCell(it);
     };
     const auto bound = [&]() { return best_d; };
     if (span <= 4.0 * defer_cell) {
@@ -1462,14 +1467,29 @@ struct Prober::Impl {
       VisitRings(dev, defer_cell, rings, deferred, bound, [&](int64_t key) { scan(key); });
     } else {
       const int rings = static_cast<int>(std::ceil(span / grid_cell)) + 2;
+      erase_later = true;
+      // A fine cell is read unless it lies wholly farther than best_d: its squared distance in fine cells
+      // from the device's offset, against the bound widened by 1e-9 cells (as in VisitRings).
+      const Vec3 q = (dev - opt.omega.center) / defer_cell;
+      const int64_t mask = (int64_t{1} << 21) - 1, off = int64_t{1} << 20;
+      const auto near_enough = [&](int64_t key) {
+        const int64_t idx[3] = {(key >> 42) - off, ((key >> 21) & mask) - off, (key & mask) - off};
+        double d2 = 0.0;
+        for (int a = 0; a < 3; ++a) {
+          const double lo = static_cast<double>(idx[a]);
+          const double out = q[a] < lo ? lo - q[a] : (q[a] > lo + 1.0 ? q[a] - lo - 1.0 : 0.0);
+          d2 += out * out;
+        }
+        const double t = best_d / defer_cell + 1e-9;
+        return d2 <= t * t;
+      };
       VisitRings(dev, grid_cell, rings, deferred_coarse, bound, [&](int64_t coarse) {
         const auto it = deferred_coarse.find(coarse);
         if (it == deferred_coarse.end()) return;
-        std::vector<int64_t>& keys = deferred_keys_scratch;  // scan() may erase from the list: a copy
-        keys.assign(it->second.begin(), it->second.end());
-        for (int64_t key : keys)
-          if (CellDistance(dev, key, defer_cell) <= best_d) scan(key);
+        for (int64_t key : it->second)
+          if (near_enough(key)) scan(key);
       });
+      for (int64_t key : emptied) EraseDeferredCell(deferred.find(key));
     }
     if (opt.check_invariants) {  // the grid walk against every side in the pool
       const auto [any, d_min, seq_min] = NearestByBruteForce(
