@@ -16,6 +16,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <bit>
 #include <cstdlib>
 #include <chrono>
 #include <deque>
@@ -135,6 +136,7 @@ struct LineRay {
   Vec3 origin;
   Vec3 dir;
   SideRecord rec;
+  int next = -1;  // the next ray along the same line (LineMemory), -1: the last
 };
 using SideRecords = std::array<SideRecord, 4>;
 
@@ -194,6 +196,70 @@ class ChunkedVector {
  private:
   std::vector<std::unique_ptr<T[]>> chunks_;
   size_t size_ = 0;
+};
+
+// ProbeOptions::reuse_lines: the rays cast along each facet line (at most kLineMemoryDepth), by the line's key
+// (Impl::LineKey, never 0), in the order they were cast. Open addressing with linear probing over a
+// power-of-two table (at most half full) of 24-byte slots, the rays chained in one chunked store: a lookup
+// is a multiply and usually one cache line, where std::unordered_map took a division and two or three
+// misses (torus at 0.05 with line casts: ~7 % of the core's time in the lookups).
+class LineMemory {
+ public:
+  // The first ray along `key`'s line (follow LineRay::next), or nullptr.
+  const LineRay* Find(uint64_t key) const {
+    if (slots_.empty()) return nullptr;
+    for (size_t k = Home(key);; k = (k + 1) & mask_) {
+      const Slot& s = slots_[k];
+      if (s.key == key) return &rays_[static_cast<size_t>(s.head)];
+      if (s.key == 0) return nullptr;
+    }
+  }
+  const LineRay& Next(const LineRay& r) const { return rays_[static_cast<size_t>(r.next)]; }
+  // Appends a ray to `key`'s line unless it holds kLineMemoryDepth already.
+  void Add(uint64_t key, const LineRay& ray) {
+    if (2 * (used_ + 1) > slots_.size()) Grow();
+    size_t k = Home(key);
+    while (slots_[k].key != key && slots_[k].key != 0) k = (k + 1) & mask_;
+    Slot& s = slots_[k];
+    if (s.key == 0) {
+      s.key = key;
+      ++used_;
+    } else if (s.count >= static_cast<int>(kLineMemoryDepth)) {
+      return;
+    }
+    const int id = static_cast<int>(rays_.size());
+    rays_.push_back(ray);
+    rays_[static_cast<size_t>(id)].next = -1;
+    if (s.tail >= 0) rays_[static_cast<size_t>(s.tail)].next = id;
+    else s.head = id;
+    s.tail = id;
+    ++s.count;
+  }
+
+ private:
+  struct Slot {
+    uint64_t key = 0;  // 0: empty
+    int head = -1, tail = -1, count = 0;
+  };
+  size_t Home(uint64_t key) const { return static_cast<size_t>((key * 0x9E3779B97F4A7C15ull) >> shift_); }
+  void Grow() {
+    std::vector<Slot> old = std::move(slots_);
+    const size_t n = old.empty() ? 1024 : 2 * old.size();
+    slots_.assign(n, Slot{});
+    mask_ = n - 1;
+    shift_ = 64 - static_cast<int>(std::countr_zero(n));
+    for (const Slot& s : old) {
+      if (s.key == 0) continue;
+      size_t k = Home(s.key);
+      while (slots_[k].key != 0) k = (k + 1) & mask_;
+      slots_[k] = s;
+    }
+  }
+  std::vector<Slot> slots_;
+  size_t mask_ = 0;
+  int shift_ = 64;
+  size_t used_ = 0;
+  ChunkedVector<LineRay> rays_;
 };
 
 struct BallEntry {
@@ -321,7 +387,7 @@ struct Prober::Impl {
   // inserted first-come first-served before any bad ball (see HasClearance).
   std::deque<Vec3> blocked_hits;
   // ProbeOptions::reuse_lines: the rays cast along each Delaunay facet's dual line, keyed by its samples.
-  std::unordered_map<uint64_t, std::vector<LineRay>> line_memory;
+  LineMemory line_memory;
   // ProbeOptions::defer_beyond: sides whose ray would be cast far from the device, bucketed on a fine grid
   // (cells of about 2 defer_beyond epsilon, listed by the ball grid's cells) by where that ray would start;
   // served nearest first when the device comes near or no bad ball is left.
@@ -828,10 +894,7 @@ struct Prober::Impl {
         else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
         Record(&cast, g, Cast(g.dir));
       }
-      if (key != 0) {
-        std::vector<LineRay>& seen = line_memory[key];
-        if (seen.size() < kLineMemoryDepth) seen.push_back(LineRay{g.origin, g.dir, cast});
-      }
+      if (key != 0) line_memory.Add(key, LineRay{g.origin, g.dir, cast});
     }
     SideRecord& rec = Rec(id, i);
     if (rec.hit && rec.t_hit <= g.length) {
@@ -860,9 +923,8 @@ struct Prober::Impl {
   // O there, as ExtractMesh's orientation assumes), or a free stretch covering it (0). A record's line is
   // parametrized from its own origin along its own direction, which is g's or its opposite.
   bool Remember(uint64_t key, const SideGeometry& g, SideRecord* r) const {
-    const auto it = line_memory.find(key);
-    if (it == line_memory.end()) return false;
-    for (const LineRay& ray : it->second) {
+    for (const LineRay* it = line_memory.Find(key); it != nullptr; it = it->next >= 0 ? &line_memory.Next(*it) : nullptr) {
+      const LineRay& ray = *it;
       const SideRecord& m = ray.rec;
       const double same = ray.dir.dot(g.dir) > 0.0 ? 1.0 : -1.0;
       const double t0 = (g.origin - ray.origin).dot(ray.dir);  // g's start on m's line
