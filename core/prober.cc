@@ -357,7 +357,9 @@ struct Prober::Impl {
     uint32_t stamp = 0;
     uint32_t chain_stamp = 0;
   };
-  mutable std::vector<SearchState> search;
+  // Chunked: grown with the nodes without copying (a doubling vector faulted in twice its final size in fresh
+  // pages, ~a quarter of the planner's time on the torus at 0.05 in this machine's VM).
+  mutable ChunkedVector<SearchState, 4096> search;
   using SearchItem = std::pair<double, int>;
   mutable std::vector<SearchItem> search_open;
   mutable std::vector<std::pair<double, int64_t>> ring_scratch;  // VisitRings' whole-map walk
@@ -727,7 +729,7 @@ struct Prober::Impl {
     const int root = to_node ? target_node : device_node;
     if (root < 0) return PlanPath(target_node, target);
     // The other end of the move: the device's chain (to a node) or an outside point.
-    if (search.size() < nodes.size()) search.resize(nodes.size());
+    while (search.size() < nodes.size()) search.push_back(SearchState{});
     ++search_id;
     Vec3 other_exit = to_node ? device.position() : target;
     double other_exit_cost = 0.0;
