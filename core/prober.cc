@@ -401,6 +401,9 @@ struct Prober::Impl {
   };
   std::unordered_map<int64_t, std::vector<DeferredSide>> deferred;  // by GridKey(where, defer_cell)
   std::unordered_map<int64_t, std::vector<int64_t>> deferred_coarse;  // grid_cell -> its non-empty fine cells
+  // Which coarse cells list fine cells, one bit each over a box around Omega (OccupiedBit): 256 KB, with
+  // defer_beyond > 0 only.
+  std::vector<uint64_t> deferred_occupied;
   std::vector<int64_t> deferred_emptied_scratch;  // PopDeferred's fine cells emptied by a coarse walk (storage reused)
   uint64_t deferred_seq = 0;
   size_t deferred_count = 0;  // entries in `deferred`, stale ones included
@@ -425,6 +428,7 @@ struct Prober::Impl {
     const double split = std::floor(grid_cell / (opt.defer_beyond * opt.epsilon));
     defer_split = static_cast<int>(std::clamp(split, 1.0, 32.0));
     defer_cell = grid_cell / defer_split;
+    if (opt.defer_beyond > 0.0) deferred_occupied.assign(static_cast<size_t>(kOccupiedHalf * kOccupiedHalf * kOccupiedHalf / 8), 0);
     lazy_motion = opt.planner == Planner::kShortestKnownFree;
     clear = std::max(opt.clearance, device.head_radius());
     // A head travels only along segments it has traversed once (guarded): no lazy motion, and the planner's
@@ -1450,10 +1454,37 @@ struct Prober::Impl {
     return (c(key >> 42) << 42) | (c((key >> 21) & mask) << 21) | c(key & mask);
   }
 
+  // The bit of coarse cell `key` in deferred_occupied, or -1 outside the bitmap's box (kOccupiedHalf cells
+  // each way from Omega's centre, ~4 circumradii: a side's point lies on its line nearest to the device).
+  static constexpr int64_t kOccupiedHalf = 64;
+  static int64_t OccupiedBit(int64_t key) {
+    const int64_t mask = (int64_t{1} << 21) - 1, off = int64_t{1} << 20;
+    const int64_t x = (key >> 42) - off + kOccupiedHalf, y = ((key >> 21) & mask) - off + kOccupiedHalf,
+                  z = (key & mask) - off + kOccupiedHalf, n = 2 * kOccupiedHalf;
+    if (x < 0 || y < 0 || z < 0 || x >= n || y >= n || z >= n) return -1;
+    return (x * n + y) * n + z;
+  }
+  void SetOccupied(int64_t coarse, bool on) {
+    const int64_t b = OccupiedBit(coarse);
+    if (b < 0) return;
+    const uint64_t m = uint64_t{1} << (b & 63);
+    if (on) deferred_occupied[static_cast<size_t>(b >> 6)] |= m;
+    else deferred_occupied[static_cast<size_t>(b >> 6)] &= ~m;
+  }
+  // False only when coarse cell `key` is known to list no fine cell.
+  bool MaybeOccupied(int64_t coarse) const {
+    const int64_t b = OccupiedBit(coarse);
+    return b < 0 || (deferred_occupied[static_cast<size_t>(b >> 6)] >> (b & 63) & 1) != 0;
+  }
+
   void AddDeferred(const DeferredSide& d) {
     const int64_t key = GridKey(d.where, defer_cell);
     std::vector<DeferredSide>& v = deferred[key];
-    if (v.empty()) deferred_coarse[CoarseOf(key)].push_back(key);
+    if (v.empty()) {
+      std::vector<int64_t>& keys = deferred_coarse[CoarseOf(key)];
+      if (keys.empty()) SetOccupied(CoarseOf(key), true);
+      keys.push_back(key);
+    }
     v.push_back(d);
     ++deferred_count;
   }
@@ -1463,7 +1494,10 @@ struct Prober::Impl {
     const int64_t coarse = CoarseOf(it->first);
     std::vector<int64_t>& keys = deferred_coarse[coarse];
     keys.erase(std::find(keys.begin(), keys.end(), it->first));
-    if (keys.empty()) deferred_coarse.erase(coarse);
+    if (keys.empty()) {
+      deferred_coarse.erase(coarse);
+      SetOccupied(coarse, false);
+    }
     deferred.erase(it);
   }
 
@@ -1548,6 +1582,7 @@ struct Prober::Impl {
         return d2 <= t * t;
       };
       VisitRings(dev, grid_cell, rings, deferred_coarse, bound, [&](int64_t coarse) {
+        if (!MaybeOccupied(coarse)) return;  // most cells the rings visit are empty: no hash lookup
         const auto it = deferred_coarse.find(coarse);
         if (it == deferred_coarse.end()) return;
         for (int64_t key : it->second)
