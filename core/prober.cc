@@ -205,18 +205,19 @@ class ChunkedVector {
 // misses (torus at 0.05 with line casts: ~7 % of the core's time in the lookups).
 class LineMemory {
  public:
-  // The first ray along `key`'s line (follow LineRay::next), or nullptr.
+  // The first ray along `key`'s line (follow LineRay::next), or nullptr (always for key 0, never stored).
   const LineRay* Find(uint64_t key) const {
-    if (slots_.empty()) return nullptr;
+    if (slots_.empty() || key == 0) return nullptr;
     for (size_t k = Home(key);; k = (k + 1) & mask_) {
       const Slot& s = slots_[k];
-      if (s.key == key) return &rays_[static_cast<size_t>(s.head)];
       if (s.key == 0) return nullptr;
+      if (s.key == key) return &rays_[static_cast<size_t>(s.head)];
     }
   }
   const LineRay& Next(const LineRay& r) const { return rays_[static_cast<size_t>(r.next)]; }
-  // Appends a ray to `key`'s line unless it holds kLineMemoryDepth already.
+  // Appends a ray to `key`'s line unless it holds kLineMemoryDepth already; key 0 (an empty slot's) is ignored.
   void Add(uint64_t key, const LineRay& ray) {
+    if (key == 0) return;
     if (2 * (used_ + 1) > slots_.size()) Grow();
     size_t k = Home(key);
     while (slots_[k].key != key && slots_[k].key != 0) k = (k + 1) & mask_;
