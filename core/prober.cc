@@ -1599,6 +1599,7 @@ struct Prober::Impl {
         throw std::logic_error("PopDeferred: the grid walk missed the nearest set-aside side");
     }
     if (!found) return false;
+    if (within == kInf && opt.cast_from == CastFrom::kLine) ShortestHopNear(dev, best_d, &best_key, &best_k);
     const auto it = deferred.find(best_key);
     std::vector<DeferredSide>& v = it->second;
     *out = v[best_k];
@@ -1607,6 +1608,70 @@ struct Prober::Impl {
     --deferred_count;
     if (v.empty()) EraseDeferredCell(it);
     return true;
+  }
+
+  // CastFrom::kLine: the device hops onto a side's line at the line's point nearest to it, which since the side
+  // was set aside has usually come nearer than the point stored then (`where`, nearest to where the device
+  // stood). Among the live sides whose stored point lies within kServeWindow times `nearest` (the nearest
+  // stored point's distance), the far search takes the one whose hop is shortest now (the oldest among
+  // equally short ones; a side that needs no move counts as 0), and points *key, *k at it. Measured with
+  // kServeWindow 2 on the seven default shapes at the four bench epsilons (bench/README.md): displacement per
+  // sample and epsilon lower in 23 of 28 runs, median -2.7 % (tanglecube 0.025 10.08 -> 9.13, chair 0.025
+  // 11.88 -> 10.51; torus 0.2 +8 %), rays per sample median +0.3 %; at 0.05, 1.5 gave chair 9.56 and
+  // tanglecube 8.50 (2: 9.62, 8.10).
+  static constexpr double kServeWindow = 2.0;
+  double HopNow(const DeferredSide& d, const Vec3& dev) const {
+    const SideGeometry g = Side(d.node, d.side);
+    // Served at once, without a move: no edge to answer, or one a record answers (from its other end).
+    if (!g.finite_facet || !g.meets_omega || KnownAnswer(d.node, d.side, g) >= 0) return 0.0;
+    double s = (dev - g.origin).dot(g.dir);
+    if (nodes[d.node].outside) s = std::max(0.0, s);
+    return (g.origin + std::min(s, g.length) * g.dir - dev).norm();
+  }
+  void ShortestHopNear(const Vec3& dev, double nearest, int64_t* key_out, size_t* k_out) {
+    const double reach = kServeWindow * nearest;
+    const double t = reach / defer_cell + 1e-9;
+    const Vec3 q = (dev - opt.omega.center) / defer_cell;
+    const int64_t mask = (int64_t{1} << 21) - 1, off = int64_t{1} << 20;
+    double best_hop = HopNow(deferred.find(*key_out)->second[*k_out], dev);
+    uint64_t best_seq = deferred.find(*key_out)->second[*k_out].seq;
+    const auto fine = [&](int64_t key) {
+      const int64_t idx[3] = {(key >> 42) - off, ((key >> 21) & mask) - off, (key & mask) - off};
+      double d2 = 0.0;
+      for (int a = 0; a < 3; ++a) {
+        const double lo = static_cast<double>(idx[a]);
+        const double out = q[a] < lo ? lo - q[a] : (q[a] > lo + 1.0 ? q[a] - lo - 1.0 : 0.0);
+        d2 += out * out;
+      }
+      if (d2 > t * t) return;
+      const auto it = deferred.find(key);
+      if (it == deferred.end()) return;
+      const std::vector<DeferredSide>& v = it->second;
+      for (size_t k = 0; k < v.size(); ++k) {
+        if (!nodes[v[k].node].alive || (v[k].where - dev).norm() > reach) continue;
+        const double h = HopNow(v[k], dev);
+        if (h < best_hop || (h == best_hop && v[k].seq < best_seq)) best_hop = h, best_seq = v[k].seq, *key_out = key, *k_out = k;
+      }
+    };
+    const int rings = static_cast<int>(std::ceil(reach / grid_cell)) + 2;
+    VisitRings(dev, grid_cell, rings, deferred_coarse, [&]() { return reach; }, [&](int64_t coarse) {
+      if (!MaybeOccupied(coarse)) return;
+      const auto it = deferred_coarse.find(coarse);
+      if (it == deferred_coarse.end()) return;
+      for (int64_t key : it->second) fine(key);
+    });
+    if (opt.check_invariants) {  // the walk against every side in the pool
+      double hop = kInf;
+      uint64_t seq = 0;
+      for (const auto& kv : deferred)
+        for (const DeferredSide& x : kv.second) {
+          if (!nodes[x.node].alive || (x.where - dev).norm() > reach) continue;
+          const double h = HopNow(x, dev);
+          if (h < hop || (h == hop && x.seq < seq)) hop = h, seq = x.seq;
+        }
+      if (hop != best_hop || seq != best_seq)
+        throw std::logic_error("ShortestHopNear: the grid walk missed the side with the shortest hop");
+    }
   }
 
   // Serves the set-aside sides within `within` of the device, nearest first, at most `limit` (0: all).

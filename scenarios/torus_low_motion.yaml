@@ -1,7 +1,7 @@
 # The torus of torus.yaml probed with the low-motion strategy of issue 9: refine the nearest bad ball, plan
 # over every known free segment, answer an edge from the nearest point of its line, reuse earlier rays, and
 # set aside edges whose ray would start more than 0.625 epsilon away until the device comes near. Displacement
-# per sample and epsilon ~8 (the paper's strategy, torus.yaml: ~120 at this epsilon), ~20 rays per sample.
+# per sample and epsilon ~7 (the paper's strategy, torus.yaml: ~120 at this epsilon), ~20 rays per sample.
 seed: 1
 world:
   type: analytic
