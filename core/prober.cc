@@ -399,6 +399,12 @@ struct Prober::Impl {
     int side;
     Vec3 where;
     uint64_t seq;
+    // The edge when it was set aside (finite, meeting Omega): while the node and the neighbour across the
+    // side are the same, Side gives these again bitwise (ShortestHopNear reads them instead).
+    Vec3 origin = Vec3::Zero();
+    Vec3 dir = Vec3::Zero();
+    double length = 0.0;
+    int neighbor = -1;
   };
   std::unordered_map<int64_t, std::vector<DeferredSide>> deferred;  // by GridKey(where, defer_cell)
   std::unordered_map<int64_t, std::vector<int64_t>> deferred_coarse;  // grid_cell -> its non-empty fine cells
@@ -1427,7 +1433,7 @@ struct Prober::Impl {
     const uint64_t key = opt.reuse_lines ? LineKey(id, i) : 0;
     SideRecord remembered;
     if (key != 0 && Remember(key, g, &remembered)) return false;
-    AddDeferred(DeferredSide{id, i, x, deferred_seq++});
+    AddDeferred(DeferredSide{id, i, x, deferred_seq++, g.origin, g.dir, g.length, g.neighbor});
     ++costs.deferred_sides;
     return true;
   }
@@ -1612,29 +1618,48 @@ struct Prober::Impl {
 
   // CastFrom::kLine: the device hops onto a side's line at the line's point nearest to it, which since the side
   // was set aside has usually come nearer than the point stored then (`where`, nearest to where the device
-  // stood). Among the live sides whose stored point lies within kServeWindow times `nearest` (the nearest
-  // stored point's distance), the far search takes the one whose hop is shortest now (the oldest among
-  // equally short ones; a side that needs no move counts as 0), and points *key, *k at it. Measured with
-  // kServeWindow 2 on the seven default shapes at the four bench epsilons (bench/README.md): displacement per
-  // sample and epsilon lower in 23 of 28 runs, median -2.7 % (tanglecube 0.025 10.08 -> 9.13, chair 0.025
-  // 11.88 -> 10.51; torus 0.2 +8 %), rays per sample median +0.3 %; at 0.05, 1.5 gave chair 9.56 and
-  // tanglecube 8.50 (2: 9.62, 8.10).
+  // stood). Among the kServeCandidates live sides stored nearest to the device within min(kServeWindow d,
+  // d + kServeReach epsilon), d the nearest one's distance, the far search takes the one whose hop is
+  // shortest now (a side that needs no move counts as 0; the oldest among equally short ones), and points
+  // *key, *k at it. Measured on the seven default shapes at the four bench epsilons (bench/README.md): every
+  // side within 2 d compared gave displacement per sample and epsilon median -2.7 % at 2.6x the core's
+  // instructions (torus 0.1); 8 candidates within the capped window -3.5 % (tanglecube 0.025 10.08 -> 9.01,
+  // chair 0.025 11.88 -> 11.03) at 1.7x (torus 0.1) and 1.3x (torus 0.05).
   static constexpr double kServeWindow = 2.0;
+  static constexpr double kServeReach = 2.0;  // [epsilon] at most this beyond the nearest (the walk's cost)
+  static constexpr size_t kServeCandidates = 8;  // the nearest stored ones compared by their hop now
   double HopNow(const DeferredSide& d, const Vec3& dev) const {
+    const Cell c = nodes[d.node].cell;
+    const Cell nc = c->neighbor(d.side);
+    const auto hop = [&](const Vec3& origin, const Vec3& dir, double length) {
+      double s = (dev - origin).dot(dir);
+      if (nodes[d.node].outside) s = std::max(0.0, s);
+      return (origin + std::min(s, length) * dir - dev).norm();
+    };
+    // The same neighbour: the same edge as when set aside, and with no record at either end, none answers it
+    // (KnownAnswer would say -1): the stored edge gives the hop without Side (a third of the walk's time).
+    if (nc->info().node == d.neighbor && !Rec(d.node, d.side).cast && !Rec(d.neighbor, nc->index(c)).cast)
+      return hop(d.origin, d.dir, d.length);
     const SideGeometry g = Side(d.node, d.side);
     // Served at once, without a move: no edge to answer, or one a record answers (from its other end).
     if (!g.finite_facet || !g.meets_omega || KnownAnswer(d.node, d.side, g) >= 0) return 0.0;
-    double s = (dev - g.origin).dot(g.dir);
-    if (nodes[d.node].outside) s = std::max(0.0, s);
-    return (g.origin + std::min(s, g.length) * g.dir - dev).norm();
+    return hop(g.origin, g.dir, g.length);
   }
   void ShortestHopNear(const Vec3& dev, double nearest, int64_t* key_out, size_t* k_out) {
-    const double reach = kServeWindow * nearest;
-    const double t = reach / defer_cell + 1e-9;
+    const double reach = std::min(kServeWindow * nearest, nearest + kServeReach * opt.epsilon);
     const Vec3 q = (dev - opt.omega.center) / defer_cell;
     const int64_t mask = (int64_t{1} << 21) - 1, off = int64_t{1} << 20;
-    double best_hop = HopNow(deferred.find(*key_out)->second[*k_out], dev);
-    uint64_t best_seq = deferred.find(*key_out)->second[*k_out].seq;
+    // The kServeCandidates live sides stored nearest to the device within reach, by (distance, seq).
+    struct Candidate {
+      double d;
+      uint64_t seq;
+      int64_t key;
+      size_t k;
+      bool operator<(const Candidate& o) const { return d != o.d ? d < o.d : seq < o.seq; }
+    };
+    std::array<Candidate, kServeCandidates> near{};
+    size_t n_near = 0;
+    const auto bound = [&]() { return n_near < near.size() ? reach : near[n_near - 1].d; };
     const auto fine = [&](int64_t key) {
       const int64_t idx[3] = {(key >> 42) - off, ((key >> 21) & mask) - off, (key & mask) - off};
       double d2 = 0.0;
@@ -1643,32 +1668,49 @@ struct Prober::Impl {
         const double out = q[a] < lo ? lo - q[a] : (q[a] > lo + 1.0 ? q[a] - lo - 1.0 : 0.0);
         d2 += out * out;
       }
+      const double t = bound() / defer_cell + 1e-9;
       if (d2 > t * t) return;
       const auto it = deferred.find(key);
       if (it == deferred.end()) return;
       const std::vector<DeferredSide>& v = it->second;
       for (size_t k = 0; k < v.size(); ++k) {
-        if (!nodes[v[k].node].alive || (v[k].where - dev).norm() > reach) continue;
-        const double h = HopNow(v[k], dev);
-        if (h < best_hop || (h == best_hop && v[k].seq < best_seq)) best_hop = h, best_seq = v[k].seq, *key_out = key, *k_out = k;
+        const Candidate c{(v[k].where - dev).norm(), v[k].seq, key, k};
+        if (c.d > reach || (n_near == near.size() && !(c < near[n_near - 1])) || !nodes[v[k].node].alive) continue;
+        bool seen = false;  // the whole-map walk may visit a cell twice
+        for (size_t j = 0; j < n_near; ++j) seen = seen || near[j].seq == c.seq;
+        if (seen) continue;
+        size_t j = n_near < near.size() ? n_near++ : n_near - 1;
+        for (; j > 0 && c < near[j - 1]; --j) near[j] = near[j - 1];
+        near[j] = c;
       }
     };
     const int rings = static_cast<int>(std::ceil(reach / grid_cell)) + 2;
-    VisitRings(dev, grid_cell, rings, deferred_coarse, [&]() { return reach; }, [&](int64_t coarse) {
+    VisitRings(dev, grid_cell, rings, deferred_coarse, bound, [&](int64_t coarse) {
       if (!MaybeOccupied(coarse)) return;
       const auto it = deferred_coarse.find(coarse);
       if (it == deferred_coarse.end()) return;
       for (int64_t key : it->second) fine(key);
     });
+    double best_hop = kInf;
+    uint64_t best_seq = 0;
+    for (size_t j = 0; j < n_near; ++j) {
+      const double h = HopNow(deferred.find(near[j].key)->second[near[j].k], dev);
+      if (h < best_hop || (h == best_hop && near[j].seq < best_seq))
+        best_hop = h, best_seq = near[j].seq, *key_out = near[j].key, *k_out = near[j].k;
+    }
     if (opt.check_invariants) {  // the walk against every side in the pool
+      std::vector<std::pair<Candidate, double>> all;
+      for (const auto& kv : deferred)
+        for (size_t k = 0; k < kv.second.size(); ++k) {
+          const DeferredSide& x = kv.second[k];
+          const Candidate c{(x.where - dev).norm(), x.seq, kv.first, k};
+          if (nodes[x.node].alive && c.d <= reach) all.emplace_back(c, HopNow(x, dev));
+        }
+      std::sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
       double hop = kInf;
       uint64_t seq = 0;
-      for (const auto& kv : deferred)
-        for (const DeferredSide& x : kv.second) {
-          if (!nodes[x.node].alive || (x.where - dev).norm() > reach) continue;
-          const double h = HopNow(x, dev);
-          if (h < hop || (h == hop && x.seq < seq)) hop = h, seq = x.seq;
-        }
+      for (size_t j = 0; j < std::min(all.size(), kServeCandidates); ++j)
+        if (all[j].second < hop || (all[j].second == hop && all[j].first.seq < seq)) hop = all[j].second, seq = all[j].first.seq;
       if (hop != best_hop || seq != best_seq)
         throw std::logic_error("ShortestHopNear: the grid walk missed the side with the shortest hop");
     }

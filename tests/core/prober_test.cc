@@ -416,8 +416,8 @@ TEST(Prober, ReusedLinesSaveRays) {
 
 // Issue 9: defer_beyond sets aside the sides whose ray would start far from the device and serves them
 // nearest first later; most are cut away by the next samples first. Measured on the torus at 0.15 with line
-// casts and reuse, a ray worth 0.75 epsilon in both: displacement per sample 3.13 -> 1.19 m (-62 %), rays per
-// sample 25.8 -> 18.8 (-27 %), deferring beyond 0.625 epsilon; the mesh keeps every guarantee (ReferenceShapes,
+// casts and reuse, a ray worth 0.75 epsilon in both: displacement per sample 3.13 -> 1.17 m (-63 %), rays per
+// sample 25.8 -> 19.3 (-25 %), deferring beyond 0.625 epsilon; the mesh keeps every guarantee (ReferenceShapes,
 // Invariants under fast_defer and fast_line_defer).
 TEST(Prober, DeferringFarSidesSavesMotionAndRays) {
   constexpr double kMinMotionSaving = 0.5, kMinRaySaving = 0.08;
