@@ -1451,6 +1451,20 @@ struct Prober::Impl {
     return std::sqrt(d2) * (1.0 - 1e-12);  // rounding must not make it exceed the distance to a point inside
   }
 
+  // The squared distance, in fine cells, from q (a point's offset from Omega's centre in fine cells) to the
+  // pool's fine cell `key`.
+  static double FineCellGap2(const Vec3& q, int64_t key) {
+    const int64_t mask = (int64_t{1} << 21) - 1, off = int64_t{1} << 20;
+    const int64_t idx[3] = {(key >> 42) - off, ((key >> 21) & mask) - off, (key & mask) - off};
+    double d2 = 0.0;
+    for (int a = 0; a < 3; ++a) {
+      const double lo = static_cast<double>(idx[a]);
+      const double out = q[a] < lo ? lo - q[a] : (q[a] > lo + 1.0 ? q[a] - lo - 1.0 : 0.0);
+      d2 += out * out;
+    }
+    return d2;
+  }
+
   // The ball-grid cell holding the pool's fine cell `key` (fine cells nest in it: grid_cell = m defer_cell).
   int64_t CoarseOf(int64_t key) const {
     const int64_t mask = (int64_t{1} << 21) - 1, off = int64_t{1} << 20;
@@ -1573,20 +1587,12 @@ struct Prober::Impl {
     } else {
       const int rings = static_cast<int>(std::ceil(span / grid_cell)) + 2;
       erase_later = true;
-      // A fine cell is read unless it lies wholly farther than best_d: its squared distance in fine cells
-      // from the device's offset, against the bound widened by 1e-9 cells (as in VisitRings).
+      // A fine cell is read unless it lies wholly farther than best_d (FineCellGap2, widened by 1e-9 cells
+      // as in VisitRings).
       const Vec3 q = (dev - opt.omega.center) / defer_cell;
-      const int64_t mask = (int64_t{1} << 21) - 1, off = int64_t{1} << 20;
       const auto near_enough = [&](int64_t key) {
-        const int64_t idx[3] = {(key >> 42) - off, ((key >> 21) & mask) - off, (key & mask) - off};
-        double d2 = 0.0;
-        for (int a = 0; a < 3; ++a) {
-          const double lo = static_cast<double>(idx[a]);
-          const double out = q[a] < lo ? lo - q[a] : (q[a] > lo + 1.0 ? q[a] - lo - 1.0 : 0.0);
-          d2 += out * out;
-        }
         const double t = best_d / defer_cell + 1e-9;
-        return d2 <= t * t;
+        return FineCellGap2(q, key) <= t * t;
       };
       VisitRings(dev, grid_cell, rings, deferred_coarse, bound, [&](int64_t coarse) {
         if (!MaybeOccupied(coarse)) return;  // most cells the rings visit are empty: no hash lookup
@@ -1648,7 +1654,6 @@ struct Prober::Impl {
   void ShortestHopNear(const Vec3& dev, double nearest, int64_t* key_out, size_t* k_out) {
     const double reach = std::min(kServeWindow * nearest, nearest + kServeReach * opt.epsilon);
     const Vec3 q = (dev - opt.omega.center) / defer_cell;
-    const int64_t mask = (int64_t{1} << 21) - 1, off = int64_t{1} << 20;
     // The kServeCandidates live sides stored nearest to the device within reach, by (distance, seq).
     struct Candidate {
       double d;
@@ -1661,15 +1666,8 @@ struct Prober::Impl {
     size_t n_near = 0;
     const auto bound = [&]() { return n_near < near.size() ? reach : near[n_near - 1].d; };
     const auto fine = [&](int64_t key) {
-      const int64_t idx[3] = {(key >> 42) - off, ((key >> 21) & mask) - off, (key & mask) - off};
-      double d2 = 0.0;
-      for (int a = 0; a < 3; ++a) {
-        const double lo = static_cast<double>(idx[a]);
-        const double out = q[a] < lo ? lo - q[a] : (q[a] > lo + 1.0 ? q[a] - lo - 1.0 : 0.0);
-        d2 += out * out;
-      }
       const double t = bound() / defer_cell + 1e-9;
-      if (d2 > t * t) return;
+      if (FineCellGap2(q, key) > t * t) return;
       const auto it = deferred.find(key);
       if (it == deferred.end()) return;
       const std::vector<DeferredSide>& v = it->second;
