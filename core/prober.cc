@@ -400,17 +400,23 @@ struct Prober::Impl {
     Vec3 where;
     uint64_t seq;
     // The edge when it was set aside (finite, meeting Omega): while the node and the neighbour across the
-    // side are the same, Side gives these again bitwise (ShortestHopNear reads them instead).
+    // side are the same, Side gives these again bitwise (HopNow reads them instead).
     Vec3 origin = Vec3::Zero();
     Vec3 dir = Vec3::Zero();
     double length = 0.0;
     int neighbor = -1;
   };
   std::unordered_map<int64_t, std::vector<DeferredSide>> deferred;  // by GridKey(where, defer_cell)
-  std::unordered_map<int64_t, std::vector<int64_t>> deferred_coarse;  // grid_cell -> its non-empty fine cells
-  // Which coarse cells list fine cells, one bit each over a box around Omega (OccupiedBit): 256 KB, with
-  // defer_beyond > 0 only.
+  // A non-empty fine cell of the pool, as its coarse cell lists it (unordered_map keeps its values in place).
+  struct FineRef {
+    int64_t key;
+    std::vector<DeferredSide>* sides;
+  };
+  std::unordered_map<int64_t, std::vector<FineRef>> deferred_coarse;  // grid_cell -> its non-empty fine cells
+  // Which coarse cells list fine cells, one bit each over a box around Omega (OccupiedBit), and their lists
+  // (null: none): 32 KB and 2 MB, with defer_beyond > 0 only. The far searches walk these (VisitOccupied).
   std::vector<uint64_t> deferred_occupied;
+  std::vector<const std::vector<FineRef>*> coarse_at;
   std::vector<int64_t> deferred_emptied_scratch;  // PopDeferred's fine cells emptied by a coarse walk (storage reused)
   uint64_t deferred_seq = 0;
   size_t deferred_count = 0;  // entries in `deferred`, stale ones included
@@ -435,7 +441,11 @@ struct Prober::Impl {
     const double split = std::floor(grid_cell / (opt.defer_beyond * opt.epsilon));
     defer_split = static_cast<int>(std::clamp(split, 1.0, 32.0));
     defer_cell = grid_cell / defer_split;
-    if (opt.defer_beyond > 0.0) deferred_occupied.assign(static_cast<size_t>(kOccupiedHalf * kOccupiedHalf * kOccupiedHalf / 8), 0);
+    if (opt.defer_beyond > 0.0) {
+      constexpr size_t n = 2 * kOccupiedHalf;
+      deferred_occupied.assign(n * n, 0);
+      coarse_at.assign(n * n * n, nullptr);
+    }
     lazy_motion = opt.planner == Planner::kShortestKnownFree;
     clear = std::max(opt.clearance, device.head_radius());
     // A head travels only along segments it has traversed once (guarded): no lazy motion, and the planner's
@@ -1475,9 +1485,10 @@ struct Prober::Impl {
     return (c(key >> 42) << 42) | (c((key >> 21) & mask) << 21) | c(key & mask);
   }
 
-  // The bit of coarse cell `key` in deferred_occupied, or -1 outside the bitmap's box (kOccupiedHalf cells
-  // each way from Omega's centre, ~4 circumradii: a side's point lies on its line nearest to the device).
-  static constexpr int64_t kOccupiedHalf = 64;
+  // The index of coarse cell `key` in coarse_at (and its bit in deferred_occupied, whose word x n + y is the
+  // column of the cells (x, y, 0..n-1)), or -1 outside their box: kOccupiedHalf cells each way from Omega's
+  // centre, two circumradii (a side's point lies in Omega, on its clipped edge).
+  static constexpr int64_t kOccupiedHalf = 32;
   static int64_t OccupiedBit(int64_t key) {
     const int64_t mask = (int64_t{1} << 21) - 1, off = int64_t{1} << 20;
     const int64_t x = (key >> 42) - off + kOccupiedHalf, y = ((key >> 21) & mask) - off + kOccupiedHalf,
@@ -1485,26 +1496,89 @@ struct Prober::Impl {
     if (x < 0 || y < 0 || z < 0 || x >= n || y >= n || z >= n) return -1;
     return (x * n + y) * n + z;
   }
-  void SetOccupied(int64_t coarse, bool on) {
+  // Coarse cell `coarse` now lists `list`'s fine cells (null: none).
+  void SetOccupied(int64_t coarse, const std::vector<FineRef>* list) {
     const int64_t b = OccupiedBit(coarse);
-    if (b < 0) return;
+    if (b < 0) throw std::logic_error("the set-aside pool: a side's point lies outside the occupancy box");
     const uint64_t m = uint64_t{1} << (b & 63);
-    if (on) deferred_occupied[static_cast<size_t>(b >> 6)] |= m;
+    if (list) deferred_occupied[static_cast<size_t>(b >> 6)] |= m;
     else deferred_occupied[static_cast<size_t>(b >> 6)] &= ~m;
+    coarse_at[static_cast<size_t>(b)] = list;
   }
-  // False only when coarse cell `key` is known to list no fine cell.
-  bool MaybeOccupied(int64_t coarse) const {
-    const int64_t b = OccupiedBit(coarse);
-    return b < 0 || (deferred_occupied[static_cast<size_t>(b >> 6)] >> (b & 63) & 1) != 0;
+
+  // The far searches' walk of the pool's coarse cells: visits the list of every non-empty one that may lie
+  // within bound() of p (and a few farther), reading the occupancy bitmap a column of 64 cells at a time.
+  // Columns go out from p's in square rings; within a column the cells go out from p's height, nearest
+  // first, each cut off once farther than bound() (re-read after every visit). A walk of the rings of cells
+  // (VisitRings) tests every cell of the ball, occupied or not, and finds each list by hashing: most of the
+  // far searches' time (torus at 0.1: 14,000 instructions per search).
+  template <typename Bound, typename Visit>
+  void VisitOccupied(const Vec3& p, Bound bound, Visit visit) const {
+    static_assert(2 * kOccupiedHalf == 64, "a column is one word");
+    const Vec3 q = (p - opt.omega.center) / grid_cell;
+    constexpr int64_t n = 2 * kOccupiedHalf;
+    int64_t b[3];
+    double f[3];
+    for (int a = 0; a < 3; ++a) {
+      const double c = std::floor(q[a]);
+      f[a] = q[a] - c;
+      b[a] = static_cast<int64_t>(c) + kOccupiedHalf;  // p's cell in the box's coordinates
+    }
+    const auto gap = [&](int a, int64_t o) {  // as in VisitRings, in cells, squared
+      const double g = o > 0 ? static_cast<double>(o - 1) + (1.0 - f[a]) : (o < 0 ? static_cast<double>(-o - 1) + f[a] : 0.0);
+      return g * g;
+    };
+    const auto reach2 = [&]() {
+      const double t = bound() / grid_cell + 1e-9;
+      return t * t;
+    };
+    const double margin = std::min({f[0], 1.0 - f[0], f[1], 1.0 - f[1]});
+    const int64_t last = std::max({b[0], n - 1 - b[0], b[1], n - 1 - b[1]});  // the farthest ring meeting the box
+    // Bits at or above p's height, and below it.
+    const int64_t split = std::clamp<int64_t>(b[2], 0, n);
+    const uint64_t up_mask = split >= n ? 0 : ~uint64_t{0} << split;
+    const auto column = [&](int64_t dx, int64_t dy) {
+      const int64_t x = b[0] + dx, y = b[1] + dy;
+      if (x < 0 || y < 0 || x >= n || y >= n) return;
+      const size_t w = static_cast<size_t>(x * n + y);
+      const uint64_t bits = deferred_occupied[w];
+      if (bits == 0) return;
+      const double gxy = gap(0, dx) + gap(1, dy);
+      if (gxy > reach2()) return;
+      uint64_t up = bits & up_mask, down = bits & ~up_mask;
+      while (up != 0 || down != 0) {
+        const int64_t zu = up != 0 ? __builtin_ctzll(up) : -1, zd = down != 0 ? 63 - __builtin_clzll(down) : -1;
+        const double gu = up != 0 ? gap(2, zu - b[2]) : kInf, gd = down != 0 ? gap(2, zd - b[2]) : kInf;
+        const bool take_up = gu <= gd;
+        if (gxy + (take_up ? gu : gd) > reach2()) return;  // the rest of the column is farther still
+        const int64_t z = take_up ? zu : zd;
+        if (take_up) up &= up - 1;
+        else down &= ~(uint64_t{1} << zd);
+        visit(*coarse_at[w * n + static_cast<size_t>(z)]);
+      }
+    };
+    for (int64_t m = 0; m <= last; ++m) {
+      if (m > 0) {
+        const double g = static_cast<double>(m - 1) + margin;
+        if (g * g > reach2()) return;
+      }
+      if (m == 0) {
+        column(0, 0);
+        continue;
+      }
+      for (int64_t d = -m; d <= m; ++d) column(d, -m), column(d, m);
+      for (int64_t d = -m + 1; d <= m - 1; ++d) column(-m, d), column(m, d);
+    }
   }
 
   void AddDeferred(const DeferredSide& d) {
     const int64_t key = GridKey(d.where, defer_cell);
     std::vector<DeferredSide>& v = deferred[key];
     if (v.empty()) {
-      std::vector<int64_t>& keys = deferred_coarse[CoarseOf(key)];
-      if (keys.empty()) SetOccupied(CoarseOf(key), true);
-      keys.push_back(key);
+      const int64_t coarse = CoarseOf(key);
+      std::vector<FineRef>& refs = deferred_coarse[coarse];
+      if (refs.empty()) SetOccupied(coarse, &refs);
+      refs.push_back({key, &v});
     }
     v.push_back(d);
     ++deferred_count;
@@ -1513,11 +1587,11 @@ struct Prober::Impl {
   // Removes the pool's (empty) fine cell `it` and its key from its coarse cell's list.
   void EraseDeferredCell(std::unordered_map<int64_t, std::vector<DeferredSide>>::iterator it) {
     const int64_t coarse = CoarseOf(it->first);
-    std::vector<int64_t>& keys = deferred_coarse[coarse];
-    keys.erase(std::find(keys.begin(), keys.end(), it->first));
-    if (keys.empty()) {
+    std::vector<FineRef>& refs = deferred_coarse[coarse];
+    refs.erase(std::find_if(refs.begin(), refs.end(), [&](const FineRef& r) { return r.key == it->first; }));
+    if (refs.empty()) {
       deferred_coarse.erase(coarse);
-      SetOccupied(coarse, false);
+      SetOccupied(coarse, nullptr);
     }
     deferred.erase(it);
   }
@@ -1551,56 +1625,68 @@ struct Prober::Impl {
     size_t best_k = 0;
     uint64_t best_seq = 0;
     bool found = false;
+    // A far search with line casts also keeps the kServeCandidates sides nearest to the device within
+    // ServeReach(best_d) as it goes (ChooseByHop picks among them): one walk of the coarse cells (each visited
+    // once), as far as that reach.
+    const bool by_hop = within == kInf && opt.cast_from == CastFrom::kLine && span > 4.0 * defer_cell;
+    std::array<ServeCandidate, kServeCandidates> near{};
+    size_t n_near = 0;
+    const auto offer = [&](const ServeCandidate& c) {
+      if (c.d > ServeReach(best_d) || (n_near == near.size() && !(c < near[n_near - 1]))) return;
+      size_t j = n_near < near.size() ? n_near++ : n_near - 1;
+      for (; j > 0 && c < near[j - 1]; --j) near[j] = near[j - 1];
+      near[j] = c;
+    };
     // Scans fine cell `key`, dropping sides whose node died. A cell left empty is erased at once, or, during
     // the coarse walk (which reads the coarse cells' lists of fine cells in place), once the walk is done.
     std::vector<int64_t>& emptied = deferred_emptied_scratch;
     emptied.clear();
-    bool erase_later = false;
-    auto scan = [&](int64_t key) {
-      auto it = deferred.find(key);
-      if (it == deferred.end()) return;
-      std::vector<DeferredSide>& v = it->second;
-      if (v.empty()) return;  // emptied earlier in this walk (the whole-map walk may visit a cell twice)
+    // Scans the sides v of fine cell `key`; true when it left v empty.
+    auto scan_sides = [&](int64_t key, std::vector<DeferredSide>& v) {
+      if (v.empty()) return false;  // emptied earlier in this walk (the whole-map walk may visit a cell twice)
       size_t keep = 0;
       for (size_t k = 0; k < v.size(); ++k) {
         if (!nodes[v[k].node].alive) {
           --deferred_count;
           continue;
         }
-        v[keep] = v[k];
+        if (keep != k) v[keep] = v[k];
         const double d = (v[keep].where - dev).norm();
         if (d < best_d || (found && d == best_d && v[keep].seq < best_seq)) {
           best_d = d, best_key = key, best_k = keep, best_seq = v[keep].seq, found = true;
         }
+        if (by_hop) offer({d, v[keep].seq, key, keep});
         ++keep;
       }
       v.resize(keep);
-      if (!v.empty()) return;
+      if (!v.empty()) return false;
       if (found && best_key == key) found = false;  // cannot happen (a kept side was best); kept safe
-      if (erase_later) emptied.push_back(key);
-      else EraseDeferredCell(it);
+      return true;
     };
-    const auto bound = [&]() { return best_d; };
+    auto scan = [&](int64_t key) {
+      const auto it = deferred.find(key);
+      if (it != deferred.end() && scan_sides(key, it->second)) EraseDeferredCell(it);
+    };
+    const auto bound = [&]() {
+      if (!by_hop || !found) return best_d;
+      return n_near < near.size() ? ServeReach(best_d) : std::min(ServeReach(best_d), near[n_near - 1].d);
+    };
     if (span <= 4.0 * defer_cell) {
       const int rings = static_cast<int>(std::ceil(span / defer_cell)) + 2;
       VisitRings(dev, defer_cell, rings, deferred, bound, [&](int64_t key) { scan(key); });
     } else {
-      const int rings = static_cast<int>(std::ceil(span / grid_cell)) + 2;
-      erase_later = true;
-      // A fine cell is read unless it lies wholly farther than best_d (FineCellGap2, widened by 1e-9 cells
+      // A fine cell is read unless it lies wholly farther than bound() (FineCellGap2, widened by 1e-9 cells
       // as in VisitRings).
       const Vec3 q = (dev - opt.omega.center) / defer_cell;
       const auto near_enough = [&](int64_t key) {
-        const double t = best_d / defer_cell + 1e-9;
+        const double t = bound() / defer_cell + 1e-9;
         return FineCellGap2(q, key) <= t * t;
       };
-      VisitRings(dev, grid_cell, rings, deferred_coarse, bound, [&](int64_t coarse) {
-        if (!MaybeOccupied(coarse)) return;  // most cells the rings visit are empty: no hash lookup
-        const auto it = deferred_coarse.find(coarse);
-        if (it == deferred_coarse.end()) return;
-        for (int64_t key : it->second)
-          if (near_enough(key)) scan(key);
-      });
+      const auto visit = [&](const std::vector<FineRef>& refs) {
+        for (const FineRef& r : refs)
+          if (near_enough(r.key) && scan_sides(r.key, *r.sides)) emptied.push_back(r.key);
+      };
+      VisitOccupied(dev, bound, visit);
       for (int64_t key : emptied) EraseDeferredCell(deferred.find(key));
     }
     if (opt.check_invariants) {  // the grid walk against every side in the pool
@@ -1611,7 +1697,11 @@ struct Prober::Impl {
         throw std::logic_error("PopDeferred: the grid walk missed the nearest set-aside side");
     }
     if (!found) return false;
-    if (within == kInf && opt.cast_from == CastFrom::kLine) ShortestHopNear(dev, best_d, &best_key, &best_k);
+    if (by_hop) {
+      // Those found beyond the final reach (the nearest one's distance fell during the walk) are dropped.
+      while (n_near > 0 && near[n_near - 1].d > ServeReach(best_d)) --n_near;
+      ChooseByHop(dev, best_d, near.data(), n_near, &best_key, &best_k);
+    }
     const auto it = deferred.find(best_key);
     std::vector<DeferredSide>& v = it->second;
     *out = v[best_k];
@@ -1651,44 +1741,23 @@ struct Prober::Impl {
     if (!g.finite_facet || !g.meets_omega || KnownAnswer(d.node, d.side, g) >= 0) return 0.0;
     return hop(g.origin, g.dir, g.length);
   }
-  void ShortestHopNear(const Vec3& dev, double nearest, int64_t* key_out, size_t* k_out) {
-    const double reach = std::min(kServeWindow * nearest, nearest + kServeReach * opt.epsilon);
-    const Vec3 q = (dev - opt.omega.center) / defer_cell;
-    // The kServeCandidates live sides stored nearest to the device within reach, by (distance, seq).
-    struct Candidate {
-      double d;
-      uint64_t seq;
-      int64_t key;
-      size_t k;
-      bool operator<(const Candidate& o) const { return d != o.d ? d < o.d : seq < o.seq; }
-    };
-    std::array<Candidate, kServeCandidates> near{};
-    size_t n_near = 0;
-    const auto bound = [&]() { return n_near < near.size() ? reach : near[n_near - 1].d; };
-    const auto fine = [&](int64_t key) {
-      const double t = bound() / defer_cell + 1e-9;
-      if (FineCellGap2(q, key) > t * t) return;
-      const auto it = deferred.find(key);
-      if (it == deferred.end()) return;
-      const std::vector<DeferredSide>& v = it->second;
-      for (size_t k = 0; k < v.size(); ++k) {
-        const Candidate c{(v[k].where - dev).norm(), v[k].seq, key, k};
-        if (c.d > reach || (n_near == near.size() && !(c < near[n_near - 1])) || !nodes[v[k].node].alive) continue;
-        bool seen = false;  // the whole-map walk may visit a cell twice
-        for (size_t j = 0; j < n_near; ++j) seen = seen || near[j].seq == c.seq;
-        if (seen) continue;
-        size_t j = n_near < near.size() ? n_near++ : n_near - 1;
-        for (; j > 0 && c < near[j - 1]; --j) near[j] = near[j - 1];
-        near[j] = c;
-      }
-    };
-    const int rings = static_cast<int>(std::ceil(reach / grid_cell)) + 2;
-    VisitRings(dev, grid_cell, rings, deferred_coarse, bound, [&](int64_t coarse) {
-      if (!MaybeOccupied(coarse)) return;
-      const auto it = deferred_coarse.find(coarse);
-      if (it == deferred_coarse.end()) return;
-      for (int64_t key : it->second) fine(key);
-    });
+  double ServeReach(double nearest) const {
+    return std::min(kServeWindow * nearest, nearest + kServeReach * opt.epsilon);
+  }
+  // A live side of the pool stored within ServeReach of the nearest one's distance, ordered by (d, seq).
+  struct ServeCandidate {
+    double d;
+    uint64_t seq;
+    int64_t key;
+    size_t k;
+    bool operator<(const ServeCandidate& o) const { return d != o.d ? d < o.d : seq < o.seq; }
+  };
+  // near[0, n_near): the kServeCandidates (or fewer) live sides stored nearest to the device within
+  // ServeReach(nearest), nearest first. Points *key_out, *k_out at the one whose hop is shortest now.
+  void ChooseByHop(const Vec3& dev, double nearest, const ServeCandidate* near, size_t n_near, int64_t* key_out,
+                   size_t* k_out) const {
+    const double reach = ServeReach(nearest);
+    using Candidate = ServeCandidate;
     double best_hop = kInf;
     uint64_t best_seq = 0;
     for (size_t j = 0; j < n_near; ++j) {
@@ -1710,7 +1779,7 @@ struct Prober::Impl {
       for (size_t j = 0; j < std::min(all.size(), kServeCandidates); ++j)
         if (all[j].second < hop || (all[j].second == hop && all[j].first.seq < seq)) hop = all[j].second, seq = all[j].first.seq;
       if (hop != best_hop || seq != best_seq)
-        throw std::logic_error("ShortestHopNear: the grid walk missed the side with the shortest hop");
+        throw std::logic_error("ChooseByHop: the grid walk missed the side with the shortest hop");
     }
   }
 
