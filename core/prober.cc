@@ -411,6 +411,7 @@ struct Prober::Impl {
   struct FineRef {
     int64_t key;
     std::vector<DeferredSide>* sides;
+    Vec3 lo;  // the cell's lowest corner in fine cells from Omega's centre (its index; FineCellGap2)
   };
   std::unordered_map<int64_t, std::vector<FineRef>> deferred_coarse;  // grid_cell -> its non-empty fine cells
   // Which coarse cells list fine cells, one bit each over a box around Omega (OccupiedBit), and their lists
@@ -1463,13 +1464,15 @@ struct Prober::Impl {
 
   // The squared distance, in fine cells, from q (a point's offset from Omega's centre in fine cells) to the
   // pool's fine cell `key`.
-  static double FineCellGap2(const Vec3& q, int64_t key) {
+  static Vec3 FineCellCorner(int64_t key) {
     const int64_t mask = (int64_t{1} << 21) - 1, off = int64_t{1} << 20;
-    const int64_t idx[3] = {(key >> 42) - off, ((key >> 21) & mask) - off, (key & mask) - off};
+    return Vec3(static_cast<double>((key >> 42) - off), static_cast<double>(((key >> 21) & mask) - off),
+                static_cast<double>((key & mask) - off));
+  }
+  static double FineCellGap2(const Vec3& q, const Vec3& lo) {
     double d2 = 0.0;
     for (int a = 0; a < 3; ++a) {
-      const double lo = static_cast<double>(idx[a]);
-      const double out = q[a] < lo ? lo - q[a] : (q[a] > lo + 1.0 ? q[a] - lo - 1.0 : 0.0);
+      const double out = q[a] < lo[a] ? lo[a] - q[a] : (q[a] > lo[a] + 1.0 ? q[a] - lo[a] - 1.0 : 0.0);
       d2 += out * out;
     }
     return d2;
@@ -1578,7 +1581,7 @@ struct Prober::Impl {
       const int64_t coarse = CoarseOf(key);
       std::vector<FineRef>& refs = deferred_coarse[coarse];
       if (refs.empty()) SetOccupied(coarse, &refs);
-      refs.push_back({key, &v});
+      refs.push_back({key, &v, FineCellCorner(key)});
     }
     v.push_back(d);
     ++deferred_count;
@@ -1678,13 +1681,17 @@ struct Prober::Impl {
       // A fine cell is read unless it lies wholly farther than bound() (FineCellGap2, widened by 1e-9 cells
       // as in VisitRings).
       const Vec3 q = (dev - opt.omega.center) / defer_cell;
-      const auto near_enough = [&](int64_t key) {
+      const auto reach2 = [&]() {
         const double t = bound() / defer_cell + 1e-9;
-        return FineCellGap2(q, key) <= t * t;
+        return t * t;
       };
       const auto visit = [&](const std::vector<FineRef>& refs) {
-        for (const FineRef& r : refs)
-          if (near_enough(r.key) && scan_sides(r.key, *r.sides)) emptied.push_back(r.key);
+        double t2 = reach2();
+        for (const FineRef& r : refs) {
+          if (FineCellGap2(q, r.lo) > t2) continue;
+          if (scan_sides(r.key, *r.sides)) emptied.push_back(r.key);
+          t2 = reach2();
+        }
       };
       VisitOccupied(dev, bound, visit);
       for (int64_t key : emptied) EraseDeferredCell(deferred.find(key));
