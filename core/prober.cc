@@ -82,6 +82,9 @@ void ProbeOptions::Validate() const {
     fail("strategy.ray_cost must be >= 0 and finite (got " + std::to_string(ray_cost) + ")");
   if (!(defer_beyond >= 0.0) || !std::isfinite(defer_beyond))
     fail("strategy.defer_beyond must be >= 0 and finite (got " + std::to_string(defer_beyond) + ")");
+  if (!(serve_candidates >= 1 && serve_candidates <= kMaxServeCandidates))
+    fail("strategy.serve_candidates must be 1 to " + std::to_string(kMaxServeCandidates) + " (got " +
+         std::to_string(serve_candidates) + ")");
   if (defer_beyond > 0.0 && planner != Planner::kShortestKnownFree)
     fail("strategy.defer_beyond > 0 needs strategy.planner: shortest_known_free (the device moves lazily)");
   if (cast_from == CastFrom::kLine && planner != Planner::kShortestKnownFree)
@@ -1628,15 +1631,16 @@ struct Prober::Impl {
     size_t best_k = 0;
     uint64_t best_seq = 0;
     bool found = false;
-    // A far search with line casts also keeps the kServeCandidates sides nearest to the device within
+    // A far search with line casts also keeps the serve_candidates sides nearest to the device within
     // ServeReach(best_d) as it goes (ChooseByHop picks among them): one walk of the coarse cells (each visited
     // once), as far as that reach.
     const bool by_hop = within == kInf && opt.cast_from == CastFrom::kLine && span > 4.0 * defer_cell;
-    std::array<ServeCandidate, kServeCandidates> near{};
+    std::array<ServeCandidate, kMaxServeCandidates> near{};
+    const size_t n_cand = static_cast<size_t>(opt.serve_candidates);
     size_t n_near = 0;
     const auto offer = [&](const ServeCandidate& c) {
-      if (c.d > ServeReach(best_d) || (n_near == near.size() && !(c < near[n_near - 1]))) return;
-      size_t j = n_near < near.size() ? n_near++ : n_near - 1;
+      if (c.d > ServeReach(best_d) || (n_near == n_cand && !(c < near[n_near - 1]))) return;
+      size_t j = n_near < n_cand ? n_near++ : n_near - 1;
       for (; j > 0 && c < near[j - 1]; --j) near[j] = near[j - 1];
       near[j] = c;
     };
@@ -1672,7 +1676,7 @@ struct Prober::Impl {
     };
     const auto bound = [&]() {
       if (!by_hop || !found) return best_d;
-      return n_near < near.size() ? ServeReach(best_d) : std::min(ServeReach(best_d), near[n_near - 1].d);
+      return n_near < n_cand ? ServeReach(best_d) : std::min(ServeReach(best_d), near[n_near - 1].d);
     };
     if (span <= 4.0 * defer_cell) {
       const int rings = static_cast<int>(std::ceil(span / defer_cell)) + 2;
@@ -1721,16 +1725,14 @@ struct Prober::Impl {
 
   // CastFrom::kLine: the device hops onto a side's line at the line's point nearest to it, which since the side
   // was set aside has usually come nearer than the point stored then (`where`, nearest to where the device
-  // stood). Among the kServeCandidates live sides stored nearest to the device within min(kServeWindow d,
+  // stood). Among the serve_candidates live sides stored nearest to the device within min(kServeWindow d,
   // d + kServeReach epsilon), d the nearest one's distance, the far search takes the one whose hop is
   // shortest now (a side that needs no move counts as 0; the oldest among equally short ones), and points
-  // *key, *k at it. Measured on the seven default shapes at the four bench epsilons (bench/README.md): every
-  // side within 2 d compared gave displacement per sample and epsilon median -2.7 % at 2.6x the core's
-  // instructions (torus 0.1); 8 candidates within the capped window -3.5 % (tanglecube 0.025 10.08 -> 9.01,
-  // chair 0.025 11.88 -> 11.03) at 1.7x (torus 0.1) and 1.3x (torus 0.05).
-  static constexpr double kServeWindow = 2.0;
-  static constexpr double kServeReach = 2.0;  // [epsilon] at most this beyond the nearest (the walk's cost)
-  static constexpr size_t kServeCandidates = 8;  // the nearest stored ones compared by their hop now
+  // *key, *k at it. Measured (bench/README.md): 8 candidates within min(2 d, d + 2 epsilon) took the chair at
+  // 0.025 from 11.88 to 11.03 displacement per sample and epsilon; within min(8 d, d + 16 epsilon), 8 / 16 / 32
+  // candidates 10.21 / 9.93 / 9.29 (the count matters once the window rarely cuts).
+  static constexpr double kServeWindow = 8.0;
+  static constexpr double kServeReach = 16.0;  // [epsilon] at most this beyond the nearest (the walk's cost)
   double HopNow(const DeferredSide& d, const Vec3& dev) const {
     const Cell c = nodes[d.node].cell;
     const Cell nc = c->neighbor(d.side);
@@ -1759,7 +1761,7 @@ struct Prober::Impl {
     size_t k;
     bool operator<(const ServeCandidate& o) const { return d != o.d ? d < o.d : seq < o.seq; }
   };
-  // near[0, n_near): the kServeCandidates (or fewer) live sides stored nearest to the device within
+  // near[0, n_near): the serve_candidates (or fewer) live sides stored nearest to the device within
   // ServeReach(nearest), nearest first. Points *key_out, *k_out at the one whose hop is shortest now.
   void ChooseByHop(const Vec3& dev, double nearest, const ServeCandidate* near, size_t n_near, int64_t* key_out,
                    size_t* k_out) const {
@@ -1783,7 +1785,7 @@ struct Prober::Impl {
       std::sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
       double hop = kInf;
       uint64_t seq = 0;
-      for (size_t j = 0; j < std::min(all.size(), kServeCandidates); ++j)
+      for (size_t j = 0; j < std::min(all.size(), static_cast<size_t>(opt.serve_candidates)); ++j)
         if (all[j].second < hop || (all[j].second == hop && all[j].first.seq < seq)) hop = all[j].second, seq = all[j].first.seq;
       if (hop != best_hop || seq != best_seq)
         throw std::logic_error("ChooseByHop: the grid walk missed the side with the shortest hop");

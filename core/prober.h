@@ -66,6 +66,9 @@ struct InteriorPoint {
   Vec3 point = Vec3::Zero();
 };
 
+/// The largest ProbeOptions::serve_candidates.
+inline constexpr int kMaxServeCandidates = 64;
+
 struct ProbeOptions {
   double epsilon = 0.1;     ///< refinement radius bound [m], > 0
   double epsilon_s = 0.4;   ///< known lower bound on the reach (A3) [m], > 0
@@ -95,6 +98,13 @@ struct ProbeOptions {
   /// at the vertex whose edges it answers) only the edges of roots are set aside, those that enter Omega far
   /// from the device, which it would reach along the shell.
   double defer_beyond = 0.0;
+  /// Issue 9, CastFrom::kLine with defer_beyond > 0: once no bad ball is known, the next side served is the
+  /// one whose hop onto its line is shortest from where the device stands, among this many set-aside sides
+  /// stored nearest to it (within min(8 d, d + 16 epsilon), d the nearest one's distance); 1 to 64; 1: the
+  /// nearest stored. More compare more hops and cost core time (torus at 0.1 under callgrind, 8 / 16 / 32:
+  /// 373 M / 492 M / 645 M instructions) for less motion (chair at 0.025: 10.21 / 9.93 / 9.29 displacement per
+  /// sample and epsilon).
+  int serve_candidates = 32;
   /// Head clearance [m], >= 0; the prober uses max(clearance, the device's head radius). A Voronoi vertex
   /// is entered only when the ray along the edge that reaches it stays free for twice this beyond it and
   /// its empty ball is wider than twice this; the surface point seen too close beyond it is inserted as a

@@ -473,7 +473,8 @@ Json ResolvedJson(const Scenario& s) {
                        {"update_order", ToName(s.probe.update_order)},
                        {"reuse_lines", s.probe.reuse_lines},
                        {"ray_cost", s.probe.ray_cost},
-                       {"defer_beyond", s.probe.defer_beyond}};
+                       {"defer_beyond", s.probe.defer_beyond},
+                       {"serve_candidates", s.probe.serve_candidates}};
   j["output"] = Json{{"dir", s.output_dir}};
   return j;
 }
@@ -632,6 +633,14 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
       if (s.probe.defer_beyond > 0.0 && s.probe.planner != Planner::kShortestKnownFree)
         internal::Fail(*v, m.Child("defer_beyond"), "> 0 needs strategy.planner: shortest_known_free", kAllowed);
     }
+    if (const YamlNode* v = m.Find("serve_candidates")) {
+      const std::string allowed = "an integer from 1 to " + std::to_string(kMaxServeCandidates) +
+                                  " (set-aside sides compared by their hop, with cast_from: line)";
+      const double x = internal::ReadNumber(*v, m.Child("serve_candidates"), allowed);
+      if (!(x >= 1.0 && x <= kMaxServeCandidates) || x != std::floor(x))
+        internal::Fail(*v, m.Child("serve_candidates"), v->scalar + " is out of range", allowed);
+      s.probe.serve_candidates = static_cast<int>(x);
+    }
   }
   s.output_dir = (fs::current_path() / "runs" / s.name).lexically_normal().string();
   if (const YamlNode* n = top.Find("output")) {
@@ -646,7 +655,8 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
 
 const std::vector<std::string>& StrategyKeys() {
   static const std::vector<std::string> keys = {"order",    "planner",      "order_factor", "cast_from",
-                                                "reuse_lines", "ray_cost", "defer_beyond", "update_order"};
+                                                "reuse_lines", "ray_cost", "defer_beyond", "update_order",
+                                                "serve_candidates"};
   return keys;
 }
 

@@ -416,8 +416,8 @@ TEST(Prober, ReusedLinesSaveRays) {
 
 // Issue 9: defer_beyond sets aside the sides whose ray would start far from the device and serves them
 // nearest first later; most are cut away by the next samples first. Measured on the torus at 0.15 with line
-// casts and reuse, a ray worth 0.75 epsilon in both: displacement per sample 3.13 -> 1.17 m (-63 %), rays per
-// sample 25.8 -> 19.3 (-25 %), deferring beyond 0.625 epsilon; the mesh keeps every guarantee (ReferenceShapes,
+// casts and reuse, a ray worth 0.75 epsilon in both: displacement per sample 3.13 -> 1.20 m (-62 %), rays per
+// sample 25.8 -> 19.0 (-26 %), deferring beyond 0.625 epsilon; the mesh keeps every guarantee (ReferenceShapes,
 // Invariants under fast_defer and fast_line_defer).
 TEST(Prober, DeferringFarSidesSavesMotionAndRays) {
   constexpr double kMinMotionSaving = 0.5, kMinRaySaving = 0.08;
@@ -447,6 +447,22 @@ TEST(Prober, DeferringFarSidesSavesMotionAndRays) {
   EXPECT_EQ(rc.costs.displacement_total, rb.costs.displacement_total);
 }
 
+// Issue 9: serve_candidates, from the nearest stored side alone (1) to the most compared (64), changes only
+// which set-aside side is served next: every run keeps the guarantees, and check_invariants compares each
+// choice with a scan of the whole pool.
+TEST(Prober, ServeCandidatesKeepTheGuarantees) {
+  for (const int n : {1, kMaxServeCandidates}) {
+    World w = LoadWorld("torus", 0.2);
+    kStrategies[8].ApplyTo(&w.scenario.probe);  // fast_line_defer
+    w.scenario.probe.serve_candidates = n;
+    w.scenario.probe.check_invariants = true;
+    const ProbeResult r = Probe(*w.device, w.scenario.probe);
+    ExpectClosedTorus(r);
+    EXPECT_GT(r.costs.deferred_sides, 0);
+    EXPECT_EQ(r.costs.unanswered_edges, 0);
+  }
+}
+
 TEST(Prober, SeedChangesTheRunNotTheTopology) {
   World a = LoadWorld("sphere", 0.3);
   World b = LoadWorld("sphere", 0.3);
@@ -472,6 +488,16 @@ TEST(ProberBadInput, InvalidOptionsAreRejectedBeforeProbing) {
     FAIL() << "no exception";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("strategy.cast_from"), std::string::npos) << e.what();
+  }
+  for (const int bad : {0, kMaxServeCandidates + 1}) {
+    opt = w.scenario.probe;
+    opt.serve_candidates = bad;
+    try {
+      Probe(*w.device, opt);
+      FAIL() << "no exception";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("strategy.serve_candidates must be 1 to 64"), std::string::npos) << e.what();
+    }
   }
   opt = w.scenario.probe;
   opt.interior_points[0].point = Vec3(5, 0, 0);  // outside Omega

@@ -115,6 +115,7 @@ TEST(Scenario, MinimalLoadsWithDocumentedDefaults) {
   EXPECT_EQ(s.probe.cast_from, CastFrom::kVertex);
   EXPECT_FALSE(s.probe.reuse_lines);
   EXPECT_EQ(s.probe.defer_beyond, 0.0);
+  EXPECT_EQ(s.probe.serve_candidates, 32);
   EXPECT_EQ(s.probe.update_order, UpdateOrder::kCreation);
   EXPECT_EQ(s.probe.ray_cost, 3.0);
   EXPECT_EQ(s.output_dir, (fs::current_path() / "runs" / "minimal").string());
@@ -145,7 +146,7 @@ TEST(Scenario, FullSchemaIsRead) {
       "device: {max_range: 7, head_radius: 0.01}\n"
       "budgets: {max_samples: 100, max_probes: 2000, max_displacement: 30.5, max_wall_time_s: 12}\n"
       "strategy: {order: nearest_within_factor, planner: shortest_known_free, order_factor: 3, cast_from: line, "
-      "reuse_lines: true, ray_cost: 2, defer_beyond: 1.5, update_order: nearest}\n"
+      "reuse_lines: true, ray_cost: 2, defer_beyond: 1.5, update_order: nearest, serve_candidates: 12}\n"
       "output: {dir: out/here}\n";
   const std::string path = WriteScenario(text);
   const Scenario s = LoadScenario(path);
@@ -183,6 +184,7 @@ TEST(Scenario, FullSchemaIsRead) {
   EXPECT_EQ(s.probe.cast_from, CastFrom::kLine);
   EXPECT_TRUE(s.probe.reuse_lines);
   EXPECT_EQ(s.probe.defer_beyond, 1.5);
+  EXPECT_EQ(s.probe.serve_candidates, 12);
   EXPECT_EQ(s.probe.update_order, UpdateOrder::kNearestFirst);
   EXPECT_EQ(s.probe.ray_cost, 2.0);
   EXPECT_EQ(s.output_dir, (fs::absolute(TestDir()) / "out" / "here").lexically_normal().string());
@@ -290,6 +292,10 @@ TEST(Scenario, OutOfRangeValuesAreRejected) {
               "strategy.defer_beyond", "out of range (allowed: a number >= 0");
   ExpectError(WithLine7("strategy: {defer_beyond: 1}"), ":7:26",
               "strategy.defer_beyond", "> 0 needs strategy.planner: shortest_known_free");
+  for (const char* bad : {"0", "65", "2.5", "-3"})
+    ExpectError(WithLine7(std::string("strategy: {serve_candidates: ") + bad + "}"), ":7:30",
+                "strategy.serve_candidates", "out of range (allowed: an integer from 1 to 64");
+  ExpectError(WithLine7("strategy: {serve_candidates: many}"), ":7:30", "strategy.serve_candidates", "");
   ExpectError(WithLine7("device: {head_radius: -0.01}"), ":7:23", "device.head_radius", "out of range");
   ExpectError(Replace(kGood, "  shape:", "  reach: 0.5\n  shape:"), ":8:12", "epsilon_s",
               "1 exceeds world.reach = 0.5");
