@@ -1638,11 +1638,12 @@ struct Prober::Impl {
     std::array<ServeCandidate, kMaxServeCandidates> near{};
     const size_t n_cand = static_cast<size_t>(opt.serve_candidates);
     size_t n_near = 0;
+    // near[0, n_near) is a max-heap by (d, seq): its top is the farthest kept.
     const auto offer = [&](const ServeCandidate& c) {
-      if (c.d > ServeReach(best_d) || (n_near == n_cand && !(c < near[n_near - 1]))) return;
-      size_t j = n_near < n_cand ? n_near++ : n_near - 1;
-      for (; j > 0 && c < near[j - 1]; --j) near[j] = near[j - 1];
-      near[j] = c;
+      if (c.d > ServeReach(best_d) || (n_near == n_cand && !(c < near[0]))) return;
+      if (n_near == n_cand) std::pop_heap(near.begin(), near.begin() + n_near--);
+      near[n_near++] = c;
+      std::push_heap(near.begin(), near.begin() + n_near);
     };
     // Scans fine cell `key`, dropping sides whose node died. A cell left empty is erased at once, or, during
     // the coarse walk (which reads the coarse cells' lists of fine cells in place), once the walk is done.
@@ -1676,7 +1677,7 @@ struct Prober::Impl {
     };
     const auto bound = [&]() {
       if (!by_hop || !found) return best_d;
-      return n_near < n_cand ? ServeReach(best_d) : std::min(ServeReach(best_d), near[n_near - 1].d);
+      return n_near < n_cand ? ServeReach(best_d) : std::min(ServeReach(best_d), near[0].d);
     };
     if (span <= 4.0 * defer_cell) {
       const int rings = static_cast<int>(std::ceil(span / defer_cell)) + 2;
@@ -1710,7 +1711,9 @@ struct Prober::Impl {
     if (!found) return false;
     if (by_hop) {
       // Those found beyond the final reach (the nearest one's distance fell during the walk) are dropped.
-      while (n_near > 0 && near[n_near - 1].d > ServeReach(best_d)) --n_near;
+      n_near = static_cast<size_t>(std::remove_if(near.begin(), near.begin() + n_near, [&](const ServeCandidate& c) {
+                                     return c.d > ServeReach(best_d);
+                                   }) - near.begin());
       ChooseByHop(dev, best_d, near.data(), n_near, &best_key, &best_k);
     }
     const auto it = deferred.find(best_key);
@@ -1762,7 +1765,7 @@ struct Prober::Impl {
     bool operator<(const ServeCandidate& o) const { return d != o.d ? d < o.d : seq < o.seq; }
   };
   // near[0, n_near): the serve_candidates (or fewer) live sides stored nearest to the device within
-  // ServeReach(nearest), nearest first. Points *key_out, *k_out at the one whose hop is shortest now.
+  // ServeReach(nearest), in any order. Points *key_out, *k_out at the one whose hop is shortest now.
   void ChooseByHop(const Vec3& dev, double nearest, const ServeCandidate* near, size_t n_near, int64_t* key_out,
                    size_t* k_out) const {
     const double reach = ServeReach(nearest);
