@@ -102,7 +102,7 @@ struct ProbeOptions {
   /// one whose hop onto its line is shortest from where the device stands, among this many set-aside sides
   /// stored nearest to it (within min(8 d, d + 16 epsilon), d the nearest one's distance); 1 to 64; 1: the
   /// nearest stored. More compare more hops and cost core time (torus at 0.1 under callgrind, 8 / 16 / 32:
-  /// 373 M / 492 M / 645 M instructions) for less motion (chair at 0.025: 10.21 / 9.93 / 9.29 displacement per
+  /// 381 M / 496 M / 608 M instructions) for less motion (chair at 0.025: 10.21 / 9.93 / 9.29 displacement per
   /// sample and epsilon).
   int serve_candidates = 32;
   /// Head clearance [m], >= 0; the prober uses max(clearance, the device's head radius). A Voronoi vertex
