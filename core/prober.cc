@@ -1356,6 +1356,13 @@ struct Prober::Impl {
   // instead (some a second time, which the callers do not mind), nearest cell first, stopping at the first
   // farther than bound(). (A far nearest ball: chair at 0.1 with vertex casts read all ~300 cells and ~3400
   // balls per search in hash order.)
+  // The squared gap, in cells, between a point at f (0 <= f < 1) in its own cell and the cells o cells away
+  // along one axis (0 for its own row).
+  static double OffsetGap2(double f, int64_t o) {
+    const double g = o > 0 ? static_cast<double>(o - 1) + (1.0 - f) : (o < 0 ? static_cast<double>(-o - 1) + f : 0.0);
+    return g * g;
+  }
+
   template <typename Map, typename Bound, typename Visit>
   void VisitRings(const Vec3& p, double cell, int rings, const Map& map, Bound bound, Visit visit) const {
     const Vec3 q = (p - opt.omega.center) / cell;
@@ -1367,11 +1374,7 @@ struct Prober::Impl {
       f[a] = q[a] - static_cast<double>(c[a]);
       margin = std::min({margin, f[a], 1.0 - f[a]});
     }
-    // The gap between p and the cells at offset o along axis a, in cells; squared below.
-    const auto gap = [&](int a, int o) {
-      const double g = o > 0 ? static_cast<double>(o - 1) + (1.0 - f[a]) : (o < 0 ? static_cast<double>(-o - 1) + f[a] : 0.0);
-      return g * g;
-    };
+    const auto gap = [&](int a, int o) { return OffsetGap2(f[a], o); };
     // The squared bound in cells, widened by 1e-9 cells: rounding in q stays far below it.
     const auto reach2 = [&]() {
       const double t = bound() / cell + 1e-9;
@@ -1537,10 +1540,7 @@ struct Prober::Impl {
       f[a] = q[a] - c;
       b[a] = static_cast<int64_t>(c) + kOccupiedHalf;  // p's cell in the box's coordinates
     }
-    const auto gap = [&](int a, int64_t o) {  // as in VisitRings, in cells, squared
-      const double g = o > 0 ? static_cast<double>(o - 1) + (1.0 - f[a]) : (o < 0 ? static_cast<double>(-o - 1) + f[a] : 0.0);
-      return g * g;
-    };
+    const auto gap = [&](int a, int64_t o) { return OffsetGap2(f[a], o); };
     const auto reach2 = [&]() {
       const double t = bound() / grid_cell + 1e-9;
       return t * t;
@@ -1793,7 +1793,6 @@ struct Prober::Impl {
   void ChooseByHop(const Vec3& dev, double nearest, const ServeCandidate* near, size_t n_near, int64_t* key_out,
                    size_t* k_out) const {
     const double reach = ServeReach(nearest);
-    using Candidate = ServeCandidate;
     double best_hop = kInf;
     uint64_t best_seq = 0;
     for (size_t j = 0; j < n_near; ++j) {
@@ -1802,11 +1801,11 @@ struct Prober::Impl {
         best_hop = h, best_seq = near[j].seq, *key_out = near[j].key, *k_out = near[j].k;
     }
     if (opt.check_invariants) {  // the walk against every side in the pool
-      std::vector<std::pair<Candidate, double>> all;
+      std::vector<std::pair<ServeCandidate, double>> all;
       for (const auto& kv : deferred)
         for (size_t k = 0; k < kv.second.size(); ++k) {
           const DeferredSide& x = kv.second[k];
-          const Candidate c{(x.where - dev).norm(), x.seq, kv.first, k};
+          const ServeCandidate c{(x.where - dev).norm(), x.seq, kv.first, k};
           if (nodes[x.node].alive && c.d <= reach) all.emplace_back(c, HopNow(x, dev));
         }
       std::sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
