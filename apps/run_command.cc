@@ -94,6 +94,9 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
     std::printf("  deferred       %lld sides set aside and served later (strategy.defer_beyond)%s\n",
                 static_cast<long long>(c.deferred_sides),
                 c.closure_sides > 0 ? (", " + std::to_string(c.closure_sides) + " found by the closure").c_str() : "");
+  if (c.far_searches > 0)
+    std::printf("  far searches   %lld with no bad ball known, %lld of them answered from the far cache\n",
+                static_cast<long long>(c.far_searches), static_cast<long long>(c.far_cache_answers));
   if (c.final_edges > 0)
     std::printf("  final edges    %lld (%s per sample; Voronoi edges meeting Omega with an active endpoint, a "
                 "lower bound on the probes)\n",

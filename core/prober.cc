@@ -397,6 +397,15 @@ struct Prober::Impl {
   // ProbeOptions::defer_beyond: sides whose ray would be cast far from the device, bucketed on a fine grid
   // (cells of about 2 defer_beyond epsilon, listed by the ball grid's cells) by where that ray would start;
   // served nearest first when the device comes near or no bad ball is left.
+  // A live side of the pool stored within ServeReach of the nearest one's distance, ordered by (d, seq): in
+  // fine cell `key` at index k (the far cache's: at index k of far_cache).
+  struct ServeCandidate {
+    double d;
+    uint64_t seq;
+    int64_t key;
+    size_t k;
+    bool operator<(const ServeCandidate& o) const { return d != o.d ? d < o.d : seq < o.seq; }
+  };
   struct DeferredSide {
     int node;
     int side;
@@ -425,6 +434,14 @@ struct Prober::Impl {
   std::vector<int64_t> deferred_emptied_scratch;  // PopDeferred's fine cells emptied by a coarse walk (storage reused)
   uint64_t deferred_seq = 0;
   size_t deferred_count = 0;  // entries in `deferred`, stale ones included
+  // The far searches' cache (line casts): every live side of the pool stored nearer than far_cache_radius to
+  // far_cache_at, the device when the last far walk ran (that walk keeps kFarCacheFactor times the
+  // serve_candidates); AddDeferred and TakeDeferred keep it current, sides whose node died are dropped where
+  // read. A far search from a point within reach of it needs no walk (FarFromCache). Radius <= 0: none.
+  std::vector<DeferredSide> far_cache;
+  Vec3 far_cache_at = Vec3::Zero();
+  double far_cache_radius = -1.0;
+  std::vector<ServeCandidate> far_cache_scratch;  // FarFromCache's candidates (storage reused)
 
   Impl(ProbeDevice& d, const ProbeOptions& o) : device(d), opt(o) {
     opt.Validate();
@@ -1612,6 +1629,26 @@ struct Prober::Impl {
     }
     v.push_back(d);
     ++deferred_count;
+    if (far_cache_radius > 0.0 && (d.where - far_cache_at).norm() < far_cache_radius) far_cache.push_back(d);
+  }
+
+  // Removes the live side at index k of fine cell `it` from the pool (and from the far cache) into *out.
+  void TakeDeferred(std::unordered_map<int64_t, std::vector<DeferredSide>>::iterator it, size_t k,
+                    DeferredSide* out) {
+    std::vector<DeferredSide>& v = it->second;
+    *out = v[k];
+    v[k] = v.back();
+    v.pop_back();
+    --deferred_count;
+    if (v.empty()) EraseDeferredCell(it);
+    if (far_cache_radius > 0.0) {
+      const auto c = std::find_if(far_cache.begin(), far_cache.end(),
+                                  [&](const DeferredSide& x) { return x.seq == out->seq; });
+      if (c != far_cache.end()) {
+        *c = far_cache.back();
+        far_cache.pop_back();
+      }
+    }
   }
 
   // Removes the pool's (empty) fine cell `it` and its key from its coarse cell's list.
@@ -1659,13 +1696,23 @@ struct Prober::Impl {
     // ServeReach(best_d) as it goes (ChooseByHop picks among them): one walk of the coarse cells (each visited
     // once), as far as that reach.
     const bool by_hop = within == kInf && opt.cast_from == CastFrom::kLine && span > 4.0 * defer_cell;
-    std::array<ServeCandidate, kMaxServeCandidates> near{};
-    const size_t n_cand = static_cast<size_t>(opt.serve_candidates);
+    if (by_hop) {
+      ++costs.far_searches;
+      if (FarFromCache(dev, out)) {
+        ++costs.far_cache_answers;
+        return true;
+      }
+    }
+    // The walk keeps kFarCacheFactor times the serve_candidates nearest (at least kFarCacheLeast), for the far
+    // cache.
+    std::array<ServeCandidate, kFarCacheFactor * kMaxServeCandidates> near;  // [0, n_near) written before read
+    const size_t n_cand = static_cast<size_t>(opt.serve_candidates),
+                 n_keep = std::max(kFarCacheFactor * n_cand, kFarCacheLeast);
     size_t n_near = 0;
     // near[0, n_near) is a max-heap by (d, seq): its top is the farthest kept.
     const auto offer = [&](const ServeCandidate& c) {
-      if (c.d > ServeReach(best_d) || (n_near == n_cand && !(c < near[0]))) return;
-      if (n_near == n_cand) std::pop_heap(near.begin(), near.begin() + n_near--);
+      if (c.d > ServeReach(best_d) || (n_near == n_keep && !(c < near[0]))) return;
+      if (n_near == n_keep) std::pop_heap(near.begin(), near.begin() + n_near--);
       near[n_near++] = c;
       std::push_heap(near.begin(), near.begin() + n_near);
     };
@@ -1701,7 +1748,7 @@ struct Prober::Impl {
     };
     const auto bound = [&]() {
       if (!by_hop || !found) return best_d;
-      return n_near < n_cand ? ServeReach(best_d) : std::min(ServeReach(best_d), near[0].d);
+      return n_near < n_keep ? ServeReach(best_d) : std::min(ServeReach(best_d), near[0].d);
     };
     if (span <= 4.0 * defer_cell) {
       const int rings = static_cast<int>(std::ceil(span / defer_cell)) + 2;
@@ -1732,21 +1779,84 @@ struct Prober::Impl {
       if (any != found || (found && (d_min != best_d || seq_min != best_seq)))
         throw std::logic_error("PopDeferred: the grid walk missed the nearest set-aside side");
     }
+    if (by_hop) far_cache_radius = -1.0;
     if (!found) return false;
     if (by_hop) {
-      // Those found beyond the final reach (the nearest one's distance fell during the walk) are dropped.
+      // Every live side nearer than the walk's final bound is among those kept: the far cache. Those found
+      // beyond the final reach (the nearest one's distance fell during the walk) are dropped; the
+      // serve_candidates nearest of the rest are compared by their hop.
+      const double reach = ServeReach(best_d);
+      far_cache_radius = n_near == n_keep ? std::min(near[0].d, reach) : reach;
+      far_cache_at = dev;
+      far_cache.clear();
+      for (size_t j = 0; j < n_near; ++j)
+        if (near[j].d < far_cache_radius) far_cache.push_back(deferred.find(near[j].key)->second[near[j].k]);
       n_near = static_cast<size_t>(std::remove_if(near.begin(), near.begin() + n_near, [&](const ServeCandidate& c) {
-                                     return c.d > ServeReach(best_d);
+                                     return c.d > reach;
                                    }) - near.begin());
-      ChooseByHop(dev, best_d, near.data(), n_near, &best_key, &best_k);
+      if (n_near > n_cand) {
+        std::nth_element(near.begin(), near.begin() + static_cast<std::ptrdiff_t>(n_cand), near.begin() + n_near);
+        n_near = n_cand;
+      }
+      const size_t j = ChooseByHop(dev, best_d, n_near, [&](size_t i) -> const ServeCandidate& { return near[i]; },
+                                   [&](size_t i) -> const DeferredSide& {
+                                     return deferred.find(near[i].key)->second[near[i].k];
+                                   });
+      best_key = near[j].key, best_k = near[j].k;
     }
-    const auto it = deferred.find(best_key);
-    std::vector<DeferredSide>& v = it->second;
-    *out = v[best_k];
-    v[best_k] = v.back();
-    v.pop_back();
-    --deferred_count;
-    if (v.empty()) EraseDeferredCell(it);
+    TakeDeferred(deferred.find(best_key), best_k, out);
+    return true;
+  }
+
+  // A far search (line casts) answered from the far cache, as the walk would answer it, when the device at
+  // `dev` stands within far_cache_radius of far_cache_at: every live side of the pool nearer to dev than
+  // `certain` (the radius less the way from far_cache_at, less a margin for rounding) is in the cache, so
+  // the nearest and the serve_candidates nearest within ServeReach are known once the nearest lies within
+  // `certain` and either the reach does or serve_candidates sides do. Else false (the walk runs).
+  bool FarFromCache(const Vec3& dev, DeferredSide* out) {
+    if (!(far_cache_radius > 0.0)) return false;
+    const double certain = far_cache_radius - (dev - far_cache_at).norm() - 1e-9 * (1.0 + far_cache_radius);
+    if (!(certain > 0.0)) return false;
+    std::vector<ServeCandidate>& c = far_cache_scratch;
+    c.clear();
+    size_t keep = 0;
+    ServeCandidate nearest{kInf, 0, 0, 0};
+    for (size_t j = 0; j < far_cache.size(); ++j) {
+      if (!nodes[far_cache[j].node].alive) continue;
+      if (keep != j) far_cache[keep] = far_cache[j];
+      const ServeCandidate x{(far_cache[keep].where - dev).norm(), far_cache[keep].seq, 0, keep};
+      if (x.d < certain) {
+        c.push_back(x);
+        if (x < nearest) nearest = x;
+      }
+      ++keep;
+    }
+    far_cache.resize(keep);
+    if (c.empty()) return false;
+    const double reach = ServeReach(nearest.d);
+    c.erase(std::remove_if(c.begin(), c.end(), [&](const ServeCandidate& x) { return x.d > reach; }), c.end());
+    const size_t n_cand = static_cast<size_t>(opt.serve_candidates);
+    if (!(reach < certain) && c.size() < n_cand) return false;
+    if (c.size() > n_cand) {
+      std::nth_element(c.begin(), c.begin() + static_cast<std::ptrdiff_t>(n_cand), c.end());
+      c.resize(n_cand);
+    }
+    if (opt.check_invariants) {  // the cache against every side in the pool
+      const auto [any, d_min, seq_min] = NearestByBruteForce(
+          deferred, dev, kInf, [&](const DeferredSide& x) { return nodes[x.node].alive; },
+          [](const DeferredSide& x) { return x.where; });
+      if (!any || d_min != nearest.d || seq_min != nearest.seq)
+        throw std::logic_error("FarFromCache: the far cache missed the nearest set-aside side");
+    }
+    const size_t j = ChooseByHop(dev, nearest.d, c.size(), [&](size_t i) -> const ServeCandidate& { return c[i]; },
+                                 [&](size_t i) -> const DeferredSide& { return far_cache[c[i].k]; });
+    const DeferredSide& chosen = far_cache[c[j].k];
+    const auto it = deferred.find(GridKey(chosen.where, defer_cell));
+    if (it == deferred.end()) throw std::logic_error("FarFromCache: a cached side is not in the pool");
+    const auto k = std::find_if(it->second.begin(), it->second.end(),
+                                [&](const DeferredSide& x) { return x.seq == chosen.seq; });
+    if (k == it->second.end()) throw std::logic_error("FarFromCache: a cached side is not in the pool");
+    TakeDeferred(it, static_cast<size_t>(k - it->second.begin()), out);
     return true;
   }
 
@@ -1758,6 +1868,8 @@ struct Prober::Impl {
   // *key, *k at it. Measured (bench/README.md): 8 candidates within min(2 d, d + 2 epsilon) took the chair at
   // 0.025 from 11.88 to 11.03 displacement per sample and epsilon; within min(8 d, d + 16 epsilon), 8 / 16 / 32
   // candidates 10.21 / 9.93 / 9.29 (the count matters once the window rarely cuts).
+  // The far walk keeps this many times the serve_candidates, and at least kFarCacheLeast.
+  static constexpr size_t kFarCacheFactor = 2, kFarCacheLeast = 16;
   static constexpr double kServeWindow = 8.0;
   static constexpr double kServeReach = 16.0;  // [epsilon] at most this beyond the nearest (the walk's cost)
   double HopNow(const DeferredSide& d, const Vec3& dev) const {
@@ -1780,25 +1892,19 @@ struct Prober::Impl {
   double ServeReach(double nearest) const {
     return std::min(kServeWindow * nearest, nearest + kServeReach * opt.epsilon);
   }
-  // A live side of the pool stored within ServeReach of the nearest one's distance, ordered by (d, seq).
-  struct ServeCandidate {
-    double d;
-    uint64_t seq;
-    int64_t key;
-    size_t k;
-    bool operator<(const ServeCandidate& o) const { return d != o.d ? d < o.d : seq < o.seq; }
-  };
-  // near[0, n_near): the serve_candidates (or fewer) live sides stored nearest to the device within
-  // ServeReach(nearest), in any order. Points *key_out, *k_out at the one whose hop is shortest now.
-  void ChooseByHop(const Vec3& dev, double nearest, const ServeCandidate* near, size_t n_near, int64_t* key_out,
-                   size_t* k_out) const {
+  // candidate(0 .. n - 1): the serve_candidates (or fewer) live sides stored nearest to the device within
+  // ServeReach(nearest), in any order, side(j) candidate j's side. Returns the index of the one whose hop is
+  // shortest now.
+  template <typename Candidate, typename SideOf>
+  size_t ChooseByHop(const Vec3& dev, double nearest, size_t n, Candidate candidate, SideOf side) const {
     const double reach = ServeReach(nearest);
     double best_hop = kInf;
     uint64_t best_seq = 0;
-    for (size_t j = 0; j < n_near; ++j) {
-      const double h = HopNow(deferred.find(near[j].key)->second[near[j].k], dev);
-      if (h < best_hop || (h == best_hop && near[j].seq < best_seq))
-        best_hop = h, best_seq = near[j].seq, *key_out = near[j].key, *k_out = near[j].k;
+    size_t best = 0;
+    for (size_t j = 0; j < n; ++j) {
+      const double h = HopNow(side(j), dev);
+      const uint64_t seq = candidate(j).seq;
+      if (h < best_hop || (h == best_hop && seq < best_seq)) best_hop = h, best_seq = seq, best = j;
     }
     if (opt.check_invariants) {  // the walk against every side in the pool
       std::vector<std::pair<ServeCandidate, double>> all;
@@ -1814,8 +1920,9 @@ struct Prober::Impl {
       for (size_t j = 0; j < std::min(all.size(), static_cast<size_t>(opt.serve_candidates)); ++j)
         if (all[j].second < hop || (all[j].second == hop && all[j].first.seq < seq)) hop = all[j].second, seq = all[j].first.seq;
       if (hop != best_hop || seq != best_seq)
-        throw std::logic_error("ChooseByHop: the grid walk missed the side with the shortest hop");
+        throw std::logic_error("ChooseByHop: the search missed the side with the shortest hop");
     }
+    return best;
   }
 
   // Serves the set-aside sides within `within` of the device, nearest first, at most `limit` (0: all).

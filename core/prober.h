@@ -150,6 +150,10 @@ struct Costs {
   int64_t reused_answers = 0;     ///< PROBE(e) answered by an earlier ray along e's line (reuse_lines, issue 9)
   int64_t deferred_sides = 0;     ///< sides set aside to be served later (defer_beyond, issue 9)
   int64_t closure_sides = 0;      ///< sides the final closure found unanswered (defer_beyond, issue 9)
+  /// Searches of the set-aside sides when no bad ball is known, with line casts (each serves one), and how
+  /// many of them the far cache answered without walking the pool (the same answer; defer_beyond, issue 9).
+  int64_t far_searches = 0;
+  int64_t far_cache_answers = 0;
   int64_t line_answers = 0;       ///< edges of vertices no head can enter, answered along their lines (issue 5)
   /// Current Voronoi edges that meet Omega with an active endpoint: the rays any edge-by-edge certification
   /// must have cast at least (issue 9). Each needs an answer, and a ray, cast along one line, answers at most

@@ -112,6 +112,8 @@ Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunE
   j["reused_answers"] = c.reused_answers;
   j["deferred_sides"] = c.deferred_sides;
   j["closure_sides"] = c.closure_sides;
+  j["far_searches"] = c.far_searches;
+  j["far_cache_answers"] = c.far_cache_answers;
   j["final_edges"] = c.final_edges;
   j["unanswered_edges"] = c.unanswered_edges;
   j["time"] = Json{{"core_s", c.time_core_s}, {"device_s", c.time_device_s}, {"wall_s", extras.wall_time_s}};

@@ -460,6 +460,10 @@ TEST(Prober, ServeCandidatesKeepTheGuarantees) {
     ExpectClosedTorus(r);
     EXPECT_GT(r.costs.deferred_sides, 0);
     EXPECT_EQ(r.costs.unanswered_edges, 0);
+    // Most far searches are answered from the far cache, each checked (check_invariants) against a scan of
+    // the whole pool; the rest walk it.
+    EXPECT_GT(r.costs.far_cache_answers, r.costs.far_searches / 2) << n;
+    EXPECT_LT(r.costs.far_cache_answers, r.costs.far_searches) << n;
   }
 }
 
