@@ -1817,29 +1817,34 @@ struct Prober::Impl {
     if (!(far_cache_radius > 0.0)) return false;
     const double certain = far_cache_radius - (dev - far_cache_at).norm() - 1e-9 * (1.0 + far_cache_radius);
     if (!(certain > 0.0)) return false;
+    // Sides whose node died are looked for only among those chosen (they are rare: a scan again without them).
     std::vector<ServeCandidate>& c = far_cache_scratch;
-    c.clear();
-    size_t keep = 0;
-    ServeCandidate nearest{kInf, 0, 0, 0};
-    for (size_t j = 0; j < far_cache.size(); ++j) {
-      if (!nodes[far_cache[j].node].alive) continue;
-      if (keep != j) far_cache[keep] = far_cache[j];
-      const ServeCandidate x{(far_cache[keep].where - dev).norm(), far_cache[keep].seq, 0, keep};
-      if (x.d < certain) {
-        c.push_back(x);
-        if (x < nearest) nearest = x;
-      }
-      ++keep;
-    }
-    far_cache.resize(keep);
-    if (c.empty()) return false;
-    const double reach = ServeReach(nearest.d);
-    c.erase(std::remove_if(c.begin(), c.end(), [&](const ServeCandidate& x) { return x.d > reach; }), c.end());
     const size_t n_cand = static_cast<size_t>(opt.serve_candidates);
-    if (!(reach < certain) && c.size() < n_cand) return false;
-    if (c.size() > n_cand) {
-      std::nth_element(c.begin(), c.begin() + static_cast<std::ptrdiff_t>(n_cand), c.end());
-      c.resize(n_cand);
+    ServeCandidate nearest;
+    for (;;) {
+      c.clear();
+      nearest = {kInf, 0, 0, 0};
+      for (size_t j = 0; j < far_cache.size(); ++j) {
+        const ServeCandidate x{(far_cache[j].where - dev).norm(), far_cache[j].seq, 0, j};
+        if (x.d < certain) {
+          c.push_back(x);
+          if (x < nearest) nearest = x;
+        }
+      }
+      if (c.empty()) return false;
+      const double reach = ServeReach(nearest.d);
+      c.erase(std::remove_if(c.begin(), c.end(), [&](const ServeCandidate& x) { return x.d > reach; }), c.end());
+      if (!(reach < certain) && c.size() < n_cand) return false;
+      if (c.size() > n_cand) {
+        std::nth_element(c.begin(), c.begin() + static_cast<std::ptrdiff_t>(n_cand), c.end());
+        c.resize(n_cand);
+      }
+      bool dead = false;
+      for (const ServeCandidate& x : c) dead |= !nodes[far_cache[x.k].node].alive;
+      if (!dead) break;
+      far_cache.erase(std::remove_if(far_cache.begin(), far_cache.end(),
+                                     [&](const DeferredSide& x) { return !nodes[x.node].alive; }),
+                      far_cache.end());
     }
     if (opt.check_invariants) {  // the cache against every side in the pool
       const auto [any, d_min, seq_min] = NearestByBruteForce(
