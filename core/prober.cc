@@ -394,11 +394,8 @@ struct Prober::Impl {
   std::deque<Vec3> blocked_hits;
   // ProbeOptions::reuse_lines: the rays cast along each Delaunay facet's dual line, keyed by its samples.
   LineMemory line_memory;
-  // ProbeOptions::defer_beyond: sides whose ray would be cast far from the device, bucketed on a fine grid
-  // (cells of about 2 defer_beyond epsilon, listed by the ball grid's cells) by where that ray would start;
-  // served nearest first when the device comes near or no bad ball is left.
   // A live side of the pool stored within ServeReach of the nearest one's distance, ordered by (d, seq): in
-  // fine cell `key` at index k (the far cache's: at index k of far_cache).
+  // fine cell `key` at index k (FarFromCache's: at index k of far_cache).
   struct ServeCandidate {
     double d;
     uint64_t seq;
@@ -406,6 +403,9 @@ struct Prober::Impl {
     size_t k;
     bool operator<(const ServeCandidate& o) const { return d != o.d ? d < o.d : seq < o.seq; }
   };
+  // ProbeOptions::defer_beyond: sides whose ray would be cast far from the device, bucketed on a fine grid
+  // (cells of about 2 defer_beyond epsilon, listed by the ball grid's cells) by where that ray would start;
+  // served nearest first when the device comes near or no bad ball is left.
   struct DeferredSide {
     int node;
     int side;
@@ -1798,10 +1798,9 @@ struct Prober::Impl {
         std::nth_element(near.begin(), near.begin() + static_cast<std::ptrdiff_t>(n_cand), near.begin() + n_near);
         n_near = n_cand;
       }
-      const size_t j = ChooseByHop(dev, best_d, n_near, [&](size_t i) -> const ServeCandidate& { return near[i]; },
-                                   [&](size_t i) -> const DeferredSide& {
-                                     return deferred.find(near[i].key)->second[near[i].k];
-                                   });
+      const size_t j = ChooseByHop(dev, best_d, n_near, [&](size_t i) -> const DeferredSide& {
+        return deferred.find(near[i].key)->second[near[i].k];
+      });
       best_key = near[j].key, best_k = near[j].k;
     }
     TakeDeferred(deferred.find(best_key), best_k, out);
@@ -1818,22 +1817,29 @@ struct Prober::Impl {
     const double certain = far_cache_radius - (dev - far_cache_at).norm() - 1e-9 * (1.0 + far_cache_radius);
     if (!(certain > 0.0)) return false;
     // Sides whose node died are looked for only among those chosen (they are rare: a scan again without them).
+    // The scans keep or drop without branching (about half the sides are kept: a branch would be mispredicted).
     std::vector<ServeCandidate>& c = far_cache_scratch;
     const size_t n_cand = static_cast<size_t>(opt.serve_candidates);
-    ServeCandidate nearest;
+    double nearest = kInf;
     for (;;) {
-      c.clear();
-      nearest = {kInf, 0, 0, 0};
+      c.resize(far_cache.size());
+      size_t n = 0;
+      nearest = kInf;
       for (size_t j = 0; j < far_cache.size(); ++j) {
-        const ServeCandidate x{(far_cache[j].where - dev).norm(), far_cache[j].seq, 0, j};
-        if (x.d < certain) {
-          c.push_back(x);
-          if (x < nearest) nearest = x;
-        }
+        const double d = (far_cache[j].where - dev).norm();
+        c[n] = {d, far_cache[j].seq, 0, j};
+        const bool in = d < certain;
+        n += in;
+        nearest = std::min(nearest, in ? d : kInf);
       }
-      if (c.empty()) return false;
-      const double reach = ServeReach(nearest.d);
-      c.erase(std::remove_if(c.begin(), c.end(), [&](const ServeCandidate& x) { return x.d > reach; }), c.end());
+      if (n == 0) return false;
+      const double reach = ServeReach(nearest);
+      size_t kept = 0;
+      for (size_t i = 0; i < n; ++i) {
+        c[kept] = c[i];
+        kept += !(c[i].d > reach);
+      }
+      c.resize(kept);
       if (!(reach < certain) && c.size() < n_cand) return false;
       if (c.size() > n_cand) {
         std::nth_element(c.begin(), c.begin() + static_cast<std::ptrdiff_t>(n_cand), c.end());
@@ -1846,15 +1852,16 @@ struct Prober::Impl {
                                      [&](const DeferredSide& x) { return !nodes[x.node].alive; }),
                       far_cache.end());
     }
-    if (opt.check_invariants) {  // the cache against every side in the pool
+    if (opt.check_invariants) {  // the cache against every side in the pool (the nearest is a candidate)
       const auto [any, d_min, seq_min] = NearestByBruteForce(
           deferred, dev, kInf, [&](const DeferredSide& x) { return nodes[x.node].alive; },
           [](const DeferredSide& x) { return x.where; });
-      if (!any || d_min != nearest.d || seq_min != nearest.seq)
+      const ServeCandidate first = *std::min_element(c.begin(), c.end());
+      if (!any || d_min != nearest || first.d != nearest || seq_min != first.seq)
         throw std::logic_error("FarFromCache: the far cache missed the nearest set-aside side");
     }
-    const size_t j = ChooseByHop(dev, nearest.d, c.size(), [&](size_t i) -> const ServeCandidate& { return c[i]; },
-                                 [&](size_t i) -> const DeferredSide& { return far_cache[c[i].k]; });
+    const size_t j =
+        ChooseByHop(dev, nearest, c.size(), [&](size_t i) -> const DeferredSide& { return far_cache[c[i].k]; });
     const DeferredSide& chosen = far_cache[c[j].k];
     const auto it = deferred.find(GridKey(chosen.where, defer_cell));
     if (it == deferred.end()) throw std::logic_error("FarFromCache: a cached side is not in the pool");
@@ -1875,6 +1882,7 @@ struct Prober::Impl {
   // candidates 10.21 / 9.93 / 9.29 (the count matters once the window rarely cuts).
   // The far walk keeps this many times the serve_candidates, and at least kFarCacheLeast.
   static constexpr size_t kFarCacheFactor = 2, kFarCacheLeast = 16;
+  static_assert(kFarCacheLeast <= kFarCacheFactor * kMaxServeCandidates, "PopDeferred's array holds them");
   static constexpr double kServeWindow = 8.0;
   static constexpr double kServeReach = 16.0;  // [epsilon] at most this beyond the nearest (the walk's cost)
   double HopNow(const DeferredSide& d, const Vec3& dev) const {
@@ -1897,21 +1905,20 @@ struct Prober::Impl {
   double ServeReach(double nearest) const {
     return std::min(kServeWindow * nearest, nearest + kServeReach * opt.epsilon);
   }
-  // candidate(0 .. n - 1): the serve_candidates (or fewer) live sides stored nearest to the device within
-  // ServeReach(nearest), in any order, side(j) candidate j's side. Returns the index of the one whose hop is
-  // shortest now.
-  template <typename Candidate, typename SideOf>
-  size_t ChooseByHop(const Vec3& dev, double nearest, size_t n, Candidate candidate, SideOf side) const {
+  // side(0 .. n - 1): the serve_candidates (or fewer) live sides stored nearest to the device within
+  // ServeReach(nearest), in any order. Returns the index of the one whose hop is shortest now.
+  template <typename SideOf>
+  size_t ChooseByHop(const Vec3& dev, double nearest, size_t n, SideOf side) const {
     const double reach = ServeReach(nearest);
     double best_hop = kInf;
     uint64_t best_seq = 0;
     size_t best = 0;
     for (size_t j = 0; j < n; ++j) {
-      const double h = HopNow(side(j), dev);
-      const uint64_t seq = candidate(j).seq;
-      if (h < best_hop || (h == best_hop && seq < best_seq)) best_hop = h, best_seq = seq, best = j;
+      const DeferredSide& x = side(j);
+      const double h = HopNow(x, dev);
+      if (h < best_hop || (h == best_hop && x.seq < best_seq)) best_hop = h, best_seq = x.seq, best = j;
     }
-    if (opt.check_invariants) {  // the walk against every side in the pool
+    if (opt.check_invariants) {  // the search against every side in the pool
       std::vector<std::pair<ServeCandidate, double>> all;
       for (const auto& kv : deferred)
         for (size_t k = 0; k < kv.second.size(); ++k) {
