@@ -1692,9 +1692,9 @@ struct Prober::Impl {
     size_t best_k = 0;
     uint64_t best_seq = 0;
     bool found = false;
-    // A far search with line casts also keeps the serve_candidates sides nearest to the device within
-    // ServeReach(best_d) as it goes (ChooseByHop picks among them): one walk of the coarse cells (each visited
-    // once), as far as that reach.
+    // A far search with line casts also keeps the sides nearest to the device within ServeReach(best_d) as it
+    // goes (the far cache's, and the serve_candidates nearest of them for ChooseByHop): one walk of the coarse
+    // cells (each visited once), as far as that reach. From near the last walk's point the far cache answers.
     const bool by_hop = within == kInf && opt.cast_from == CastFrom::kLine && span > 4.0 * defer_cell;
     if (by_hop) {
       ++costs.far_searches;
@@ -1703,8 +1703,7 @@ struct Prober::Impl {
         return true;
       }
     }
-    // The walk keeps kFarCacheFactor times the serve_candidates nearest (at least kFarCacheLeast), for the far
-    // cache.
+    // The walk keeps kFarCacheFactor times the serve_candidates nearest (at least kFarCacheLeast).
     std::array<ServeCandidate, kFarCacheFactor * kMaxServeCandidates> near;  // [0, n_near) written before read
     const size_t n_cand = static_cast<size_t>(opt.serve_candidates),
                  n_keep = std::max(kFarCacheFactor * n_cand, kFarCacheLeast);
@@ -1791,13 +1790,7 @@ struct Prober::Impl {
       far_cache.clear();
       for (size_t j = 0; j < n_near; ++j)
         if (near[j].d < far_cache_radius) far_cache.push_back(deferred.find(near[j].key)->second[near[j].k]);
-      n_near = static_cast<size_t>(std::remove_if(near.begin(), near.begin() + n_near, [&](const ServeCandidate& c) {
-                                     return c.d > reach;
-                                   }) - near.begin());
-      if (n_near > n_cand) {
-        std::nth_element(near.begin(), near.begin() + static_cast<std::ptrdiff_t>(n_cand), near.begin() + n_near);
-        n_near = n_cand;
-      }
+      n_near = NearestWithin(near.data(), n_near, reach);
       const size_t j = ChooseByHop(dev, best_d, n_near, [&](size_t i) -> const DeferredSide& {
         return deferred.find(near[i].key)->second[near[i].k];
       });
@@ -1805,6 +1798,23 @@ struct Prober::Impl {
     }
     TakeDeferred(deferred.find(best_key), best_k, out);
     return true;
+  }
+
+  // Of c[0, n): those within `reach` [m], of which the serve_candidates nearest (by (d, seq)), moved to the
+  // front in any order; returns how many. Kept or dropped without branching (about half are kept: a branch
+  // would be mispredicted).
+  size_t NearestWithin(ServeCandidate* c, size_t n, double reach) const {
+    size_t kept = 0;
+    for (size_t i = 0; i < n; ++i) {
+      c[kept] = c[i];
+      kept += !(c[i].d > reach);
+    }
+    const size_t n_cand = static_cast<size_t>(opt.serve_candidates);
+    if (kept > n_cand) {
+      std::nth_element(c, c + n_cand, c + kept);
+      kept = n_cand;
+    }
+    return kept;
   }
 
   // A far search (line casts) answered from the far cache, as the walk would answer it, when the device at
@@ -1817,7 +1827,7 @@ struct Prober::Impl {
     const double certain = far_cache_radius - (dev - far_cache_at).norm() - 1e-9 * (1.0 + far_cache_radius);
     if (!(certain > 0.0)) return false;
     // Sides whose node died are looked for only among those chosen (they are rare: a scan again without them).
-    // The scans keep or drop without branching (about half the sides are kept: a branch would be mispredicted).
+    // The scan keeps or drops without branching, as NearestWithin does.
     std::vector<ServeCandidate>& c = far_cache_scratch;
     const size_t n_cand = static_cast<size_t>(opt.serve_candidates);
     double nearest = kInf;
@@ -1834,17 +1844,8 @@ struct Prober::Impl {
       }
       if (n == 0) return false;
       const double reach = ServeReach(nearest);
-      size_t kept = 0;
-      for (size_t i = 0; i < n; ++i) {
-        c[kept] = c[i];
-        kept += !(c[i].d > reach);
-      }
-      c.resize(kept);
+      c.resize(NearestWithin(c.data(), n, reach));
       if (!(reach < certain) && c.size() < n_cand) return false;
-      if (c.size() > n_cand) {
-        std::nth_element(c.begin(), c.begin() + static_cast<std::ptrdiff_t>(n_cand), c.end());
-        c.resize(n_cand);
-      }
       bool dead = false;
       for (const ServeCandidate& x : c) dead |= !nodes[far_cache[x.k].node].alive;
       if (!dead) break;
