@@ -8,8 +8,10 @@
 #include "apps/command_registry.h"
 #include "apps/exit_codes.h"
 #include "shapeprobe/version.h"
+#include "sim/huge_pages.h"
 
 int main(int argc, char** argv) {
+  shapeprobe::sim::UseHugePagesForHeap(argv);
   using namespace shapeprobe::apps;
   CLI::App app{"shapeprobe " SHAPEPROBE_VERSION
                ": learns the shape of an unknown smooth object by probing it with a laser\n"

@@ -48,6 +48,7 @@
 #include "core/mesh.h"
 #include "core/prober.h"
 #include "sim/analytic_device.h"
+#include "sim/huge_pages.h"
 #include "sim/implicit_shape.h"
 #include "sim/scenario.h"
 #include "sim/tessellate.h"
@@ -893,6 +894,7 @@ int Main(int argc, char** argv) {
     loaded.push_back(std::move(l));
   }
 
+  std::fprintf(stderr, "heap pages: %s\n", sim::HeapUsesHugePages() ? "huge (glibc.malloc.hugetlb=1)" : "4 KB");
   std::vector<Row> rows;
   const size_t per_round = loaded.size() * bench.epsilons.size() * (bench.probe ? chosen.size() : 1);
   const size_t total = per_round * (bench.probe ? static_cast<size_t>(bench.repeat) : 1);  // the peer runs once
@@ -973,6 +975,7 @@ int Main(int argc, char** argv) {
 }  // namespace shapeprobe::bench
 
 int main(int argc, char** argv) {
+  shapeprobe::sim::UseHugePagesForHeap(argv);
   try {
     return shapeprobe::bench::Main(argc, argv);
   } catch (const std::exception& e) {

@@ -39,9 +39,11 @@ std::string Quote(const std::string& s) {
   return q + "'";
 }
 
-// Runs `shapeprobe ARGS` in the test's folder (so default outputs land there).
-Outcome Shapeprobe(const std::string& args) {
-  const std::string command = "cd " + Quote(TestDir().string()) + " && " + Quote(kBinary) + " " + args + " 2>&1";
+// Runs `shapeprobe ARGS` in the test's folder (so default outputs land there), with `env` (NAME=value ...)
+// added to its environment.
+Outcome Shapeprobe(const std::string& args, const std::string& env = "") {
+  const std::string command =
+      "cd " + Quote(TestDir().string()) + " && " + env + " " + Quote(kBinary) + " " + args + " 2>&1";
   Outcome o;
   FILE* pipe = popen(command.c_str(), "r");
   if (pipe == nullptr) return o;
@@ -199,10 +201,21 @@ TEST(Cli, DefaultOutputIsRunsNameInTheWorkingFolder) {
   EXPECT_TRUE(fs::is_regular_file(TestDir() / "runs" / "tiny" / "metrics.json")) << o.output;
 }
 
+// Also across the heap's page size: the second run keeps 4 KB pages (sim/huge_pages.h), and the summary says
+// which the run had (huge ones wherever the kernel offers transparent huge pages).
 TEST(Cli, RunsAreDeterministic) {
   const fs::path a = TestDir() / "a", b = TestDir() / "b";
-  ASSERT_EQ(Shapeprobe("run " + Scenario("torus.yaml") + " --set epsilon=0.4 --out " + Quote(a.string())).code, 0);
-  ASSERT_EQ(Shapeprobe("run " + Scenario("torus.yaml") + " --set epsilon=0.4 --out " + Quote(b.string())).code, 0);
+  const Outcome first = Shapeprobe("run " + Scenario("torus.yaml") + " --set epsilon=0.4 --out " + Quote(a.string()),
+                                   "GLIBC_TUNABLES= SHAPEPROBE_HUGE_PAGES=1");
+  ASSERT_EQ(first.code, 0) << first.output;
+  const Outcome second = Shapeprobe("run " + Scenario("torus.yaml") + " --set epsilon=0.4 --out " + Quote(b.string()),
+                                    "SHAPEPROBE_HUGE_PAGES=0");
+  ASSERT_EQ(second.code, 0) << second.output;
+  EXPECT_TRUE(Contains(second.output, "heap on 4 KB pages")) << second.output;
+  std::ifstream thp("/sys/kernel/mm/transparent_hugepage/enabled");
+  std::string mode;
+  const bool offered = std::getline(thp, mode) && !Contains(mode, "[never]");
+  EXPECT_TRUE(Contains(first.output, offered ? "heap on huge pages" : "heap on 4 KB pages")) << first.output;
   for (const char* f : {"mesh.ply", "samples.xyz", "trajectory.jsonl"})
     EXPECT_EQ(ReadAll(a / f), ReadAll(b / f)) << f;
   auto ma = Metrics(a), mb = Metrics(b);
