@@ -293,6 +293,12 @@ struct Prober::Impl {
   ProbeOptions opt;
   Dt dt;
   ChunkedVector<Node> nodes;  // growth neither copies the nodes nor invalidates references
+  // Node::alive, one bit per node (29 KB for 233 000 nodes): the set-aside pool's scans test it for every side
+  // they read, which in `nodes` (72 bytes a node, in no order) is a cache miss each.
+  std::vector<uint64_t> live_bits;
+  // Four bits per node, one per side: set whenever the side's record may have been filled (Filled), so a clear
+  // bit says the record is not cast without reading it (HopNow, for each of a far search's candidates).
+  std::vector<uint64_t> filled_bits;
   ChunkedVector<SideRecords> side_records;  // live nodes' records (Node::records), slots reused
   std::vector<int> free_side_records;
   std::vector<Vec3> samples;
@@ -417,6 +423,8 @@ struct Prober::Impl {
     Vec3 dir = Vec3::Zero();
     double length = 0.0;
     int neighbor = -1;
+    int mirror = -1;       // the side's index in the neighbour's cell
+    bool outside = false;  // the node's (Node::outside)
   };
   std::unordered_map<int64_t, std::vector<DeferredSide>> deferred;  // by GridKey(where, defer_cell)
   // A non-empty fine cell of the pool, as its coarse cell lists it (unordered_map keeps its values in place).
@@ -569,7 +577,26 @@ struct Prober::Impl {
                 CGAL::to_double(CGAL::exact(e.z())));
   }
 
+  bool Live(int id) const { return (live_bits[static_cast<size_t>(id) >> 6] >> (id & 63)) & 1; }
+  // Appends node n to `nodes` (and its bit); returns its id.
+  int PushNode(const Node& n) {
+    const int id = static_cast<int>(nodes.size());
+    nodes.push_back(n);
+    if (static_cast<size_t>(id >> 6) >= live_bits.size()) live_bits.push_back(0);
+    if (static_cast<size_t>(id >> 4) >= filled_bits.size()) filled_bits.push_back(0);
+    if (n.alive) live_bits[static_cast<size_t>(id) >> 6] |= uint64_t{1} << (id & 63);
+    return id;
+  }
+
   SideRecord& Rec(int id, int i) { return side_records[nodes[id].records][i]; }
+  // The record of side (id, i), to be filled: every write to a record goes through here.
+  SideRecord& Filled(int id, int i) {
+    filled_bits[static_cast<size_t>(id) >> 4] |= uint64_t{1} << ((id & 15) * 4 + i);
+    return Rec(id, i);
+  }
+  bool MaybeFilled(int id, int i) const {
+    return (filled_bits[static_cast<size_t>(id) >> 4] >> ((id & 15) * 4 + i)) & 1;
+  }
   const SideRecord& Rec(int id, int i) const { return side_records[nodes[id].records][i]; }
 
   int CreateNode(Cell c) {
@@ -595,7 +622,7 @@ struct Prober::Impl {
     const int id = static_cast<int>(nodes.size());
     if (n.outside) n.prev = id;
     if (n.outside && first_root < 0) first_root = id;
-    nodes.push_back(n);
+    PushNode(n);
     free_adj.emplace_back();
     c->info().node = id;
     ++costs.voronoi_vertices_created;
@@ -930,11 +957,11 @@ struct Prober::Impl {
     if (known >= 0) return known;
     const int w = g.neighbor;
     const uint64_t key = opt.reuse_lines ? LineKey(id, i) : 0;
-    if (key != 0 && Remember(key, g, &Rec(id, i))) {
+    if (key != 0 && Remember(key, g, &Filled(id, i))) {
       ++costs.reused_answers;
     } else {
       const bool answered = opt.cast_from == CastFrom::kLine && clear == 0.0 && CastAlongLine(id, i, g);
-      SideRecord& cast = Rec(id, i);  // CastAlongLine may have grown `nodes`
+      SideRecord& cast = Filled(id, i);  // CastAlongLine may have grown `nodes`
       if (!answered) {
         if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
         else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
@@ -1049,7 +1076,7 @@ struct Prober::Impl {
       MoveAlong({here, x}, TrajectoryEvent::Motion::kDetection);
       device_node = waypoint;
     }
-    SideRecord& r = Rec(id, i);
+    SideRecord& r = Filled(id, i);
     if (past_end) {
       const RayHit back = Cast(-g.dir);
       if (back.hit && back.distance <= g.length) {  // S on the edge, seen from its far end
@@ -1105,8 +1132,7 @@ struct Prober::Impl {
     n.pos = x;
     n.alive = false;
     n.prev = from;
-    const int id = static_cast<int>(nodes.size());
-    nodes.push_back(n);
+    const int id = PushNode(n);
     free_adj.emplace_back();
     if (!nodes[from].outside) AddFreeEdge(from, id);
     return id;
@@ -1125,7 +1151,7 @@ struct Prober::Impl {
     const Node& far = nodes[g.neighbor];
     const Cell fc = far.cell;
     if ((far.pos - ToVec(fc->vertex(0)->point())).norm() <= 2.0 * clear) return false;
-    SideRecord& r = Rec(id, i);
+    SideRecord& r = Filled(id, i);
     if (!r.cast) {
       if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
       else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
@@ -1287,7 +1313,7 @@ struct Prober::Impl {
   int CastFromBehind(int b, int j, const SideGeometry& g, double s) {
     const RayHit ahead = Cast(g.dir);
     if (ahead.hit && ahead.distance <= s) return -1;
-    SideRecord& r = Rec(b, j);
+    SideRecord& r = Filled(b, j);
     Fill(&r, g, ahead.hit, ahead.distance - s, ahead.point, 0.0, ahead.hit ? ahead.distance - s : max_range - s);
     return Answer(r, g);
   }
@@ -1341,7 +1367,7 @@ struct Prober::Impl {
     if (back.hit && back.distance < s_out - g.length) return -1;  // S between the far end and the boundary
     // On the edge: any point of e and S centres a surface ball. The far end lies on the ray's free part, so
     // both ends are outside O and the ray's hit is where S is left going along the edge (`exits`).
-    SideRecord& r = Rec(b, j);
+    SideRecord& r = Filled(b, j);
     const bool hit = back.hit && back.distance <= s_out;
     Fill(&r, g, hit, s_out - back.distance, back.point, 0.0, hit ? s_out - back.distance : s_out, true);
     return Answer(r, g);
@@ -1456,7 +1482,6 @@ struct Prober::Impl {
   // only once no side is set aside and Closure() finds every edge of every active vertex answered.
   bool Defer(int id, int i, const SideGeometry& g) {
     if (!(opt.defer_beyond > 0.0) || (!lazy_motion && !nodes[id].outside)) return false;
-    if (KnownAnswer(id, i, g) >= 0) return false;
     const Vec3 here = device.position();
     Vec3 x = g.origin;
     if (opt.cast_from == CastFrom::kLine) {
@@ -1464,12 +1489,16 @@ struct Prober::Impl {
       if (nodes[id].outside) s = std::max(0.0, s);
       x = g.origin + std::min(s, g.length) * g.dir;
     }
+    // Near sides first (most are): Resolve asks KnownAnswer of them anyway.
     if ((x - here).norm() <= opt.defer_beyond * opt.epsilon) return false;
+    if (KnownAnswer(id, i, g) >= 0) return false;
     // An earlier ray along the line answers it without a move (Resolve asks again: only for far sides).
     const uint64_t key = opt.reuse_lines ? LineKey(id, i) : 0;
     SideRecord remembered;
     if (key != 0 && Remember(key, g, &remembered)) return false;
-    AddDeferred(DeferredSide{id, i, x, deferred_seq++, g.origin, g.dir, g.length, g.neighbor});
+    const Cell c = nodes[id].cell;
+    AddDeferred(DeferredSide{id, i, x, deferred_seq++, g.origin, g.dir, g.length, g.neighbor,
+                             c->neighbor(i)->index(c), nodes[id].outside});
     ++costs.deferred_sides;
     return true;
   }
@@ -1724,7 +1753,7 @@ struct Prober::Impl {
       if (v.empty()) return false;  // emptied earlier in this walk (the whole-map walk may visit a cell twice)
       size_t keep = 0;
       for (size_t k = 0; k < v.size(); ++k) {
-        if (!nodes[v[k].node].alive) {
+        if (!Live(v[k].node)) {
           --deferred_count;
           continue;
         }
@@ -1847,10 +1876,10 @@ struct Prober::Impl {
       c.resize(NearestWithin(c.data(), n, reach));
       if (!(reach < certain) && c.size() < n_cand) return false;
       bool dead = false;
-      for (const ServeCandidate& x : c) dead |= !nodes[far_cache[x.k].node].alive;
+      for (const ServeCandidate& x : c) dead |= !Live(far_cache[x.k].node);
       if (!dead) break;
       far_cache.erase(std::remove_if(far_cache.begin(), far_cache.end(),
-                                     [&](const DeferredSide& x) { return !nodes[x.node].alive; }),
+                                     [&](const DeferredSide& x) { return !Live(x.node); }),
                       far_cache.end());
     }
     if (opt.check_invariants) {  // the cache against every side in the pool (the nearest is a candidate)
@@ -1886,17 +1915,17 @@ struct Prober::Impl {
   static_assert(kFarCacheLeast <= kFarCacheFactor * kMaxServeCandidates, "PopDeferred's array holds them");
   static constexpr double kServeWindow = 8.0;
   static constexpr double kServeReach = 16.0;  // [epsilon] at most this beyond the nearest (the walk's cost)
+  // @pre d's node is alive.
   double HopNow(const DeferredSide& d, const Vec3& dev) const {
-    const Cell c = nodes[d.node].cell;
-    const Cell nc = c->neighbor(d.side);
     const auto hop = [&](const Vec3& origin, const Vec3& dir, double length) {
       double s = (dev - origin).dot(dir);
-      if (nodes[d.node].outside) s = std::max(0.0, s);
+      if (d.outside) s = std::max(0.0, s);
       return (origin + std::min(s, length) * dir - dev).norm();
     };
-    // The same neighbour: the same edge as when set aside, and with no record at either end, none answers it
-    // (KnownAnswer would say -1): the stored edge gives the hop without Side (a third of the walk's time).
-    if (nc->info().node == d.neighbor && !Rec(d.node, d.side).cast && !Rec(d.neighbor, nc->index(c)).cast)
+    // The same neighbour (two live cells keep the facet they share): the same edge as when set aside, and with
+    // no record filled at either end, none answers it (KnownAnswer would say -1): the stored edge gives the hop
+    // without Side (a third of the walk's time), from bits only (the cells and records would be cache misses).
+    if (Live(d.neighbor) && !MaybeFilled(d.node, d.side) && !MaybeFilled(d.neighbor, d.mirror))
       return hop(d.origin, d.dir, d.length);
     const SideGeometry g = Side(d.node, d.side);
     // Served at once, without a move: no edge to answer, or one a record answers (from its other end).
@@ -2044,6 +2073,7 @@ struct Prober::Impl {
     for (Cell c : conflicts) {
       Node& n = nodes[c->info().node];
       n.alive = false;
+      live_bits[static_cast<size_t>(c->info().node) >> 6] &= ~(uint64_t{1} << (c->info().node & 63));
       n.cell = Cell();
       free_side_records.push_back(n.records);
       n.records = -1;
@@ -2681,6 +2711,14 @@ struct Prober::Impl {
       if (n.outside && n.prev != id) fail("root " + std::to_string(id) + " is not its own prev");
       if (n.prev >= 0 && !n.outside) Chain(id);  // throws when a stored path reaches an inactive vertex
     }
+    if (live_bits.size() != (nodes.size() + 63) / 64) fail("live_bits does not cover the nodes");
+    for (size_t id = 0; id < nodes.size(); ++id)
+      if (Live(static_cast<int>(id)) != nodes[id].alive) fail("node " + std::to_string(id) + " live bit");
+    if (filled_bits.size() != (nodes.size() + 15) / 16) fail("filled_bits does not cover the nodes");
+    for (size_t id = 0; id < nodes.size(); ++id)
+      for (int i = 0; nodes[id].alive && i < 4; ++i)
+        if (Rec(static_cast<int>(id), i).cast && !MaybeFilled(static_cast<int>(id), i))
+          fail("node " + std::to_string(id) + " side " + std::to_string(i) + " filled without its bit");
   }
 
   std::vector<Polyline> ActivePaths() const {
