@@ -17,7 +17,8 @@ namespace shapeprobe::sim {
 /// or cannot; on success it does not return.
 void UseHugePagesForHeap(char** argv);
 
-/// Whether this process started with glibc.malloc.hugetlb=1 (the bench prints it beside its timings).
+/// Whether this process started with glibc.malloc.hugetlb=1 and the kernel offers transparent huge pages (the
+/// run summary and the bench print it beside their timings).
 bool HeapUsesHugePages();
 
 }  // namespace shapeprobe::sim
