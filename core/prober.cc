@@ -143,8 +143,8 @@ struct LineRay {
 };
 using SideRecords = std::array<SideRecord, 4>;
 
-// A roadmap node: a Voronoi vertex (a Delaunay cell's circumcentre), current (alive) or former, or a waypoint
-// (a free point without a cell). Only a live node has side records: they sit in a pool slot that goes back
+// A roadmap node: a Voronoi vertex (a Delaunay cell's circumcentre), current (alive: Impl::Live) or former, or
+// a waypoint (a free point without a cell). Only a live node has side records: they sit in a pool slot that goes back
 // to the pool when the node dies (most nodes are former vertices kept for their stored paths).
 struct Node {
   Vec3 pos = Vec3::Zero();  // circumcentre; unused for infinite nodes
@@ -154,7 +154,6 @@ struct Node {
   int records = -1;         // slot in the side-record pool while alive
   bool infinite = false;
   bool outside = false;     // outside Omega (infinite nodes too): a root, reachable by definition
-  bool alive = true;
   bool line_visited = false;  // a head cannot enter it; its edges are answered along their lines (LineDetect)
   bool deep = false;          // inside Omega by more than Impl::omega_tolerance (Side needs no clipping)
 };
@@ -293,8 +292,9 @@ struct Prober::Impl {
   ProbeOptions opt;
   Dt dt;
   ChunkedVector<Node> nodes;  // growth neither copies the nodes nor invalidates references
-  // Node::alive, one bit per node (29 KB for 233 000 nodes): the set-aside pool's scans test it for every side
-  // they read, which in `nodes` (72 bytes a node, in no order) is a cache miss each.
+  // Whether node id is alive (its cell is in the triangulation; Live), one bit per node (29 KB for 233 000
+  // nodes): the set-aside pool's scans test it for every side they read, which in `nodes` (72 bytes a node, in
+  // no order) would be a cache miss each.
   std::vector<uint64_t> live_bits;
   // Four bits per node, one per side: set whenever the side's record may have been filled (Filled), so a clear
   // bit says the record is not cast without reading it (HopNow, for each of a far search's candidates).
@@ -578,13 +578,13 @@ struct Prober::Impl {
   }
 
   bool Live(int id) const { return (live_bits[static_cast<size_t>(id) >> 6] >> (id & 63)) & 1; }
-  // Appends node n to `nodes` (and its bit); returns its id.
-  int PushNode(const Node& n) {
+  // Appends node n to `nodes`, alive or not (a waypoint); returns its id.
+  int PushNode(const Node& n, bool alive) {
     const int id = static_cast<int>(nodes.size());
     nodes.push_back(n);
     if (static_cast<size_t>(id >> 6) >= live_bits.size()) live_bits.push_back(0);
     if (static_cast<size_t>(id >> 4) >= filled_bits.size()) filled_bits.push_back(0);
-    if (n.alive) live_bits[static_cast<size_t>(id) >> 6] |= uint64_t{1} << (id & 63);
+    if (alive) live_bits[static_cast<size_t>(id) >> 6] |= uint64_t{1} << (id & 63);
     return id;
   }
 
@@ -622,7 +622,7 @@ struct Prober::Impl {
     const int id = static_cast<int>(nodes.size());
     if (n.outside) n.prev = id;
     if (n.outside && first_root < 0) first_root = id;
-    PushNode(n);
+    PushNode(n, true);
     free_adj.emplace_back();
     c->info().node = id;
     ++costs.voronoi_vertices_created;
@@ -1130,9 +1130,8 @@ struct Prober::Impl {
   int CreateWaypoint(const Vec3& x, int from) {
     Node n;
     n.pos = x;
-    n.alive = false;
     n.prev = from;
-    const int id = PushNode(n);
+    const int id = PushNode(n, false);
     free_adj.emplace_back();
     if (!nodes[from].outside) AddFreeEdge(from, id);
     return id;
@@ -1220,7 +1219,7 @@ struct Prober::Impl {
   // narrow passage is answered as a point probe would answer it. The device comes back to where it was.
   // `revisit`: answer the new edges of a vertex visited before (Update).
   void LineDetect(int start, bool revisit = false) {
-    if (!nodes[start].alive || nodes[start].outside || nodes[start].prev >= 0) return;
+    if (!Live(start) || nodes[start].outside || nodes[start].prev >= 0) return;
     if (nodes[start].line_visited && !revisit) return;
     nodes[start].line_visited = true;
     const Vec3 home = device.position();
@@ -1270,7 +1269,7 @@ struct Prober::Impl {
       size_t next = 0;
       double best = kInf;
       for (size_t k = 0; k < hard.size(); ++k) {
-        if (!nodes[hard[k].first].alive) {  // none dies while LineDetect runs; cheap to keep it safe
+        if (!Live(hard[k].first)) {  // none dies while LineDetect runs; cheap to keep it safe
           next = k;
           break;
         }
@@ -1282,7 +1281,7 @@ struct Prober::Impl {
       }
       const auto [b, j] = hard[next];
       hard.erase(hard.begin() + static_cast<std::ptrdiff_t>(next));
-      if (!nodes[b].alive) continue;
+      if (!Live(b)) continue;
       const SideGeometry g = Side(b, j);
       if (KnownAnswer(b, j, g) >= 0) continue;
       away = true;
@@ -1802,7 +1801,7 @@ struct Prober::Impl {
     }
     if (opt.check_invariants) {  // the grid walk against every side in the pool
       const auto [any, d_min, seq_min] = NearestByBruteForce(
-          deferred, dev, within, [&](const DeferredSide& x) { return nodes[x.node].alive; },
+          deferred, dev, within, [&](const DeferredSide& x) { return Live(x.node); },
           [](const DeferredSide& x) { return x.where; });
       if (any != found || (found && (d_min != best_d || seq_min != best_seq)))
         throw std::logic_error("PopDeferred: the grid walk missed the nearest set-aside side");
@@ -1884,7 +1883,7 @@ struct Prober::Impl {
     }
     if (opt.check_invariants) {  // the cache against every side in the pool (the nearest is a candidate)
       const auto [any, d_min, seq_min] = NearestByBruteForce(
-          deferred, dev, kInf, [&](const DeferredSide& x) { return nodes[x.node].alive; },
+          deferred, dev, kInf, [&](const DeferredSide& x) { return Live(x.node); },
           [](const DeferredSide& x) { return x.where; });
       const ServeCandidate first = *std::min_element(c.begin(), c.end());
       if (!any || d_min != nearest || first.d != nearest || seq_min != first.seq)
@@ -1954,7 +1953,7 @@ struct Prober::Impl {
         for (size_t k = 0; k < kv.second.size(); ++k) {
           const DeferredSide& x = kv.second[k];
           const ServeCandidate c{(x.where - dev).norm(), x.seq, kv.first, k};
-          if (nodes[x.node].alive && c.d <= reach) all.emplace_back(c, HopNow(x, dev));
+          if (Live(x.node) && c.d <= reach) all.emplace_back(c, HopNow(x, dev));
         }
       std::sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
       double hop = kInf;
@@ -1988,7 +1987,7 @@ struct Prober::Impl {
     if (!(opt.defer_beyond > 0.0)) return false;
     const int64_t before = costs.probe_requests;
     for (int id = 0; id < static_cast<int>(nodes.size()); ++id) {
-      if (!nodes[id].alive || nodes[id].prev < 0) continue;
+      if (!Live(id) || nodes[id].prev < 0) continue;
       for (int i = 0; i < 4; ++i) {
         const SideGeometry g = Side(id, i);
         if (!g.finite_facet || !g.meets_omega) continue;
@@ -2072,7 +2071,6 @@ struct Prober::Impl {
     dt.find_conflicts(pt, located, std::back_inserter(boundary), std::back_inserter(conflicts));
     for (Cell c : conflicts) {
       Node& n = nodes[c->info().node];
-      n.alive = false;
       live_bits[static_cast<size_t>(c->info().node) >> 6] &= ~(uint64_t{1} << (c->info().node & 63));
       n.cell = Cell();
       free_side_records.push_back(n.records);
@@ -2087,7 +2085,7 @@ struct Prober::Impl {
     std::vector<int> ids;
     ids.reserve(created.size());
     for (Cell c : created) {
-      if (c->info().node >= 0 && nodes[c->info().node].alive && nodes[c->info().node].cell == c)
+      if (c->info().node >= 0 && Live(c->info().node) && nodes[c->info().node].cell == c)
         throw std::logic_error("Insert: a cell incident to the new vertex already has a live node");
       ids.push_back(CreateNode(c));
     }
@@ -2340,7 +2338,7 @@ struct Prober::Impl {
     for (Cell c : cells) CreateNode(c);
     const int count = static_cast<int>(nodes.size());
     for (int id = 0; id < count; ++id) {
-      if (!nodes[id].outside || !nodes[id].alive || AllSidesKnown(id)) continue;
+      if (!nodes[id].outside || !Live(id) || AllSidesKnown(id)) continue;
       pending_positioning = true;
       DetectAccess(id);
       pending_positioning = false;
@@ -2380,8 +2378,7 @@ struct Prober::Impl {
 
   // ---------------------------------------------------------------- refinement (Section 3.2)
   bool ValidBall(const BallEntry& e) const {
-    const Node& n = nodes[e.node];
-    if (!n.alive || Rec(e.node, e.side).version != e.version) return false;
+    if (!Live(e.node) || Rec(e.node, e.side).version != e.version) return false;
     return Answer(Rec(e.node, e.side), Side(e.node, e.side)) == 1;
   }
 
@@ -2413,7 +2410,7 @@ struct Prober::Impl {
         // A ball below the threshold is kept unread (its record is a cache miss); a stale one goes once the
         // threshold comes down to it.
         if (e.radius >= threshold) {
-          if (!nodes[e.node].alive || Rec(e.node, e.side).version != e.version) continue;  // stale: dropped
+          if (!Live(e.node) || Rec(e.node, e.side).version != e.version) continue;  // stale: dropped
           const double d = (Rec(e.node, e.side).point - dev).norm();
           // The record's answer (which needs the side's geometry) is checked only for a ball that would win.
           if (d < best_d || (found && d == best_d && e.seq < out->seq)) {
@@ -2706,17 +2703,19 @@ struct Prober::Impl {
       const int id = c->info().node;
       if (id < 0 || id >= static_cast<int>(nodes.size())) fail("a cell without a node");
       const Node& n = nodes[id];
-      if (!n.alive || n.cell != Cell(c)) fail("node " + std::to_string(id) + " does not point back to its cell");
+      if (!Live(id) || n.cell != Cell(c)) fail("node " + std::to_string(id) + " does not point back to its cell");
       if (n.infinite != dt.is_infinite(c)) fail("node " + std::to_string(id) + " infinite flag");
       if (n.outside && n.prev != id) fail("root " + std::to_string(id) + " is not its own prev");
       if (n.prev >= 0 && !n.outside) Chain(id);  // throws when a stored path reaches an inactive vertex
     }
     if (live_bits.size() != (nodes.size() + 63) / 64) fail("live_bits does not cover the nodes");
-    for (size_t id = 0; id < nodes.size(); ++id)
-      if (Live(static_cast<int>(id)) != nodes[id].alive) fail("node " + std::to_string(id) + " live bit");
+    size_t live = 0;  // every cell's node is live (above), and no other node is
+    for (size_t id = 0; id < nodes.size(); ++id) live += Live(static_cast<int>(id));
+    if (live != static_cast<size_t>(std::distance(dt.all_cells_begin(), dt.all_cells_end())))
+      fail("live nodes and cells differ in number");
     if (filled_bits.size() != (nodes.size() + 15) / 16) fail("filled_bits does not cover the nodes");
     for (size_t id = 0; id < nodes.size(); ++id)
-      for (int i = 0; nodes[id].alive && i < 4; ++i)
+      for (int i = 0; Live(static_cast<int>(id)) && i < 4; ++i)
         if (Rec(static_cast<int>(id), i).cast && !MaybeFilled(static_cast<int>(id), i))
           fail("node " + std::to_string(id) + " side " + std::to_string(i) + " filled without its bit");
   }
@@ -2725,7 +2724,7 @@ struct Prober::Impl {
     std::vector<Polyline> paths;
     for (size_t id = 0; id < nodes.size(); ++id) {
       const Node& n = nodes[id];
-      if (!n.alive || n.outside || n.prev < 0) continue;
+      if (!Live(static_cast<int>(id)) || n.outside || n.prev < 0) continue;
       Polyline p;
       const std::vector<int> chain = Chain(static_cast<int>(id));
       for (int x : chain) p.push_back(nodes[x].pos);

@@ -1,8 +1,9 @@
 // Transparent huge pages for the heap. The core's state is a few large pointer-linked structures (CGAL's
 // cells and vertices, the roadmap's nodes, the side records; 30 MB on the torus at 0.05, 4 GB on the chair at
 // 0.025), read in no order a cache could follow: with 4 KB pages every first touch is a page fault and the
-// reads find their page in the TLB far less often than with 2 MB pages. glibc's malloc puts its arenas on 2 MB pages when the tunable glibc.malloc.hugetlb=1 is
-// set (glibc >= 2.35; Debian 12 ships 2.36), which it reads only when a process starts.
+// reads find their page in the TLB far less often than with 2 MB pages. glibc's malloc puts its arenas on
+// 2 MB pages when the tunable glibc.malloc.hugetlb=1 is set (glibc >= 2.35; Debian 12 ships 2.36), which it
+// reads only when a process starts.
 // Measured (bench/README.md, "Huge pages for the heap"): the core's time per sample -19 % (paper's strategy)
 // and -17 % (line casts), median of twelve runs; costs and meshes bitwise unchanged, peak memory +0-2 MB.
 #pragma once
