@@ -447,6 +447,14 @@ struct Prober::Impl {
   // serve_candidates); AddDeferred and TakeDeferred keep it current, sides whose node died are dropped where
   // read. A far search from a point within reach of it needs no walk (FarFromCache). Radius <= 0: none.
   std::vector<DeferredSide> far_cache;
+  // DetectAccess's depth-first stack (storage reused; it is not re-entered: `detecting`).
+  struct DetectFrame {
+    int node;
+    int next;
+    int end;
+  };
+  std::vector<DetectFrame> detect_stack;
+  bool detecting = false;
   Vec3 far_cache_at = Vec3::Zero();
   double far_cache_radius = -1.0;
   std::vector<ServeCandidate> far_cache_scratch;  // FarFromCache's candidates (storage reused)
@@ -1660,9 +1668,10 @@ struct Prober::Impl {
     if (far_cache_radius > 0.0 && (d.where - far_cache_at).norm() < far_cache_radius) far_cache.push_back(d);
   }
 
-  // Removes the live side at index k of fine cell `it` from the pool (and from the far cache) into *out.
+  // Removes the live side at index k of fine cell `it` from the pool (and from the far cache, where the caller
+  // may know its index: `cached`) into *out.
   void TakeDeferred(std::unordered_map<int64_t, std::vector<DeferredSide>>::iterator it, size_t k,
-                    DeferredSide* out) {
+                    DeferredSide* out, size_t cached = SIZE_MAX) {
     std::vector<DeferredSide>& v = it->second;
     *out = v[k];
     v[k] = v.back();
@@ -1670,8 +1679,10 @@ struct Prober::Impl {
     --deferred_count;
     if (v.empty()) EraseDeferredCell(it);
     if (far_cache_radius > 0.0) {
-      const auto c = std::find_if(far_cache.begin(), far_cache.end(),
-                                  [&](const DeferredSide& x) { return x.seq == out->seq; });
+      const auto c = cached < far_cache.size() && far_cache[cached].seq == out->seq
+                         ? far_cache.begin() + static_cast<std::ptrdiff_t>(cached)
+                         : std::find_if(far_cache.begin(), far_cache.end(),
+                                        [&](const DeferredSide& x) { return x.seq == out->seq; });
       if (c != far_cache.end()) {
         *c = far_cache.back();
         far_cache.pop_back();
@@ -1897,7 +1908,7 @@ struct Prober::Impl {
     const auto k = std::find_if(it->second.begin(), it->second.end(),
                                 [&](const DeferredSide& x) { return x.seq == chosen.seq; });
     if (k == it->second.end()) throw std::logic_error("FarFromCache: a cached side is not in the pool");
-    TakeDeferred(it, static_cast<size_t>(k - it->second.begin()), out);
+    TakeDeferred(it, static_cast<size_t>(k - it->second.begin()), out, c[j].k);
     return true;
   }
 
@@ -1974,7 +1985,7 @@ struct Prober::Impl {
       if (!g.finite_facet || !g.meets_omega) continue;
       if (!lazy_motion && !nodes[d.node].outside) GoToNode(d.node, TrajectoryEvent::Motion::kPositioning);
       pending_positioning = true;
-      DetectAccess(d.node, d.side);
+      DetectAccess(d.node, d.side, &g);  // moving the device changes no cell: g is still the side's
       pending_positioning = false;
     }
   }
@@ -2004,13 +2015,16 @@ struct Prober::Impl {
   // DETECT_ACCESS(v_start) of Figure 2, without recursion.
   // @pre v_start is active; the device is at v_start when it is inside Omega.
   // only_side >= 0: start with that side of v_start alone (a deferred side), never deferred again.
-  void DetectAccess(int start, int only_side = -1) {
-    struct Frame {
-      int node;
-      int next;
-      int end;
-    };
-    std::vector<Frame> stack{{start, std::max(only_side, 0), only_side < 0 ? 4 : only_side + 1}};
+  // `first`: when given, Side(start, only_side), computed by the caller.
+  void DetectAccess(int start, int only_side = -1, const SideGeometry* first = nullptr) {
+    if (detecting) throw std::logic_error("DetectAccess re-entered (its stack is shared)");
+    struct Entered {
+      bool& flag;
+      explicit Entered(bool& f) : flag(f) { flag = true; }
+      ~Entered() { flag = false; }
+    } entered(detecting);
+    std::vector<DetectFrame>& stack = detect_stack;
+    stack.assign(1, DetectFrame{start, std::max(only_side, 0), only_side < 0 ? 4 : only_side + 1});
     while (!stack.empty()) {
       if (stack.back().next == stack.back().end) {
         const int child = stack.back().node;
@@ -2029,7 +2043,7 @@ struct Prober::Impl {
       }
       const int id = stack.back().node;
       const int i = stack.back().next++;
-      const SideGeometry g = Side(id, i);
+      const SideGeometry g = first && stack.size() == 1 ? *first : Side(id, i);
       if (!g.finite_facet) continue;
       if (g.meets_omega && !(only_side >= 0 && stack.size() == 1) && Defer(id, i, g)) continue;
       ++costs.probe_requests;
