@@ -801,6 +801,53 @@ int DynamicBench(const std::vector<std::string>& paths, const std::vector<std::s
 #endif
 }
 
+// ---------------------------------------------------------------------------------------------------------
+// --formulas: the analytic device's formula evaluation, muparser's evaluator against ImplicitShape's own run
+// of its bytecode, point by point (Value) and ImplicitShape::kBatch points at a time (Values), on points spread
+// over each scenario's Omega; all three must agree bitwise (exit 1 otherwise).
+
+int FormulaBench(const BenchOptions& bench) {
+  constexpr int kPoints = 1 << 17, kRounds = 3;
+  std::printf("| shape | muparser ns/eval | own ns/eval | own batch ns/eval | batch speed-up | own bytecode |\n"
+              "|---|---:|---:|---:|---:|---|\n");
+  bool all_same = true;
+  for (const std::string& name : bench.shapes) {
+    const sim::Scenario s = sim::LoadScenario(FindScenario(bench.scenario_dir, name), bench.overrides);
+    const auto own = sim::ImplicitShape::Compile(s.world.shape);
+    const auto reference = sim::ImplicitShape::Compile(s.world.shape, /*own_bytecode=*/false);
+    const Vec3 c = s.probe.omega.center;
+    const double r = s.probe.omega.CircumRadius();
+    uint64_t state = 1;  // the points: a fixed sequence (no seed to print)
+    const auto unit = [&]() {
+      state = state * 6364136223846793005ull + 1442695040888963407ull;
+      return static_cast<double>(state >> 11) * 0x1.0p-53;
+    };
+    std::vector<Vec3> points(kPoints);
+    for (Vec3& p : points) p = c + r * Vec3(2.0 * unit() - 1.0, 2.0 * unit() - 1.0, 2.0 * unit() - 1.0);
+    std::vector<double> a(kPoints), b(kPoints), v(kPoints);
+    const auto fastest_ns = [&](const std::function<void()>& f) {
+      double best = 1e300;
+      for (int round = 0; round < kRounds; ++round) {
+        const auto t0 = std::chrono::steady_clock::now();
+        f();
+        best = std::min(best, std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count());
+      }
+      return best / kPoints;
+    };
+    const double t_ref = fastest_ns([&] { for (int i = 0; i < kPoints; ++i) a[i] = reference->Value(points[i]); });
+    const double t_own = fastest_ns([&] { for (int i = 0; i < kPoints; ++i) b[i] = own->Value(points[i]); });
+    const double t_batch = fastest_ns([&] { own->Values(points.data(), kPoints, v.data()); });
+    bool same = true;
+    for (int i = 0; i < kPoints; ++i)
+      same = same && std::memcmp(&a[i], &b[i], sizeof(double)) == 0 && std::memcmp(&a[i], &v[i], sizeof(double)) == 0;
+    all_same = all_same && same;
+    std::printf("| %s | %.1f | %.1f | %.1f | %.2fx | %s |\n", name.c_str(), t_ref, t_own, t_batch, t_ref / t_batch,
+                !own->RunsOwnBytecode() ? "no (muparser)" : same ? "yes, bitwise muparser's" : "MISMATCH");
+  }
+  std::fflush(stdout);
+  return all_same ? 0 : 1;
+}
+
 int Main(int argc, char** argv) {
   BenchOptions bench;
   std::string shapes, epsilons, strategies;
@@ -833,6 +880,10 @@ int Main(int argc, char** argv) {
                  "comma-separated MuJoCo scenario files: each in MuJoCo and in its analytic twin, time per probe "
                  "and per metre");
   std::string dynamic;
+  bool formulas = false;
+  app.add_flag("--formulas", formulas,
+               "time the shapes' formula evaluation (muparser, own bytecode, own bytecode in batches) on points of "
+               "Omega; exit 1 unless all agree bitwise");
   app.add_option("--dynamic", dynamic,
                  "comma-separated MuJoCo scenario files: each in kinematic and dynamic mode, robot time, wall time, "
                  "real-time factor, tracking error, path deviation, contacts");
@@ -850,6 +901,7 @@ int Main(int argc, char** argv) {
   if (!mujoco_compare.empty()) return MujocoCompare(split(mujoco_compare), bench.overrides);
   if (!dynamic.empty()) return DynamicBench(split(dynamic), bench.overrides);
   if (!shapes.empty()) bench.shapes = split(shapes);
+  if (formulas) return FormulaBench(bench);
   if (!epsilons.empty()) {
     bench.epsilons.clear();
     for (const std::string& e : split(epsilons)) {

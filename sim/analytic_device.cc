@@ -185,9 +185,24 @@ std::optional<AnalyticDevice::Crossing> AnalyticDevice::FirstCrossing(const Vec3
   const double h = span / n;
   double t_prev2 = t_begin, g_prev2 = std::numeric_limits<double>::infinity();  // virtual sample before
   double t_prev = t_begin, g_prev = t_begin > 0.0 ? g(t_begin) : g0;
+  // The march's samples in batches of 2, 4, 8, then ImplicitShape::kBatch (Values: one dispatch of the
+  // formula for all of a batch): a crossing near the start (a ray cast close to S) wastes few of them, a
+  // long march (a free ray or move) is evaluated kBatch points at a time.
+  constexpr int kBatch = ImplicitShape::kBatch;
+  std::array<Vec3, kBatch> points;
+  std::array<double, kBatch> values;
+  int batch_first = 1, batch_size = 0, next_batch = 2;
+  const auto sample_t = [&](int i) { return (i == n) ? t_end : t_begin + i * h; };
   for (int i = 1; i <= n + 1; ++i) {
-    const double t = (i == n) ? t_end : t_begin + i * h;
-    const double gi = g(t);
+    const double t = sample_t(i);
+    if (i >= batch_first + batch_size) {
+      batch_first = i;
+      batch_size = std::min(next_batch, n + 2 - i);
+      next_batch = std::min(2 * next_batch, kBatch);
+      for (int k = 0; k < batch_size; ++k) points[k] = o + sample_t(i + k) * u;
+      shape_->Values(points.data(), batch_size, values.data());
+    }
+    const double gi = sign * values[i - batch_first];
     note(t, gi);
     if (!(gi > 0.0)) {
       if (i > n) return std::nullopt;  // g(t_end) > 0, so this crossing lies beyond t_end

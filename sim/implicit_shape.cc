@@ -4,12 +4,224 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <set>
 #include <sstream>
 #include <stdexcept>
 #include <vector>
 
 namespace shapeprobe::sim {
+
+namespace {
+
+// A formula run from muparser's own bytecode (its optimised reverse Polish program, read once after parsing)
+// for up to kLanes points at once: each token is dispatched once for all of them, and does to each point
+// what muparser's evaluator does (the same operations on the same operands in the same order, so its values
+// bitwise; Build checks that on sample points). muparser dispatches every token for every point: three
+// quarters of the chair's run time went there. A formula with a token not run here (if-then-else,
+// assignment, string or bulk functions, a variable other than x, y, z) keeps muparser's evaluator.
+class LaneProgram {
+ public:
+  static constexpr int kLanes = ImplicitShape::kBatch;
+
+  // Reads `parser`'s bytecode (parsed, x, y, z bound at `xyz`); false when it cannot be run here or does not
+  // reproduce muparser's values bitwise (the leaf then keeps muparser).
+  bool Build(const mu::Parser& parser, const double* const xyz[3]);
+
+  // out[l] = f(x[l], y[l], z[l]) for l < L (L = 1 or kLanes).
+  template <int L>
+  void Run(const double* x, const double* y, const double* z, double* out) const;
+
+ private:
+  enum class Kind : uint8_t { kVar, kVal, kVarPow2, kVarPow3, kVarPow4, kVarMul, kAdd, kSub, kMul, kDiv, kPow,
+                              kLe, kGe, kNeq, kEq, kLt, kGt, kAnd, kOr, kFun };
+  struct Op {
+    Kind kind;
+    int var = 0;     // kVar..kVarMul: 0, 1, 2 for x, y, z
+    int argc = 0;    // kFun: muparser's (< 0: a function of -argc arguments given as an array)
+    double a = 0.0;  // kVal: the value; kVarMul: v a + b
+    double b = 0.0;
+    mu::generic_callable_type fun{};
+  };
+  std::vector<Op> ops_;
+  size_t depth_ = 0;  // stack slots used (slot 0 unused, as in muparser)
+  mutable std::vector<double> stack_;  // depth_ x kLanes
+};
+
+bool LaneProgram::Build(const mu::Parser& parser, const double* const xyz[3]) {
+  const mu::ParserByteCode& code = parser.GetByteCode();
+  if (code.GetSize() == 0) return false;
+  const mu::SToken* tok = code.GetBase();
+  const auto var_of = [&](const double* ptr) {
+    for (int k = 0; k < 3; ++k)
+      if (ptr == xyz[k]) return k;
+    return -1;
+  };
+  int sidx = 0;
+  size_t deepest = 1;
+  for (size_t i = 0; i < code.GetSize() && tok[i].Cmd != mu::cmEND; ++i) {
+    const mu::SToken& t = tok[i];
+    Op op{};
+    switch (t.Cmd) {
+      case mu::cmVAR: op.kind = Kind::kVar; break;
+      case mu::cmVARPOW2: op.kind = Kind::kVarPow2; break;
+      case mu::cmVARPOW3: op.kind = Kind::kVarPow3; break;
+      case mu::cmVARPOW4: op.kind = Kind::kVarPow4; break;
+      case mu::cmVARMUL: op.kind = Kind::kVarMul; break;
+      case mu::cmVAL: op.kind = Kind::kVal; break;
+      case mu::cmADD: op.kind = Kind::kAdd; break;
+      case mu::cmSUB: op.kind = Kind::kSub; break;
+      case mu::cmMUL: op.kind = Kind::kMul; break;
+      case mu::cmDIV: op.kind = Kind::kDiv; break;
+      case mu::cmPOW: op.kind = Kind::kPow; break;
+      case mu::cmLE: op.kind = Kind::kLe; break;
+      case mu::cmGE: op.kind = Kind::kGe; break;
+      case mu::cmNEQ: op.kind = Kind::kNeq; break;
+      case mu::cmEQ: op.kind = Kind::kEq; break;
+      case mu::cmLT: op.kind = Kind::kLt; break;
+      case mu::cmGT: op.kind = Kind::kGt; break;
+      case mu::cmLAND: op.kind = Kind::kAnd; break;
+      case mu::cmLOR: op.kind = Kind::kOr; break;
+      case mu::cmFUNC: op.kind = Kind::kFun; break;
+      default: return false;
+    }
+    if (op.kind <= Kind::kVarMul) {
+      if (op.kind == Kind::kVal) {
+        op.a = t.Val.data2;
+      } else {
+        op.var = var_of(t.Val.ptr);
+        if (op.var < 0) return false;
+        op.a = t.Val.data;
+        op.b = t.Val.data2;
+      }
+      ++sidx;
+    } else if (op.kind == Kind::kFun) {
+      op.argc = t.Fun.argc;
+      op.fun = t.Fun.cb;
+      if (op.argc > 3 || op.argc < -64) return false;
+      sidx += op.argc == 0 ? 1 : -(std::abs(op.argc) - 1);
+    } else {
+      --sidx;
+    }
+    if (sidx < 1) return false;
+    deepest = std::max(deepest, static_cast<size_t>(sidx) + 1);
+    ops_.push_back(op);
+  }
+  if (sidx != 1 || ops_.empty()) return false;
+  depth_ = deepest;
+  stack_.assign(depth_ * kLanes, 0.0);
+  // The same values as muparser's, bitwise, at points of several scales and signs (and where the program
+  // is not defined: NaN against NaN).
+  double* const vars[3] = {const_cast<double*>(xyz[0]), const_cast<double*>(xyz[1]), const_cast<double*>(xyz[2])};
+  const double saved[3] = {*vars[0], *vars[1], *vars[2]};
+  uint64_t state = 0x9e3779b97f4a7c15ull;
+  bool same = true;
+  for (int n = 0; n < 64 && same; ++n) {
+    double p[3];
+    for (double& c : p) {
+      state = state * 6364136223846793005ull + 1442695040888963407ull;
+      const double unit = static_cast<double>(state >> 11) * 0x1.0p-53;  // [0, 1)
+      c = (2.0 * unit - 1.0) * (n < 16 ? 1.0 : n < 32 ? 4.0 : n < 48 ? 0.25 : 16.0);
+    }
+    for (int k = 0; k < 3; ++k) *vars[k] = p[k];
+    const double want = parser.Eval();
+    double got = 0.0;
+    Run<1>(&p[0], &p[1], &p[2], &got);
+    same = std::memcmp(&want, &got, sizeof want) == 0 || (std::isnan(want) && std::isnan(got));
+  }
+  for (int k = 0; k < 3; ++k) *vars[k] = saved[k];
+  if (!same) ops_.clear();
+  return same;
+}
+
+// Lane loops over distinct slots (restrict: so that the compiler keeps them in vector registers).
+template <int L, typename F>
+inline void Unary(double* __restrict d, const double* __restrict v, F f) {
+  for (int l = 0; l < L; ++l) d[l] = f(v[l]);
+}
+template <int L, typename F>
+inline void Binary(double* __restrict d, const double* __restrict e, F f) {
+  for (int l = 0; l < L; ++l) d[l] = f(d[l], e[l]);
+}
+
+template <int L>
+void LaneProgram::Run(const double* x, const double* y, const double* z, double* out) const {
+  const double* const in[3] = {x, y, z};
+  double* const s = stack_.data();
+  const auto at = [&](int slot) { return s + static_cast<size_t>(slot) * L; };
+  int sidx = 0;
+  for (const Op& op : ops_) {
+    switch (op.kind) {
+      case Kind::kVar: Unary<L>(at(++sidx), in[op.var], [](double v) { return v; }); continue;
+      case Kind::kVal: {
+        double* d = at(++sidx);
+        for (int l = 0; l < L; ++l) d[l] = op.a;
+        continue;
+      }
+      case Kind::kVarPow2: Unary<L>(at(++sidx), in[op.var], [](double v) { return v * v; }); continue;
+      case Kind::kVarPow3: Unary<L>(at(++sidx), in[op.var], [](double v) { return v * v * v; }); continue;
+      case Kind::kVarPow4: Unary<L>(at(++sidx), in[op.var], [](double v) { return v * v * v * v; }); continue;
+      case Kind::kVarMul: {
+        const double a = op.a, b = op.b;
+        Unary<L>(at(++sidx), in[op.var], [a, b](double v) { return v * a + b; });
+        continue;
+      }
+      case Kind::kFun: {
+        if (op.argc == 0) {
+          double* d = at(++sidx);
+          for (int l = 0; l < L; ++l) d[l] = op.fun.call_fun<0>();
+        } else if (op.argc == 1) {
+          double* d = at(sidx);
+          for (int l = 0; l < L; ++l) d[l] = op.fun.call_fun<1>(d[l]);
+        } else if (op.argc == 2) {
+          double *d = at(--sidx), *e = at(sidx + 1);
+          for (int l = 0; l < L; ++l) d[l] = op.fun.call_fun<2>(d[l], e[l]);
+        } else if (op.argc == 3) {
+          sidx -= 2;
+          double *d = at(sidx), *e = at(sidx + 1), *f = at(sidx + 2);
+          for (int l = 0; l < L; ++l) d[l] = op.fun.call_fun<3>(d[l], e[l], f[l]);
+        } else {
+          const int n = -op.argc;
+          sidx -= n - 1;
+          double args[64];
+          for (int l = 0; l < L; ++l) {
+            for (int k = 0; k < n; ++k) args[k] = at(sidx + k)[l];
+            at(sidx)[l] = op.fun.call_multfun(args, n);
+          }
+        }
+        continue;
+      }
+      default:
+        break;
+    }
+    // A binary operator: the two topmost slots into the lower one.
+    double* d = at(--sidx);
+    const double* e = at(sidx + 1);
+    switch (op.kind) {
+      case Kind::kAdd: Binary<L>(d, e, [](double a, double b) { return a + b; }); break;
+      case Kind::kSub: Binary<L>(d, e, [](double a, double b) { return a - b; }); break;
+      case Kind::kMul: Binary<L>(d, e, [](double a, double b) { return a * b; }); break;
+      case Kind::kDiv: Binary<L>(d, e, [](double a, double b) { return a / b; }); break;
+      case Kind::kPow: Binary<L>(d, e, [](double a, double b) { return std::pow(a, b); }); break;
+      case Kind::kLe: Binary<L>(d, e, [](double a, double b) { return static_cast<double>(a <= b); }); break;
+      case Kind::kGe: Binary<L>(d, e, [](double a, double b) { return static_cast<double>(a >= b); }); break;
+      case Kind::kNeq: Binary<L>(d, e, [](double a, double b) { return static_cast<double>(a != b); }); break;
+      case Kind::kEq: Binary<L>(d, e, [](double a, double b) { return static_cast<double>(a == b); }); break;
+      case Kind::kLt: Binary<L>(d, e, [](double a, double b) { return static_cast<double>(a < b); }); break;
+      case Kind::kGt: Binary<L>(d, e, [](double a, double b) { return static_cast<double>(a > b); }); break;
+      case Kind::kAnd:
+        Binary<L>(d, e, [](double a, double b) { return static_cast<double>(a != 0.0 && b != 0.0); });
+        break;
+      case Kind::kOr:
+        Binary<L>(d, e, [](double a, double b) { return static_cast<double>(a != 0.0 || b != 0.0); });
+        break;
+      default: break;
+    }
+  }
+  for (int l = 0; l < L; ++l) out[l] = at(1)[l];
+}
+
+}  // namespace
 
 // The compiled tree. nodes[0] is the root; a leaf refers to its parser, which reads x, y, z by pointer.
 struct ImplicitShape::Impl {
@@ -22,7 +234,10 @@ struct ImplicitShape::Impl {
 
   double x = 0.0, y = 0.0, z = 0.0;
   std::vector<std::unique_ptr<mu::Parser>> parsers;
+  std::vector<LaneProgram> programs;  // by parser; fast[i]: programs[i] runs it (else muparser does)
+  std::vector<bool> fast;
   std::vector<Node> nodes;
+  mutable std::vector<double> lanes;  // EvalLanes' child values, kBatch per slot, a slot per node
 
   /// Appends `spec` and its subtree to `nodes`; returns its index. @throws std::invalid_argument.
   int Compile(const ShapeSpec& spec);
@@ -30,8 +245,12 @@ struct ImplicitShape::Impl {
   double Eval(int index) const {
     const Node& node = nodes[index];
     switch (node.op) {
-      case ShapeSpec::Op::kExpr:
-        return parsers[node.parser]->Eval();
+      case ShapeSpec::Op::kExpr: {
+        if (!fast[node.parser]) return parsers[node.parser]->Eval();
+        double v;
+        programs[node.parser].Run<1>(&x, &y, &z, &v);
+        return v;
+      }
       case ShapeSpec::Op::kUnion: {
         double v = Eval(node.children[0]);
         for (size_t i = 1; i < node.children.size(); ++i) v = std::min(v, Eval(node.children[i]));
@@ -59,6 +278,57 @@ struct ImplicitShape::Impl {
       }
     }
     return 0.0;
+  }
+
+  // out[l] = Eval(index) at (px[l], py[l], pz[l]), l < L <= kBatch, bitwise: the same operations lane by lane.
+  // `slot`: the first of lanes' slots free for this subtree's children.
+  template <int L>
+  void EvalLanes(int index, const double* px, const double* py, const double* pz, double* out, size_t slot) const {
+    const Node& node = nodes[index];
+    if (node.op == ShapeSpec::Op::kExpr) {
+      if (fast[node.parser]) {
+        programs[node.parser].Run<L>(px, py, pz, out);
+        return;
+      }
+      double* xyz[3] = {const_cast<double*>(&x), const_cast<double*>(&y), const_cast<double*>(&z)};
+      for (int l = 0; l < L; ++l) {
+        *xyz[0] = px[l], *xyz[1] = py[l], *xyz[2] = pz[l];
+        out[l] = parsers[node.parser]->Eval();
+      }
+      return;
+    }
+    const size_t n = node.children.size();
+    // (lanes holds a slot per node: a subtree's children take slots after its parent's, never more.)
+    for (size_t i = 0; i < n; ++i) EvalLanes<L>(node.children[i], px, py, pz, lanes.data() + (slot + i) * L, slot + n);
+    const auto child = [&](size_t i, int l) { return lanes[(slot + i) * L + static_cast<size_t>(l)]; };
+    for (int l = 0; l < L; ++l) {
+      double v = child(0, l);
+      switch (node.op) {
+        case ShapeSpec::Op::kUnion:
+          for (size_t i = 1; i < n; ++i) v = std::min(v, child(i, l));
+          break;
+        case ShapeSpec::Op::kIntersection:
+          for (size_t i = 1; i < n; ++i) v = std::max(v, child(i, l));
+          break;
+        case ShapeSpec::Op::kSmoothUnion: {
+          double m = v, sum = 1.0;
+          for (size_t i = 1; i < n; ++i) {
+            const double c = child(i, l);
+            if (c < m) {
+              sum = sum * std::exp(-(m - c) / node.k) + 1.0;
+              m = c;
+            } else {
+              sum += std::exp(-(c - m) / node.k);
+            }
+          }
+          v = m - node.k * std::log(sum);
+          break;
+        }
+        case ShapeSpec::Op::kExpr:
+          break;
+      }
+      out[l] = v;
+    }
   }
 };
 
@@ -129,6 +399,9 @@ int ImplicitShape::Impl::Compile(const ShapeSpec& spec) {
       Fail(spec, msg.str());
     }
     nodes[index].parser = static_cast<int>(parsers.size());
+    const double* const xyz[3] = {&x, &y, &z};
+    programs.emplace_back();
+    fast.push_back(programs.back().Build(*parser, xyz));
     parsers.push_back(std::move(parser));
     return index;
   }
@@ -150,10 +423,41 @@ int ImplicitShape::Impl::Compile(const ShapeSpec& spec) {
 ImplicitShape::ImplicitShape(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 ImplicitShape::~ImplicitShape() = default;
 
-std::shared_ptr<const ImplicitShape> ImplicitShape::Compile(const ShapeSpec& spec) {
+std::shared_ptr<const ImplicitShape> ImplicitShape::Compile(const ShapeSpec& spec, bool own_bytecode) {
   auto impl = std::make_unique<Impl>();
   impl->Compile(spec);
+  if (!own_bytecode) impl->fast.assign(impl->fast.size(), false);
+  impl->lanes.assign(impl->nodes.size() * kBatch, 0.0);
   return std::shared_ptr<const ImplicitShape>(new ImplicitShape(std::move(impl)));
+}
+
+void ImplicitShape::Values(const Vec3* p, int n, double* out) const {
+  evaluations_ += static_cast<uint64_t>(std::max(n, 0));
+  double px[kBatch], py[kBatch], pz[kBatch], v[kBatch];
+  for (int start = 0; start < n; start += kBatch) {
+    const int m = std::min(kBatch, n - start);
+    // As few lanes as hold the points (a move's march is often a few points); spare lanes repeat the last.
+    const int lanes = m <= 2 ? 1 : m <= 4 ? 4 : m <= 8 ? 8 : kBatch;
+    if (lanes == 1) {
+      for (int k = 0; k < m; ++k) {
+        impl_->x = p[start + k].x(), impl_->y = p[start + k].y(), impl_->z = p[start + k].z();
+        out[start + k] = impl_->Eval(0);
+      }
+      continue;
+    }
+    for (int l = 0; l < lanes; ++l) {
+      const Vec3& q = p[start + std::min(l, m - 1)];
+      px[l] = q.x(), py[l] = q.y(), pz[l] = q.z();
+    }
+    if (lanes == 4) impl_->EvalLanes<4>(0, px, py, pz, v, 0);
+    else if (lanes == 8) impl_->EvalLanes<8>(0, px, py, pz, v, 0);
+    else impl_->EvalLanes<kBatch>(0, px, py, pz, v, 0);
+    std::copy(v, v + m, out + start);
+  }
+}
+
+bool ImplicitShape::RunsOwnBytecode() const {
+  return std::all_of(impl_->fast.begin(), impl_->fast.end(), [](bool f) { return f; });
 }
 
 double ImplicitShape::Value(const Vec3& p) const {

@@ -22,7 +22,8 @@ class ImplicitShape {
   ///         what is wrong: muparser's message (unknown variable, syntax error, ...) with the expression, a
   ///         parameter named x, y or z or defined twice, a non-finite parameter, k <= 0 for a smooth union,
   ///         a combination without children, or a leaf with children.
-  static std::shared_ptr<const ImplicitShape> Compile(const ShapeSpec& spec);
+  /// `own_bytecode` false: muparser evaluates every formula (the reference for benchmarks and tests).
+  static std::shared_ptr<const ImplicitShape> Compile(const ShapeSpec& spec, bool own_bytecode = true);
 
   ImplicitShape(const ImplicitShape&) = delete;
   ImplicitShape& operator=(const ImplicitShape&) = delete;
@@ -30,6 +31,15 @@ class ImplicitShape {
 
   /// f(p): < 0 inside, 0 on S, > 0 outside. Not a distance in general (e.g. the quartic torus).
   double Value(const Vec3& p) const;
+
+  /// out[i] = Value(p[i]) for i < n, bitwise, kBatch points at a time: each formula token is dispatched once
+  /// for all of them (the analytic device's marches along rays and moves; the chair's formula ~3x faster).
+  void Values(const Vec3* p, int n, double* out) const;
+  static constexpr int kBatch = 16;
+
+  /// True when every formula runs from its own copy of muparser's bytecode (Values' fast path; a formula
+  /// with if-then-else, assignments or string functions is evaluated by muparser, point by point).
+  bool RunsOwnBytecode() const;
 
   /// grad f(p) by fourth-order central differences with step kGradientStep * (1 + |p|_inf) [m] (about the
   /// fifth root of the machine epsilon, which balances truncation and rounding for unit-sized shapes; exact

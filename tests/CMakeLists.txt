@@ -26,7 +26,7 @@ function(shapeprobe_test_area area)
 endfunction()
 
 shapeprobe_test_area(core CGAL::CGAL)
-shapeprobe_test_area(sim yaml-cpp)
+shapeprobe_test_area(sim yaml-cpp PkgConfig::MUPARSER)
 shapeprobe_test_area(apps nlohmann_json::nlohmann_json)
 shapeprobe_test_area(controllers shapeprobe_controllers)
 shapeprobe_test_area(bench shapeprobe_benchsuite nlohmann_json::nlohmann_json)

@@ -1,8 +1,10 @@
 #include "sim/implicit_shape.h"
 
 #include <gtest/gtest.h>
+#include <muParser.h>
 
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -171,6 +173,92 @@ TEST(ImplicitShape, CountsEvaluations) {
   sphere->Value(Vec3::Zero());
   sphere->Gradient(Vec3::Ones());
   EXPECT_EQ(sphere->evaluations() - before, 13u);
+}
+
+// Formulas of the reference shapes and of the scenario documentation: built-in functions (one argument, and
+// min / max over several), unary minus, division, comparisons and logic, parameters folded into constants.
+const std::vector<std::pair<std::string, std::vector<std::pair<std::string, double>>>> kFormulas = {
+    {"x^2+y^2+z^2-1", {}},
+    {"(x^2+y^2+z^2+R^2-r^2)^2-4*R^2*(x^2+y^2)", {{"R", 1.0}, {"r", 0.4}}},
+    {"x^2+(y/0.6)^2+(z/0.4)^2-1", {}},
+    {"((x-0.8)^2+y^2+z^2-0.25)*((x+0.8)^2+y^2+z^2-0.25)", {}},
+    {"x^4-5*x^2+y^4-5*y^2+z^4-5*z^2+11.8", {}},
+    {"x^4-1.2*x^2*y^2+3.6*x^2*z^2-7.5*x^2+y^4+3.6*y^2*z^2-7.5*y^2+0.2*z^4-7.5*z^2+64.0625-16*z*y^2+16*x^2*z", {}},
+    {"sqrt((x-a)^2+(y-b)^2+(z-c)^2)-r", {{"a", 0.75}, {"b", 0.0}, {"c", 0.0}, {"r", 0.4}}},
+    {"-x^3+2*x*y-z/3+x^3*y^3", {}},
+    {"max(abs(x), abs(y), abs(z))-0.5+0*sin(x)*exp(y)*ln(2+z)*cos(z)", {}},
+    {"min(x, y)+(x<y)+(x>=z)*(y!=z)+(x<=y && y>z)+(x==x || z<0)+log10(3+tanh(x))", {}},
+};
+
+// muparser's own value of `expr` at p, for comparison.
+double Muparser(const std::string& expr, const std::vector<std::pair<std::string, double>>& params, const Vec3& p) {
+  double x = p.x(), y = p.y(), z = p.z();
+  mu::Parser parser;
+  parser.DefineVar("x", &x);
+  parser.DefineVar("y", &y);
+  parser.DefineVar("z", &z);
+  for (const auto& [name, value] : params) parser.DefineConst(name, value);
+  parser.SetExpr(expr);
+  return parser.Eval();
+}
+
+bool SameBits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+// Value and Values run muparser's bytecode themselves, several points at a time: bitwise muparser's values
+// (the analytic device's hits, and so every cost and mesh, are those of muparser's evaluator).
+TEST(ImplicitShape, OwnBytecodeGivesMuparsersValuesBitwise) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> coord(-3.0, 3.0);
+  for (const auto& [expr, params] : kFormulas) {
+    const auto shape = ImplicitShape::Compile(Expr(expr, params));
+    EXPECT_TRUE(shape->RunsOwnBytecode()) << expr;
+    std::vector<Vec3> points;
+    for (int i = 0; i < 200; ++i) points.emplace_back(coord(rng), coord(rng), coord(rng));
+    points.emplace_back(0.0, 0.0, 0.0);
+    std::vector<double> batch(points.size());
+    shape->Values(points.data(), static_cast<int>(points.size()), batch.data());
+    for (size_t i = 0; i < points.size(); ++i) {
+      const double want = Muparser(expr, params, points[i]);
+      EXPECT_TRUE(SameBits(shape->Value(points[i]), want)) << expr << " at " << points[i].transpose();
+      EXPECT_TRUE(SameBits(batch[i], want)) << expr << " at " << points[i].transpose() << " (batch)";
+    }
+  }
+}
+
+// Every batch length (each lane width, the spare lanes of a partial batch) and a tree of combinations.
+TEST(ImplicitShape, ValuesEqualValueForEveryLengthAndCombination) {
+  const ShapeSpec a = Expr("(x-c)^2+y^2+z^2-0.25", {{"c", 0.4}});
+  const ShapeSpec b = Expr("(x+c)^2+y^2+z^2-0.25", {{"c", 0.4}});
+  const ShapeSpec t = Expr("x^2+y^2+z^2-0.04");
+  const auto shape = ImplicitShape::Compile(Combine(
+      ShapeSpec::Op::kIntersection,
+      {Combine(ShapeSpec::Op::kSmoothUnion, {a, b, Combine(ShapeSpec::Op::kUnion, {a, t})}, 0.05), Torus()}));
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> coord(-1.5, 1.5);
+  std::vector<Vec3> points;
+  for (int i = 0; i < 3 * ImplicitShape::kBatch + 5; ++i) points.emplace_back(coord(rng), coord(rng), coord(rng));
+  for (int n = 0; n <= static_cast<int>(points.size()); ++n) {
+    std::vector<double> out(static_cast<size_t>(n) + 1, -7.0);
+    const uint64_t before = shape->evaluations();
+    shape->Values(points.data(), n, out.data());
+    EXPECT_EQ(shape->evaluations() - before, static_cast<uint64_t>(n));
+    for (int i = 0; i < n; ++i) EXPECT_TRUE(SameBits(out[i], shape->Value(points[i]))) << "n " << n << " i " << i;
+    EXPECT_EQ(out[n], -7.0) << "n " << n;  // nothing written past n
+  }
+}
+
+// A formula with a token the own evaluator does not run (if-then-else) keeps muparser's evaluator.
+TEST(ImplicitShape, IfThenElseKeepsMuparser) {
+  const std::string expr = "x > 0 ? x^2+y^2+z^2-1 : (x^2+y^2+z^2-0.25)";
+  const auto shape = ImplicitShape::Compile(Expr(expr));
+  EXPECT_FALSE(shape->RunsOwnBytecode());
+  std::vector<Vec3> points = {{0.5, 0.1, 0.2}, {-0.5, 0.1, 0.2}, {1.0, 0.0, 0.0}, {-0.5, 0.0, 0.0}};
+  std::vector<double> out(points.size());
+  shape->Values(points.data(), static_cast<int>(points.size()), out.data());
+  for (size_t i = 0; i < points.size(); ++i) {
+    EXPECT_TRUE(SameBits(out[i], Muparser(expr, {}, points[i])));
+    EXPECT_TRUE(SameBits(shape->Value(points[i]), Muparser(expr, {}, points[i])));
+  }
 }
 
 // The test helpers of tests/support/surface_sampling.h, which the core's property tests rely on.
