@@ -28,13 +28,19 @@ class LaneProgram {
   // reproduce muparser's values bitwise (the leaf then keeps muparser).
   bool Build(const mu::Parser& parser, const double* const xyz[3]);
 
-  // out[l] = f(x[l], y[l], z[l]) for l < L (L = 1 or kLanes).
+  // out[l] = f(x[l], y[l], z[l]) for l < L <= kLanes.
   template <int L>
   void Run(const double* x, const double* y, const double* z, double* out) const;
 
  private:
   enum class Kind : uint8_t { kVar, kVal, kVarPow2, kVarPow3, kVarPow4, kVarMul, kAdd, kSub, kMul, kDiv, kPow,
-                              kLe, kGe, kNeq, kEq, kLt, kGt, kAnd, kOr, kFun };
+                              kLe, kGe, kNeq, kEq, kLt, kGt, kAnd, kOr, kFun,
+                              // A push (kVar, kVal or kVarPow2) and the arithmetic operator after it in one
+                              // dispatch: the same two operations (Fuse).
+                              kAddVar, kSubVar, kMulVar, kAddVal, kSubVal, kMulVal, kDivVal, kPowVal,
+                              kAddVarPow2, kSubVarPow2, kMulVarPow2 };
+  // Pairs a push with the operator that follows it (the formulas of sums of squares: a third fewer dispatches).
+  void Fuse();
   struct Op {
     Kind kind;
     int var = 0;     // kVar..kVarMul: 0, 1, 2 for x, y, z
@@ -85,7 +91,7 @@ bool LaneProgram::Build(const mu::Parser& parser, const double* const xyz[3]) {
       case mu::cmFUNC: op.kind = Kind::kFun; break;
       default: return false;
     }
-    if (op.kind <= Kind::kVarMul) {
+    if (op.kind <= Kind::kVarMul) {  // a value or variable token (the first six kinds)
       if (op.kind == Kind::kVal) {
         op.a = t.Val.data2;
       } else {
@@ -108,6 +114,7 @@ bool LaneProgram::Build(const mu::Parser& parser, const double* const xyz[3]) {
     ops_.push_back(op);
   }
   if (sidx != 1 || ops_.empty()) return false;
+  Fuse();
   depth_ = deepest;
   stack_.assign(depth_ * kLanes, 0.0);
   // The same values as muparser's, bitwise, at points of several scales and signs (and where the program
@@ -134,10 +141,46 @@ bool LaneProgram::Build(const mu::Parser& parser, const double* const xyz[3]) {
   return same;
 }
 
+void LaneProgram::Fuse() {
+  std::vector<Op> fused;
+  for (size_t i = 0; i < ops_.size(); ++i) {
+    Op op = ops_[i];
+    if (i + 1 < ops_.size()) {
+      const Kind push = op.kind, next = ops_[i + 1].kind;
+      Kind k = push;
+      if (push == Kind::kVar) {
+        k = next == Kind::kAdd ? Kind::kAddVar : next == Kind::kSub ? Kind::kSubVar : next == Kind::kMul ? Kind::kMulVar : push;
+      } else if (push == Kind::kVal) {
+        k = next == Kind::kAdd   ? Kind::kAddVal
+            : next == Kind::kSub ? Kind::kSubVal
+            : next == Kind::kMul ? Kind::kMulVal
+            : next == Kind::kDiv ? Kind::kDivVal
+            : next == Kind::kPow ? Kind::kPowVal
+                                 : push;
+      } else if (push == Kind::kVarPow2) {
+        k = next == Kind::kAdd   ? Kind::kAddVarPow2
+            : next == Kind::kSub ? Kind::kSubVarPow2
+            : next == Kind::kMul ? Kind::kMulVarPow2
+                                 : push;
+      }
+      if (k != push) {
+        op.kind = k;
+        ++i;  // the operator is in op now
+      }
+    }
+    fused.push_back(op);
+  }
+  ops_ = std::move(fused);
+}
+
 // Lane loops over distinct slots (restrict: so that the compiler keeps them in vector registers).
 template <int L, typename F>
 inline void Unary(double* __restrict d, const double* __restrict v, F f) {
   for (int l = 0; l < L; ++l) d[l] = f(v[l]);
+}
+template <int L, typename F>
+inline void InPlace(double* d, F f) {
+  for (int l = 0; l < L; ++l) d[l] = f(d[l]);
 }
 template <int L, typename F>
 inline void Binary(double* __restrict d, const double* __restrict e, F f) {
@@ -189,6 +232,38 @@ void LaneProgram::Run(const double* x, const double* y, const double* z, double*
             at(sidx)[l] = op.fun.call_multfun(args, n);
           }
         }
+        continue;
+      }
+      // The top slot with a pushed operand (not stored: the operator follows at once).
+      case Kind::kAddVar: Binary<L>(at(sidx), in[op.var], [](double a, double v) { return a + v; }); continue;
+      case Kind::kSubVar: Binary<L>(at(sidx), in[op.var], [](double a, double v) { return a - v; }); continue;
+      case Kind::kMulVar: Binary<L>(at(sidx), in[op.var], [](double a, double v) { return a * v; }); continue;
+      case Kind::kAddVarPow2: Binary<L>(at(sidx), in[op.var], [](double a, double v) { return a + v * v; }); continue;
+      case Kind::kSubVarPow2: Binary<L>(at(sidx), in[op.var], [](double a, double v) { return a - v * v; }); continue;
+      case Kind::kMulVarPow2: Binary<L>(at(sidx), in[op.var], [](double a, double v) { return a * (v * v); }); continue;
+      case Kind::kAddVal: {
+        const double c = op.a;
+        InPlace<L>(at(sidx), [c](double a) { return a + c; });
+        continue;
+      }
+      case Kind::kSubVal: {
+        const double c = op.a;
+        InPlace<L>(at(sidx), [c](double a) { return a - c; });
+        continue;
+      }
+      case Kind::kMulVal: {
+        const double c = op.a;
+        InPlace<L>(at(sidx), [c](double a) { return a * c; });
+        continue;
+      }
+      case Kind::kDivVal: {
+        const double c = op.a;
+        InPlace<L>(at(sidx), [c](double a) { return a / c; });
+        continue;
+      }
+      case Kind::kPowVal: {
+        const double c = op.a;
+        InPlace<L>(at(sidx), [c](double a) { return std::pow(a, c); });
         continue;
       }
       default:
