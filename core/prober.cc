@@ -2043,7 +2043,7 @@ struct Prober::Impl {
       }
       const int id = stack.back().node;
       const int i = stack.back().next++;
-      const SideGeometry g = first && stack.size() == 1 ? *first : Side(id, i);
+      const SideGeometry g = first && stack.size() == 1 && i == only_side ? *first : Side(id, i);
       if (!g.finite_facet) continue;
       if (g.meets_omega && !(only_side >= 0 && stack.size() == 1) && Defer(id, i, g)) continue;
       ++costs.probe_requests;

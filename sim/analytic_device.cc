@@ -89,6 +89,17 @@ AnalyticDevice::AnalyticDevice(std::shared_ptr<const ImplicitShape> shape, const
 // every earlier window was cleared, so the bracket found first holds the first crossing, and g is monotone
 // on it, so the root in it is unique. Refinement: Illinois (regula falsi with halving of a stuck end), with a
 // bisection step whenever three steps did not halve the bracket, down to kHitTolerance * (1 + t).
+// True when sign * f > 0 at every point the golden-section search of FirstCrossing can evaluate on
+// [t0, t1] of the line o + t u: the box of that piece, widened far beyond the rounding of o + t u.
+bool AnalyticDevice::KeepsSign(const Vec3& o, const Vec3& u, double t0, double t1, double sign) const {
+  const Vec3 a = o + t0 * u, b = o + t1 * u;
+  const double pad = 1e-12 * (1.0 + o.cwiseAbs().maxCoeff() + std::max(std::abs(t0), std::abs(t1)));
+  const Vec3 lo = a.cwiseMin(b) - Vec3::Constant(pad), hi = a.cwiseMax(b) + Vec3::Constant(pad);
+  double f_lo = 0.0, f_hi = 0.0;
+  if (!shape_->Bound(lo, hi, &f_lo, &f_hi)) return false;
+  return sign > 0.0 ? f_lo > 0.0 : f_hi < 0.0;
+}
+
 std::optional<AnalyticDevice::Crossing> AnalyticDevice::FirstCrossing(const Vec3& o, const Vec3& u, double t_max,
                                                                       double sign, double* t_lowest) const {
   auto g = [&](double t) { return sign * shape_->Value(o + t * u); };
@@ -208,7 +219,9 @@ std::optional<AnalyticDevice::Crossing> AnalyticDevice::FirstCrossing(const Vec3
       if (i > n) return std::nullopt;  // g(t_end) > 0, so this crossing lies beyond t_end
       return refine(t_prev, t);
     }
-    if (g_prev <= g_prev2 && g_prev <= gi) {  // discrete local minimum at t_prev: search its window
+    // A discrete local minimum at t_prev: search its window, unless f keeps its sign on the window's box
+    // (ImplicitShape::Bound), where the search would find nothing (it records nothing without t_lowest).
+    if (g_prev <= g_prev2 && g_prev <= gi && !(t_lowest == nullptr && KeepsSign(o, u, t_prev2, t, sign))) {
       if (const std::optional<double> inside = dip(t_prev2, t)) {
         const Crossing c = refine(t_prev2, *inside);
         if (c.t_contact <= t_end) return c;

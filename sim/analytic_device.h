@@ -105,6 +105,8 @@ class AnalyticDevice : public ProbeDevice {
   };
   std::optional<Crossing> FirstCrossing(const Vec3& o, const Vec3& u, double t_max, double sign,
                                         double* t_lowest = nullptr) const;
+  /// sign * f > 0 on the piece [t0, t1] of the line o + t u, certified by ImplicitShape::Bound.
+  bool KeepsSign(const Vec3& o, const Vec3& u, double t0, double t1, double sign) const;
   /// DistanceEstimate with the ray seeds limited to `range` [m] (+-infinity when nothing is found).
   double DistanceWithin(const Vec3& p, double range) const;
   /// Head check of segment [a, a + length * u]: the last safe parameter before the head comes within

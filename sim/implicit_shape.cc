@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <functional>
+#include <limits>
 #include <set>
 #include <sstream>
 #include <stdexcept>
@@ -41,6 +43,15 @@ class LaneProgram {
                               kAddVarPow2, kSubVarPow2, kMulVarPow2 };
   // Pairs a push with the operator that follows it (the formulas of sums of squares: a third fewer dispatches).
   void Fuse();
+
+ public:
+  // An enclosure [*lo, *hi] of every value Run gives at points of the box [box_lo, box_hi] (interval
+  // arithmetic, each bound widened by more than the rounding of the operation it bounds); false when the
+  // program has a token it cannot bound (functions, comparisons, logic, a non-integer or negative power, a
+  // division by an interval holding 0).
+  bool Bound(const double box_lo[3], const double box_hi[3], double* lo, double* hi) const;
+
+ private:
   struct Op {
     Kind kind;
     int var = 0;     // kVar..kVarMul: 0, 1, 2 for x, y, z
@@ -171,6 +182,107 @@ void LaneProgram::Fuse() {
     fused.push_back(op);
   }
   ops_ = std::move(fused);
+}
+
+namespace {
+
+struct Interval {
+  double lo, hi;
+};
+
+// Widened outward by 4 units of roundoff of the larger bound and the smallest normal number: an operation's
+// result rounded to nearest (Run) and the bounds computed rounded to nearest (here) both stay inside.
+Interval Widen(Interval a, int roundings = 1) {
+  const double m = std::max(std::abs(a.lo), std::abs(a.hi));
+  const double w = roundings * 4.0 * std::numeric_limits<double>::epsilon() * m + std::numeric_limits<double>::min();
+  return {a.lo - w, a.hi + w};
+}
+Interval Add(Interval a, Interval b) { return Widen({a.lo + b.lo, a.hi + b.hi}); }
+Interval Sub(Interval a, Interval b) { return Widen({a.lo - b.hi, a.hi - b.lo}); }
+Interval Mul(Interval a, Interval b) {
+  const double p[4] = {a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi};
+  return Widen({std::min({p[0], p[1], p[2], p[3]}), std::max({p[0], p[1], p[2], p[3]})});
+}
+// a^k for an integer k >= 0; `roundings`: of the operation that computes it (k - 1 products, or one pow).
+Interval Power(Interval a, int k, int roundings) {
+  if (k == 0) return {1.0, 1.0};
+  const double plo = std::pow(a.lo, k), phi = std::pow(a.hi, k);
+  Interval r;
+  if (k % 2 == 1 || a.lo >= 0.0) r = {std::min(plo, phi), std::max(plo, phi)};
+  else if (a.hi <= 0.0) r = {phi, plo};
+  else r = {0.0, std::max(plo, phi)};
+  return Widen(Widen(r, 2), roundings);  // (std::pow here is within 1 ulp too)
+}
+
+}  // namespace
+
+bool LaneProgram::Bound(const double box_lo[3], const double box_hi[3], double* lo, double* hi) const {
+  std::vector<Interval> st(depth_ + 1);
+  int sidx = 0;
+  const auto var = [&](int k) { return Interval{box_lo[k], box_hi[k]}; };
+  const auto constant_power = [&](const Interval& exponent, int* k) {
+    if (exponent.lo != exponent.hi || !(exponent.lo >= 0.0 && exponent.lo <= 16.0)) return false;
+    *k = static_cast<int>(exponent.lo);
+    return static_cast<double>(*k) == exponent.lo;
+  };
+  for (const Op& op : ops_) {
+    Interval& top = st[static_cast<size_t>(sidx)];
+    switch (op.kind) {
+      case Kind::kVar: st[static_cast<size_t>(++sidx)] = var(op.var); continue;
+      case Kind::kVal: st[static_cast<size_t>(++sidx)] = {op.a, op.a}; continue;
+      case Kind::kVarPow2: st[static_cast<size_t>(++sidx)] = Power(var(op.var), 2, 1); continue;
+      case Kind::kVarPow3: st[static_cast<size_t>(++sidx)] = Power(var(op.var), 3, 2); continue;
+      case Kind::kVarPow4: st[static_cast<size_t>(++sidx)] = Power(var(op.var), 4, 3); continue;
+      case Kind::kVarMul:
+        st[static_cast<size_t>(++sidx)] = Add(Mul(var(op.var), {op.a, op.a}), {op.b, op.b});
+        continue;
+      case Kind::kAddVar: top = Add(top, var(op.var)); continue;
+      case Kind::kSubVar: top = Sub(top, var(op.var)); continue;
+      case Kind::kMulVar: top = Mul(top, var(op.var)); continue;
+      case Kind::kAddVarPow2: top = Add(top, Power(var(op.var), 2, 1)); continue;
+      case Kind::kSubVarPow2: top = Sub(top, Power(var(op.var), 2, 1)); continue;
+      case Kind::kMulVarPow2: top = Mul(top, Power(var(op.var), 2, 1)); continue;
+      case Kind::kAddVal: top = Add(top, {op.a, op.a}); continue;
+      case Kind::kSubVal: top = Sub(top, {op.a, op.a}); continue;
+      case Kind::kMulVal: top = Mul(top, {op.a, op.a}); continue;
+      case Kind::kDivVal: {
+        if (!(op.a != 0.0) || !std::isfinite(op.a)) return false;
+        const double q1 = top.lo / op.a, q2 = top.hi / op.a;
+        top = Widen({std::min(q1, q2), std::max(q1, q2)});
+        continue;
+      }
+      case Kind::kPowVal: {
+        int k = 0;
+        if (!constant_power({op.a, op.a}, &k)) return false;
+        top = Power(top, k, 1);
+        continue;
+      }
+      case Kind::kAdd: case Kind::kSub: case Kind::kMul: case Kind::kDiv: case Kind::kPow: {
+        const Interval b = st[static_cast<size_t>(sidx)];
+        Interval& a = st[static_cast<size_t>(--sidx)];
+        if (op.kind == Kind::kAdd) a = Add(a, b);
+        else if (op.kind == Kind::kSub) a = Sub(a, b);
+        else if (op.kind == Kind::kMul) a = Mul(a, b);
+        else if (op.kind == Kind::kDiv) {
+          if (!(b.lo > 0.0 || b.hi < 0.0)) return false;
+          const double q[4] = {a.lo / b.lo, a.lo / b.hi, a.hi / b.lo, a.hi / b.hi};
+          a = Widen({std::min({q[0], q[1], q[2], q[3]}), std::max({q[0], q[1], q[2], q[3]})});
+        } else {
+          int k = 0;
+          if (!constant_power(b, &k)) return false;
+          a = Power(a, k, 1);
+        }
+        continue;
+      }
+      default:
+        return false;
+    }
+  }
+  const Interval r = st[1];
+  if (!(r.lo <= r.hi) || !std::isfinite(r.lo) || !std::isfinite(r.hi)) return false;
+  *lo = r.lo;
+  *hi = r.hi;
+  return true;
 }
 
 // Lane loops over distinct slots (restrict: so that the compiler keeps them in vector registers).
@@ -529,6 +641,28 @@ void ImplicitShape::Values(const Vec3* p, int n, double* out) const {
     else impl_->EvalLanes<kBatch>(0, px, py, pz, v, 0);
     std::copy(v, v + m, out + start);
   }
+}
+
+bool ImplicitShape::Bound(const Vec3& box_lo, const Vec3& box_hi, double* lo, double* hi) const {
+  const double blo[3] = {box_lo.x(), box_lo.y(), box_lo.z()}, bhi[3] = {box_hi.x(), box_hi.y(), box_hi.z()};
+  // The tree: union = min, intersection = max of the children's enclosures (exact operations); a smooth
+  // union is not bounded.
+  const std::function<bool(int, double*, double*)> bound = [&](int index, double* l, double* h) {
+    const Impl::Node& node = impl_->nodes[static_cast<size_t>(index)];
+    if (node.op == ShapeSpec::Op::kExpr) {
+      return impl_->fast[node.parser] && impl_->programs[node.parser].Bound(blo, bhi, l, h);
+    }
+    if (node.op == ShapeSpec::Op::kSmoothUnion) return false;
+    for (size_t i = 0; i < node.children.size(); ++i) {
+      double cl, ch;
+      if (!bound(node.children[i], &cl, &ch)) return false;
+      if (i == 0) *l = cl, *h = ch;
+      else if (node.op == ShapeSpec::Op::kUnion) *l = std::min(*l, cl), *h = std::min(*h, ch);
+      else *l = std::max(*l, cl), *h = std::max(*h, ch);
+    }
+    return true;
+  };
+  return bound(0, lo, hi);
 }
 
 bool ImplicitShape::RunsOwnBytecode() const {

@@ -33,13 +33,19 @@ class ImplicitShape {
   double Value(const Vec3& p) const;
 
   /// out[i] = Value(p[i]) for i < n, bitwise, kBatch points at a time: each formula token is dispatched once
-  /// for all of them (the analytic device's marches along rays and moves; the chair's formula ~3x faster).
+  /// for all of them (the analytic device's marches along rays and moves; `shapeprobe_bench --formulas`: the
+  /// chair's formula ~6x faster per point than muparser, the torus's ~3x).
   void Values(const Vec3* p, int n, double* out) const;
   static constexpr int kBatch = 16;
 
   /// True when every formula runs from its own copy of muparser's bytecode (Values' fast path; a formula
   /// with if-then-else, assignments or string functions is evaluated by muparser, point by point).
   bool RunsOwnBytecode() const;
+
+  /// An enclosure [*lo, *hi] of every value Value() gives in the box [box_lo, box_hi] (interval arithmetic on
+  /// the formulas' bytecode, widened beyond rounding), for certifying that f keeps its sign there. False when
+  /// a formula is not bounded (functions, comparisons, non-integer powers, smooth unions, muparser's own).
+  bool Bound(const Vec3& box_lo, const Vec3& box_hi, double* lo, double* hi) const;
 
   /// grad f(p) by fourth-order central differences with step kGradientStep * (1 + |p|_inf) [m] (about the
   /// fifth root of the machine epsilon, which balances truncation and rounding for unit-sized shapes; exact

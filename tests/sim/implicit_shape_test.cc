@@ -247,6 +247,55 @@ TEST(ImplicitShape, ValuesEqualValueForEveryLengthAndCombination) {
   }
 }
 
+// Bound encloses every value in its box (checked on points of many small and large boxes, boxes across S
+// included), is tight enough to certify a sign away from S, and refuses what it cannot bound.
+TEST(ImplicitShape, BoundEnclosesEveryValueOfItsBox) {
+  std::mt19937_64 rng(13);
+  std::uniform_real_distribution<double> coord(-2.0, 2.0), unit(0.0, 1.0);
+  int bounded = 0;
+  for (const auto& [expr, params] : kFormulas) {
+    const auto shape = ImplicitShape::Compile(Expr(expr, params));
+    for (int box = 0; box < 200; ++box) {
+      const Vec3 c(coord(rng), coord(rng), coord(rng));
+      const double half = box % 2 == 0 ? 0.02 : 0.5;
+      const Vec3 lo = c - Vec3::Constant(half), hi = c + Vec3::Constant(half);
+      double f_lo = 0.0, f_hi = 0.0;
+      if (!shape->Bound(lo, hi, &f_lo, &f_hi)) break;  // a formula it does not bound: refuses every box
+      ++bounded;
+      ASSERT_LE(f_lo, f_hi) << expr;
+      for (int i = 0; i < 50; ++i) {
+        const Vec3 p = lo + Vec3(unit(rng), unit(rng), unit(rng)).cwiseProduct(hi - lo);
+        const double v = shape->Value(p);
+        EXPECT_LE(f_lo, v) << expr << " at " << p.transpose();
+        EXPECT_GE(f_hi, v) << expr << " at " << p.transpose();
+      }
+      for (const Vec3& corner : {lo, hi}) {
+        EXPECT_LE(f_lo, shape->Value(corner)) << expr;
+        EXPECT_GE(f_hi, shape->Value(corner)) << expr;
+      }
+    }
+  }
+  EXPECT_GE(bounded, 6 * 200);  // the polynomial formulas are all bounded
+  // Away from the unit sphere the sign is certified; across it, not.
+  const auto sphere = ImplicitShape::Compile(Expr("x^2+y^2+z^2-1"));
+  double lo = 0.0, hi = 0.0;
+  ASSERT_TRUE(sphere->Bound(Vec3(1.5, 0, 0), Vec3(1.6, 0.1, 0.1), &lo, &hi));
+  EXPECT_GT(lo, 0.0);
+  ASSERT_TRUE(sphere->Bound(Vec3(0.9, 0, 0), Vec3(1.1, 0.1, 0.1), &lo, &hi));
+  EXPECT_LT(lo, 0.0);
+  EXPECT_GT(hi, 0.0);
+  // A union is the min of its children's enclosures; functions and smooth unions are not bounded.
+  const auto two = ImplicitShape::Compile(Combine(ShapeSpec::Op::kUnion, {Expr("(x-2)^2+y^2+z^2-1"), Expr("(x+2)^2+y^2+z^2-1")}));
+  ASSERT_TRUE(two->Bound(Vec3(-0.1, -0.1, -0.1), Vec3(0.1, 0.1, 0.1), &lo, &hi));
+  EXPECT_GT(lo, 0.0);
+  EXPECT_FALSE(ImplicitShape::Compile(Expr("sqrt(x^2+y^2+z^2)-1"))->Bound(Vec3::Zero(), Vec3::Ones(), &lo, &hi));
+  EXPECT_FALSE(ImplicitShape::Compile(Expr("x^2.5+y^2+z^2-1"))->Bound(Vec3::Zero(), Vec3::Ones(), &lo, &hi));
+  EXPECT_FALSE(ImplicitShape::Compile(Combine(ShapeSpec::Op::kSmoothUnion, {Expr("x"), Expr("y")}, 0.1))
+                   ->Bound(Vec3::Zero(), Vec3::Ones(), &lo, &hi));
+  EXPECT_FALSE(ImplicitShape::Compile(Expr("x^2+y^2+z^2-1"), /*own_bytecode=*/false)
+                   ->Bound(Vec3::Zero(), Vec3::Ones(), &lo, &hi));
+}
+
 // A formula with a token the own evaluator does not run (if-then-else) keeps muparser's evaluator.
 TEST(ImplicitShape, IfThenElseKeepsMuparser) {
   const std::string expr = "x > 0 ? x^2+y^2+z^2-1 : (x^2+y^2+z^2-0.25)";
