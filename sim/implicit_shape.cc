@@ -5,7 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <functional>
+#include <iterator>
 #include <limits>
 #include <set>
 #include <sstream>
@@ -217,7 +217,10 @@ Interval Power(Interval a, int k, int roundings) {
 }  // namespace
 
 bool LaneProgram::Bound(const double box_lo[3], const double box_hi[3], double* lo, double* hi) const {
-  std::vector<Interval> st(depth_ + 1);
+  Interval buffer[32];  // most formulas' stacks (no allocation per bound); deeper ones on the heap
+  std::vector<Interval> deep;
+  if (depth_ + 1 > std::size(buffer)) deep.resize(depth_ + 1);
+  Interval* const st = deep.empty() ? buffer : deep.data();
   int sidx = 0;
   const auto var = [&](int k) { return Interval{box_lo[k], box_hi[k]}; };
   const auto constant_power = [&](const Interval& exponent, int* k) {
@@ -467,6 +470,22 @@ struct ImplicitShape::Impl {
     return 0.0;
   }
 
+  // ImplicitShape::Bound for node `index`: union = min, intersection = max of the children's enclosures (exact
+  // operations); a smooth union is not bounded.
+  bool BoundNode(int index, const double box_lo[3], const double box_hi[3], double* lo, double* hi) const {
+    const Node& node = nodes[static_cast<size_t>(index)];
+    if (node.op == ShapeSpec::Op::kExpr) return fast[node.parser] && programs[node.parser].Bound(box_lo, box_hi, lo, hi);
+    if (node.op == ShapeSpec::Op::kSmoothUnion) return false;
+    for (size_t i = 0; i < node.children.size(); ++i) {
+      double cl, ch;
+      if (!BoundNode(node.children[i], box_lo, box_hi, &cl, &ch)) return false;
+      if (i == 0) *lo = cl, *hi = ch;
+      else if (node.op == ShapeSpec::Op::kUnion) *lo = std::min(*lo, cl), *hi = std::min(*hi, ch);
+      else *lo = std::max(*lo, cl), *hi = std::max(*hi, ch);
+    }
+    return true;
+  }
+
   // out[l] = Eval(index) at (px[l], py[l], pz[l]), l < L <= kBatch, bitwise: the same operations lane by lane.
   // `slot`: the first of lanes' slots free for this subtree's children.
   template <int L>
@@ -645,24 +664,7 @@ void ImplicitShape::Values(const Vec3* p, int n, double* out) const {
 
 bool ImplicitShape::Bound(const Vec3& box_lo, const Vec3& box_hi, double* lo, double* hi) const {
   const double blo[3] = {box_lo.x(), box_lo.y(), box_lo.z()}, bhi[3] = {box_hi.x(), box_hi.y(), box_hi.z()};
-  // The tree: union = min, intersection = max of the children's enclosures (exact operations); a smooth
-  // union is not bounded.
-  const std::function<bool(int, double*, double*)> bound = [&](int index, double* l, double* h) {
-    const Impl::Node& node = impl_->nodes[static_cast<size_t>(index)];
-    if (node.op == ShapeSpec::Op::kExpr) {
-      return impl_->fast[node.parser] && impl_->programs[node.parser].Bound(blo, bhi, l, h);
-    }
-    if (node.op == ShapeSpec::Op::kSmoothUnion) return false;
-    for (size_t i = 0; i < node.children.size(); ++i) {
-      double cl, ch;
-      if (!bound(node.children[i], &cl, &ch)) return false;
-      if (i == 0) *l = cl, *h = ch;
-      else if (node.op == ShapeSpec::Op::kUnion) *l = std::min(*l, cl), *h = std::min(*h, ch);
-      else *l = std::max(*l, cl), *h = std::max(*h, ch);
-    }
-    return true;
-  };
-  return bound(0, lo, hi);
+  return impl_->BoundNode(0, blo, bhi, lo, hi);
 }
 
 bool ImplicitShape::RunsOwnBytecode() const {
