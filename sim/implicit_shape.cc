@@ -26,9 +26,18 @@ class LaneProgram {
  public:
   static constexpr int kLanes = ImplicitShape::kBatch;
 
-  // Reads `parser`'s bytecode (parsed, x, y, z bound at `xyz`); false when it cannot be run here or does not
-  // reproduce muparser's values bitwise (the leaf then keeps muparser).
-  bool Build(const mu::Parser& parser, const double* const xyz[3]);
+  // Reads `parser`'s bytecode (parsed, x, y, z bound at `xyz`, which it sets and restores to compare with
+  // muparser); false when it cannot be run here or does not reproduce muparser's values bitwise (the leaf
+  // then keeps muparser).
+  bool Build(const mu::Parser& parser, double* const xyz[3]);
+
+  // An enclosure [*lo, *hi] of every value Run gives at points of the box [box_lo, box_hi] (interval
+  // arithmetic, each bound widened by more than the rounding of the operation it bounds); false when the
+  // program has a token it cannot bound (functions, comparisons, logic, a non-integer or negative power, a
+  // division by an interval holding 0).
+  bool Bound(const double box_lo[3], const double box_hi[3], double* lo, double* hi) const;
+  // False when Bound refuses every box (a token it cannot bound): decided once, in Build.
+  bool boundable() const { return boundable_; }
 
   // out[l] = f(x[l], y[l], z[l]) for l < L <= kLanes.
   template <int L>
@@ -44,14 +53,6 @@ class LaneProgram {
   // Pairs a push with the operator that follows it (the formulas of sums of squares: a third fewer dispatches).
   void Fuse();
 
- public:
-  // An enclosure [*lo, *hi] of every value Run gives at points of the box [box_lo, box_hi] (interval
-  // arithmetic, each bound widened by more than the rounding of the operation it bounds); false when the
-  // program has a token it cannot bound (functions, comparisons, logic, a non-integer or negative power, a
-  // division by an interval holding 0).
-  bool Bound(const double box_lo[3], const double box_hi[3], double* lo, double* hi) const;
-
- private:
   struct Op {
     Kind kind;
     int var = 0;     // kVar..kVarMul: 0, 1, 2 for x, y, z
@@ -62,10 +63,11 @@ class LaneProgram {
   };
   std::vector<Op> ops_;
   size_t depth_ = 0;  // stack slots used (slot 0 unused, as in muparser)
+  bool boundable_ = false;
   mutable std::vector<double> stack_;  // depth_ x kLanes
 };
 
-bool LaneProgram::Build(const mu::Parser& parser, const double* const xyz[3]) {
+bool LaneProgram::Build(const mu::Parser& parser, double* const xyz[3]) {
   const mu::ParserByteCode& code = parser.GetByteCode();
   if (code.GetSize() == 0) return false;
   const mu::SToken* tok = code.GetBase();
@@ -130,7 +132,7 @@ bool LaneProgram::Build(const mu::Parser& parser, const double* const xyz[3]) {
   stack_.assign(depth_ * kLanes, 0.0);
   // The same values as muparser's, bitwise, at points of several scales and signs (and where the program
   // is not defined: NaN against NaN).
-  double* const vars[3] = {const_cast<double*>(xyz[0]), const_cast<double*>(xyz[1]), const_cast<double*>(xyz[2])};
+  double* const* vars = xyz;
   const double saved[3] = {*vars[0], *vars[1], *vars[2]};
   uint64_t state = 0x9e3779b97f4a7c15ull;
   bool same = true;
@@ -148,8 +150,22 @@ bool LaneProgram::Build(const mu::Parser& parser, const double* const xyz[3]) {
     same = std::memcmp(&want, &got, sizeof want) == 0 || (std::isnan(want) && std::isnan(got));
   }
   for (int k = 0; k < 3; ++k) *vars[k] = saved[k];
-  if (!same) ops_.clear();
-  return same;
+  if (!same) {
+    ops_.clear();
+    return false;
+  }
+  boundable_ = std::all_of(ops_.begin(), ops_.end(), [](const Op& op) {
+    switch (op.kind) {
+      case Kind::kFun: case Kind::kLe: case Kind::kGe: case Kind::kNeq: case Kind::kEq: case Kind::kLt:
+      case Kind::kGt: case Kind::kAnd: case Kind::kOr:
+      case Kind::kPow:  // an exponent computed at run time (a constant one is fused: kPowVal)
+        return false;
+      case Kind::kPowVal: return op.a >= 0.0 && op.a <= 16.0 && std::floor(op.a) == op.a;
+      case Kind::kDivVal: return op.a != 0.0 && std::isfinite(op.a);
+      default: return true;
+    }
+  });
+  return true;
 }
 
 void LaneProgram::Fuse() {
@@ -422,11 +438,12 @@ struct ImplicitShape::Impl {
     std::vector<int> children;
   };
 
-  double x = 0.0, y = 0.0, z = 0.0;
+  mutable double x = 0.0, y = 0.0, z = 0.0;  // the point muparser reads (set by Value and EvalLanes)
   std::vector<std::unique_ptr<mu::Parser>> parsers;
   std::vector<LaneProgram> programs;  // by parser; fast[i]: programs[i] runs it (else muparser does)
   std::vector<bool> fast;
   std::vector<Node> nodes;
+  bool boundable = false;  // ImplicitShape::Bound can bound the tree: no smooth union, every leaf boundable
   mutable std::vector<double> lanes;  // EvalLanes' child values, kBatch per slot, a slot per node
 
   /// Appends `spec` and its subtree to `nodes`; returns its index. @throws std::invalid_argument.
@@ -474,7 +491,7 @@ struct ImplicitShape::Impl {
   // operations); a smooth union is not bounded.
   bool BoundNode(int index, const double box_lo[3], const double box_hi[3], double* lo, double* hi) const {
     const Node& node = nodes[static_cast<size_t>(index)];
-    if (node.op == ShapeSpec::Op::kExpr) return fast[node.parser] && programs[node.parser].Bound(box_lo, box_hi, lo, hi);
+    if (node.op == ShapeSpec::Op::kExpr) return programs[node.parser].Bound(box_lo, box_hi, lo, hi);
     if (node.op == ShapeSpec::Op::kSmoothUnion) return false;
     for (size_t i = 0; i < node.children.size(); ++i) {
       double cl, ch;
@@ -496,9 +513,8 @@ struct ImplicitShape::Impl {
         programs[node.parser].Run<L>(px, py, pz, out);
         return;
       }
-      double* xyz[3] = {const_cast<double*>(&x), const_cast<double*>(&y), const_cast<double*>(&z)};
       for (int l = 0; l < L; ++l) {
-        *xyz[0] = px[l], *xyz[1] = py[l], *xyz[2] = pz[l];
+        x = px[l], y = py[l], z = pz[l];
         out[l] = parsers[node.parser]->Eval();
       }
       return;
@@ -605,7 +621,7 @@ int ImplicitShape::Impl::Compile(const ShapeSpec& spec) {
       Fail(spec, msg.str());
     }
     nodes[index].parser = static_cast<int>(parsers.size());
-    const double* const xyz[3] = {&x, &y, &z};
+    double* const xyz[3] = {&x, &y, &z};
     programs.emplace_back();
     fast.push_back(programs.back().Build(*parser, xyz));
     parsers.push_back(std::move(parser));
@@ -634,6 +650,10 @@ std::shared_ptr<const ImplicitShape> ImplicitShape::Compile(const ShapeSpec& spe
   impl->Compile(spec);
   if (!own_bytecode) impl->fast.assign(impl->fast.size(), false);
   impl->lanes.assign(impl->nodes.size() * kBatch, 0.0);
+  impl->boundable = std::all_of(impl->nodes.begin(), impl->nodes.end(), [&](const Impl::Node& n) {
+    return n.op == ShapeSpec::Op::kExpr ? impl->fast[n.parser] && impl->programs[n.parser].boundable()
+                                        : n.op != ShapeSpec::Op::kSmoothUnion;
+  });
   return std::shared_ptr<const ImplicitShape>(new ImplicitShape(std::move(impl)));
 }
 
@@ -663,6 +683,7 @@ void ImplicitShape::Values(const Vec3* p, int n, double* out) const {
 }
 
 bool ImplicitShape::Bound(const Vec3& box_lo, const Vec3& box_hi, double* lo, double* hi) const {
+  if (!impl_->boundable) return false;  // decided once at compile time (a march asks at every minimum)
   const double blo[3] = {box_lo.x(), box_lo.y(), box_lo.z()}, bhi[3] = {box_hi.x(), box_hi.y(), box_hi.z()};
   return impl_->BoundNode(0, blo, bhi, lo, hi);
 }
