@@ -1,9 +1,14 @@
 #include "sim/tessellate.h"
 
 #include <CGAL/Complex_2_in_triangulation_3.h>
+#include <CGAL/Delaunay_triangulation_3.h>
+#include <CGAL/Delaunay_triangulation_cell_base_with_circumcenter_3.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Implicit_surface_3.h>
+#include <CGAL/Robust_circumcenter_traits_3.h>
+#include <CGAL/Surface_mesh_cell_base_3.h>
 #include <CGAL/Surface_mesh_default_criteria_3.h>
-#include <CGAL/Surface_mesh_default_triangulation_3.h>
+#include <CGAL/Surface_mesh_vertex_base_3.h>
 #include <CGAL/make_surface_mesh.h>
 
 #include <Eigen/Geometry>
@@ -19,7 +24,32 @@
 namespace shapeprobe::sim {
 namespace {
 
-using Tr = CGAL::Surface_mesh_default_triangulation_3;
+/// A vertex or cell base with a creation stamp (CGAL's Has_timestamp, as Mesh_3's bases have): handles of
+/// its Compact_container then compare and hash by creation order instead of by address. The surface
+/// mesher orders its bad facets and vertices in std::sets of handles; by address, its mesh changed from run
+/// to run with the heap's randomized placement (the reference torus at 5 mm: a different tessellation
+/// every run, so the MuJoCo world, its costs and its mesh differed too).
+template <class Base>
+class TimeStamped : public Base {
+ public:
+  using Has_timestamp = CGAL::Tag_true;
+  template <class Tds2>
+  struct Rebind_TDS {
+    using Other = TimeStamped<typename Base::template Rebind_TDS<Tds2>::Other>;
+  };
+  using Base::Base;
+  std::size_t time_stamp() const { return time_stamp_; }
+  void set_time_stamp(std::size_t stamp) { time_stamp_ = stamp; }
+
+ private:
+  std::size_t time_stamp_ = std::size_t(-1);
+};
+
+// CGAL::Surface_mesh_default_triangulation_3 with time-stamped vertices and cells.
+using K = CGAL::Robust_circumcenter_traits_3<CGAL::Exact_predicates_inexact_constructions_kernel>;
+using Vb = TimeStamped<CGAL::Surface_mesh_vertex_base_3<K>>;
+using Cb = TimeStamped<CGAL::Delaunay_triangulation_cell_base_with_circumcenter_3<K, CGAL::Surface_mesh_cell_base_3<K>>>;
+using Tr = CGAL::Delaunay_triangulation_3<K, CGAL::Triangulation_data_structure_3<Vb, Cb>>;
 using C2t3 = CGAL::Complex_2_in_triangulation_3<Tr>;
 using GT = Tr::Geom_traits;
 using Point3 = GT::Point_3;

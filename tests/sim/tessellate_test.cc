@@ -6,8 +6,10 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <memory>
 #include <numbers>
 #include <stdexcept>
+#include <vector>
 
 #include "core/mesh.h"
 
@@ -82,6 +84,26 @@ TEST(TessellateImplicit, TorusIsClosedGenusOneOnSurface) {
   constexpr double kInscribedVolumeRelTol = 0.1;  // radius bound 0.08 against minor radius 0.4
   EXPECT_GT(SignedVolume(r.mesh), (1 - kInscribedVolumeRelTol) * exact);
   EXPECT_LT(SignedVolume(r.mesh), exact);
+}
+
+// The mesher keeps its bad facets and vertices in ordered sets of handles: by address, the mesh depended on
+// where the heap put the triangulation (a different MuJoCo world, costs and mesh on every run). The same
+// call with the heap laid out differently (blocks held and freed between the calls) gives the same mesh,
+// bitwise.
+TEST(TessellateImplicit, SameMeshWhereverTheHeapPutsIt) {
+  const TessellateResult first = TessellateImplicit(Torus, {Vec3(1, 0, 0)}, Options(0.08));
+  for (int round = 0; round < 3; ++round) {
+    std::vector<std::unique_ptr<char[]>> held;
+    for (int k = 0; k < 2000; ++k) {
+      held.push_back(std::make_unique<char[]>(static_cast<size_t>(16 + (k * 7919 + round * 104729) % 3000)));
+      if (k % 3 == 0) held[static_cast<size_t>(k / 2)].reset();
+    }
+    const TessellateResult again = TessellateImplicit(Torus, {Vec3(1, 0, 0)}, Options(0.08));
+    ASSERT_EQ(again.mesh.vertices.size(), first.mesh.vertices.size()) << "round " << round;
+    ASSERT_EQ(again.mesh.triangles, first.mesh.triangles) << "round " << round;
+    for (size_t i = 0; i < first.mesh.vertices.size(); ++i)
+      ASSERT_EQ(again.mesh.vertices[i], first.mesh.vertices[i]) << "vertex " << i << ", round " << round;
+  }
 }
 
 TEST(TessellateImplicit, TanglecubeHasGenusFive) {
