@@ -32,7 +32,7 @@
             <body name="tilt">
               <joint name="tilt" type="hinge" axis="0 1 0" limited="true" range="-1.5707963267948966 1.5707963267948966"/>
               <geom name="head" type="sphere" size="0.02" group="2" contype="2" conaffinity="0" rgba="0.9 0.2 0.2 0.6"/>
-              <geom name="head_clearance" type="sphere" size="0.02" group="2" contype="2" conaffinity="0" density="0" margin="0.080000000000000002" gap="0.080000000000000002" rgba="0 0 0 0"/>
+              <geom name="head_clearance" type="sphere" size="0.02" group="2" contype="2" conaffinity="0" density="0" margin="0.32000000000000001" gap="0.32000000000000001" rgba="0 0 0 0"/>
               <site name="laser" zaxis="1 0 0" size="0.0040000000000000001" rgba="1 0 0 1"/>
             </body>
           </body>

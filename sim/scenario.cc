@@ -349,12 +349,14 @@ WorldSpec ReadWorld(const YamlNode& node, const std::string& path, const fs::pat
       w.shape = ReadShape(*s, m.Child("shape"));
       w.has_shape = true;
     }
-    MapReader mj(m.Require("mujoco", "a map with objects, mode, step, guard, limits"), m.Child("mujoco"),
-                 {"mode", "step", "guard", "objects", "limits"});
+    MapReader mj(m.Require("mujoco", "a map with objects, mode, step, guard, clearance_range, limits"),
+                 m.Child("mujoco"), {"mode", "step", "guard", "clearance_range", "objects", "limits"});
     if (const YamlNode* mode = mj.Find("mode"))
       w.mujoco.mode = internal::ReadEnum(*mode, mj.Child("mode"), {"kinematic", "dynamic"}) == 0 ? "kinematic" : "dynamic";
     if (const YamlNode* step = mj.Find("step")) w.mujoco.step = internal::ReadNonNegative(*step, mj.Child("step"));
     if (const YamlNode* guard = mj.Find("guard")) w.mujoco.guard = internal::ReadNonNegative(*guard, mj.Child("guard"));
+    if (const YamlNode* range = mj.Find("clearance_range"))
+      w.mujoco.clearance_range = internal::ReadNonNegative(*range, mj.Child("clearance_range"));
     if (const YamlNode* limits = mj.Find("limits")) ReadJointLimits(*limits, mj.Child("limits"), w.mujoco);
     const std::string allowed = "a sequence of at least one object {name, type, ...}";
     const YamlNode& objects = mj.Require("objects", allowed);
@@ -425,6 +427,7 @@ Json ResolvedJson(const Scenario& s) {
     mj["mode"] = s.world.mujoco.mode;
     mj["step"] = s.world.mujoco.step;
     if (s.world.mujoco.guard >= 0.0) mj["guard"] = s.world.mujoco.guard;  // -1: unset (the pose step)
+    mj["clearance_range"] = s.world.mujoco.clearance_range;
     if (!s.world.mujoco.velocity_limits.empty())
       mj["limits"] = Json{{"velocity", s.world.mujoco.velocity_limits},
                           {"acceleration", s.world.mujoco.acceleration_limits}};

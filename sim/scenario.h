@@ -30,6 +30,9 @@ struct MujocoWorldSpec {
   /// Kinematic mode: the head's proximity guard [m]; -1: the pose step; 0: none (a move runs on to the
   /// first contact, a device fault); else at least the pose step.
   double guard = -1.0;
+  /// Kinematic and dynamic mode: gaps below it are measured exactly, and a kinematic move advances by up to
+  /// the measured gap less the guard between poses [m]; 0: sixteen head radii; else at least the guard.
+  double clearance_range = 0.0;
   /// Dynamic mode's per-joint limits in joint order x, y, z, pan, tilt (issue 6): 5 values each, > 0, or
   /// empty for the defaults of sim/mujoco/dynamic_executor.h. [m/s, m/s, m/s, rad/s, rad/s]
   std::vector<double> velocity_limits;

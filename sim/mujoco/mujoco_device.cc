@@ -552,6 +552,7 @@ std::unique_ptr<ProbeDevice> MakeMujocoDevice(const Scenario& scenario) {
   spec.gantry.omega = probe.omega;
   spec.gantry.standoff = probe.standoff;
   spec.gantry.head_radius = scenario.device.head_radius;
+  spec.gantry.clearance_range = mj.clearance_range;
   spec.actuators = mj.mode == "dynamic";
 
   std::shared_ptr<const ImplicitShape> world_shape;
@@ -647,6 +648,11 @@ std::unique_ptr<ProbeDevice> MakeMujocoDevice(const Scenario& scenario) {
     throw std::invalid_argument(where + ": world.mujoco.guard: " + std::to_string(options.guard) +
                                 " is below the pose step (" + std::to_string(pose_step) +
                                 " m): a pose between two checks could touch; use 0 (no guard) or >= the step");
+  }
+  if (mj.clearance_range > 0.0 && !(mj.clearance_range >= options.guard)) {
+    throw std::invalid_argument(where + ": world.mujoco.clearance_range: " + std::to_string(mj.clearance_range) +
+                                " is below the guard (" + std::to_string(options.guard) +
+                                " m): gaps are measured only within it; use 0 (sixteen head radii) or >= the guard");
   }
   auto device = std::make_unique<MujocoDevice>(MujocoWorld(spec), std::move(truths), options);
   device->set_build_time(SecondsSince(start));

@@ -20,7 +20,11 @@ namespace {
 
 constexpr double kDefaultMarginFraction = 0.05;   // workspace margin / (circumradius + standoff)
 constexpr double kRailHalfWidthFraction = 0.02;   // rail half width / largest workspace half size
-constexpr double kDefaultClearanceFactor = 4.0;   // clearance range / head radius
+// Clearance range / head radius. A kinematic move advances by the gap measured within this range (less the
+// guard) from pose to pose: 4 -> 16 took the MuJoCo scenarios' poses from 79 k / 601 k / 1030 k to 29 k / 143 k /
+// 257 k (torus, ellipsoid, two spheres; move time 3.10 / 0.86 / 1.83 s -> 0.90 / 0.21 / 0.47 s), costs unchanged;
+// at 32 the torus's 420 pieces make each pose dearer (1.03 s).
+constexpr double kDefaultClearanceFactor = 16.0;
 constexpr double kDefaultPieceFactor = 1.0;       // decomposition tolerance / head radius
 constexpr double kDefaultPieceScale = 0.02;       // decomposition tolerance / Omega's circumradius (lower bound)
 constexpr double kReachTolerance = 1e-12;         // [m] slack on joint ranges (round-off of p - center)
@@ -288,7 +292,7 @@ void GantrySpec::Validate() const {
   if (!(standoff > 0.0) || !std::isfinite(standoff)) fail("standoff", standoff, "> 0 [m]");
   if (!(head_radius > 0.0) || !std::isfinite(head_radius)) fail("head_radius", head_radius, "> 0 [m]");
   if (!(workspace_margin >= 0.0)) fail("workspace_margin", workspace_margin, ">= 0 [m]");
-  if (!(clearance_range >= 0.0)) fail("clearance_range", clearance_range, ">= 0 [m]");
+  if (!(clearance_range >= 0.0) || !std::isfinite(clearance_range)) fail("clearance_range", clearance_range, ">= 0 [m], finite");
 }
 
 GantryLayout MakeGantryLayout(const GantrySpec& spec) {

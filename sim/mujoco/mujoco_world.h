@@ -29,7 +29,7 @@ struct GantrySpec {
   double standoff = 0.1;          ///< [m], > 0
   double head_radius = 0.01;      ///< radius of the head sphere [m], > 0
   double workspace_margin = 0.0;  ///< [m]; 0: 5% of (Omega's circumradius + standoff)
-  double clearance_range = 0.0;   ///< gaps below it are measured [m]; 0: four head radii
+  double clearance_range = 0.0;   ///< gaps below it are measured [m]; 0: sixteen head radii
   /// @throws std::invalid_argument naming the field and its allowed range.
   void Validate() const;
 };

@@ -138,6 +138,35 @@ TEST_F(MujocoTest, AFreeMoveReportsClearanceAndLength) {
   EXPECT_LT(st.poses, static_cast<int64_t>(0.3 / AsMujoco(*device).step()));
 }
 
+// The clearance range bounds how far a move advances between poses: a wider one poses the same moves fewer
+// times, with the same outcome (the guard's stop and the closest gap, both posed where the gap is measured).
+TEST_F(MujocoTest, AWiderClearanceRangeTakesFewerPosesToTheSameStop) {
+  Scenario s = BaseScenario(1.0, 0.2, 0.02);
+  s.world.mujoco.objects.push_back(Primitive("sphere", {0.5}));
+  struct Outcome {
+    Vec3 stop;
+    double min_clearance;
+    int64_t poses;
+  };
+  auto run = [&](double range) {
+    s.world.mujoco.clearance_range = range;
+    auto device = MakeMujocoDevice(s);
+    device->Reset(Vec3(1.2, 0.3, 0.0));
+    const MoveReport free = device->Move({Vec3(1.2, 0.3, 0.0), Vec3(0.0, 1.2, 0.0)});
+    EXPECT_TRUE(free.ok) << free.message;
+    const MoveReport blocked = device->Move({Vec3(0.0, 1.2, 0.0), Vec3(0.0, 0.0, 0.0)});
+    EXPECT_TRUE(blocked.blocked) << blocked.message;
+    const MujocoDeviceStats& st = AsMujoco(*device).stats();
+    EXPECT_EQ(st.contacts, 0);
+    return Outcome{device->position(), st.min_clearance, st.poses};
+  };
+  const Outcome narrow = run(0.08), wide = run(0.32);
+  EXPECT_LT(wide.poses, narrow.poses);
+  EXPECT_NEAR(wide.stop.y(), narrow.stop.y(), 0.01 + 1e-12);  // both within one pose step of the guard
+  EXPECT_GE(wide.stop.y(), 0.52);
+  EXPECT_NEAR(wide.min_clearance, narrow.min_clearance, 0.01 + 1e-12);
+}
+
 TEST_F(MujocoTest, AMoveOutOfReachIsAFault) {
   Scenario s = BaseScenario(1.0, 0.2, 0.02);
   s.world.mujoco.objects.push_back(Primitive("sphere", {0.5}));
@@ -165,6 +194,15 @@ TEST_F(MujocoTest, ScenarioErrorsNameTheField) {
     FAIL();
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("world.mujoco.step"), std::string::npos) << e.what();
+  }
+  // Gaps are measured only within the clearance range: one below the guard (the pose step here) is refused.
+  s.world.mujoco.step = 0.0;
+  s.world.mujoco.clearance_range = 0.005;
+  try {
+    MakeMujocoDevice(s);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("world.mujoco.clearance_range"), std::string::npos) << e.what();
   }
 }
 

@@ -331,6 +331,12 @@ TEST(Scenario, MujocoObjectsAreChecked) {
       "epsilon: 0.5\n"
       "epsilon_s: 0.2\n";
   EXPECT_EQ(LoadScenario(WriteScenario(base)).world.mujoco.mode, "dynamic");
+  EXPECT_EQ(LoadScenario(WriteScenario(base)).world.mujoco.clearance_range, 0.0);
+  EXPECT_EQ(LoadScenario(WriteScenario(Replace(base, "    mode: dynamic\n", "    mode: dynamic\n    clearance_range: 0.25\n")))
+                .world.mujoco.clearance_range,
+            0.25);
+  ExpectError(Replace(base, "    mode: dynamic\n", "    mode: dynamic\n    clearance_range: -1\n"), ":5:22",
+              "world.mujoco.clearance_range", ">= 0");
   ExpectError(Replace(base, "size: [0.5]", "size: [0.5, 1]"), ":6:42", "world.mujoco.objects[0].size",
               "expected 1 numbers for a sphere");
   ExpectError(Replace(base, "size: [0.5]", "size: [0.5], resolution: 0.1"), ":6:49", "world.mujoco.objects[0].resolution",
