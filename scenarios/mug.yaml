@@ -11,8 +11,9 @@ world:
       - {name: mug, type: mesh, file: /usr/share/mujoco/model/mug/mug.obj, scale: 0.01}
 omega: {ball: {center: [0.0169, 0.036, 0.0], radius: 0.1}}
 interior_points: [{name: mug, point: [-0.0419, 0.036, 0.0]}]
-# Measured (1 mm head): epsilon 0.003 converges, closed, genus 1, 4136 samples, 0 contacts, 603 s, two-sided
-# Hausdorff distance to the mug's mesh 1.57 mm; 0.004 leaves two triangular holes (invalid_input); 0.01 is
+# Measured (1 mm head): epsilon 0.003 converges, closed, genus 1, 4148 samples, 0 contacts, 475 s, two-sided
+# Hausdorff distance to the mug's mesh 1.63 mm (4136 samples, 603 s, 1.57 mm with the clearance range at 4 head
+# radii); 0.004 leaves two triangular holes (invalid_input); 0.01 is
 # too coarse for the 5.6 mm walls (holes and non-manifold edges).
 epsilon: 0.003
 epsilon_s: 0.002
