@@ -224,6 +224,29 @@ TEST(Cli, RunsAreDeterministic) {
     EXPECT_EQ(ma[key], mb[key]) << key;
 }
 
+// A MuJoCo world tessellated from its formula: the tessellation, hence the world, the run and its outputs, must
+// not depend on where the heap puts things (CGAL's surface mesher once ordered its sets of handles by
+// address, and mujoco_torus gave a different run every time). Two processes, one with its heap on huge pages
+// and one without, under a sample budget (exit 3, partial outputs).
+TEST(Cli, TessellatedMujocoRunsAreDeterministic) {
+  const fs::path a = TestDir() / "a", b = TestDir() / "b";
+  const std::string args = "run " + Scenario("mujoco_torus.yaml") +
+                           " --set epsilon=0.03"
+                           " --set budgets.max_samples=60 --out ";
+  const Outcome first = Shapeprobe(args + Quote(a.string()), "GLIBC_TUNABLES= SHAPEPROBE_HUGE_PAGES=1");
+  ASSERT_EQ(first.code, 3) << first.output;
+  const Outcome second = Shapeprobe(args + Quote(b.string()), "SHAPEPROBE_HUGE_PAGES=0");
+  ASSERT_EQ(second.code, 3) << second.output;
+  for (const char* f : {"mesh.ply", "samples.xyz", "trajectory.jsonl"})
+    EXPECT_EQ(ReadAll(a / f), ReadAll(b / f)) << f;
+  auto ma = Metrics(a), mb = Metrics(b);
+  EXPECT_EQ(ma["samples"], 60);
+  for (const char* key : {"samples", "facets", "probes", "probe_requests", "displacement", "voronoi_vertices_created"})
+    EXPECT_EQ(ma[key], mb[key]) << key;
+  EXPECT_EQ(ma["device_report"]["mujoco.collision_tolerance"], mb["device_report"]["mujoco.collision_tolerance"]);
+  EXPECT_EQ(ma["device_report"]["mujoco.contacts"], 0);
+}
+
 TEST(Cli, BudgetLimitedRunExitsThreeWithPartialOutputs) {
   const fs::path out = TestDir() / "budget";
   const Outcome o = Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.5 --set budgets.max_samples=8 --out " +
