@@ -2,8 +2,9 @@
 # bench/baseline.json. Every reference shape at a coarse epsilon where it converges, the paper's strategy as
 # the reference and nearest + shortest (and with line casts, issue 9) beside it, and the MuJoCo gantry
 # (kinematic) on two primitives, the second also with the local strategy for a head; each entry runs in seconds, the whole suite in ~20 s on one core.
-# scenarios/ holds no MuJoCo scenario yet, so the two MuJoCo ones live in bench/scenarios/ (a tessellated
-# torus took 170 s: too slow for CI).
+# Two MuJoCo primitives live in bench/scenarios/; the tessellated torus of scenarios/mujoco_torus.yaml (a
+# non-convex mesh collided through 420 convex pieces) runs as shipped, ~3 s since its tessellation is the same
+# on every run and its poses lie up to 16 head radii apart.
 # Rebaseline (from the repository root) after an intended change of costs:
 #   build/apps/shapeprobe bench bench/ci_suite.yaml --update-baseline bench/baseline.json
 name: ci
@@ -99,6 +100,7 @@ entries:
   - {name: blobby_0.1, scenario: ../scenarios/blobby.yaml, overrides: [epsilon=0.1]}
   - {name: mujoco_sphere, scenario: scenarios/mujoco_sphere.yaml}
   - {name: mujoco_ellipsoid, scenario: scenarios/mujoco_ellipsoid.yaml}
+  - {name: mujoco_torus, scenario: ../scenarios/mujoco_torus.yaml}
   # Issue 9: nearest-first visits of an insertion's new vertices, and the local strategy with a head.
   - name: torus_0.15_nearest_shortest_reuse_visits
     scenario: ../scenarios/torus.yaml
