@@ -3,6 +3,7 @@
 #include <muParser.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <iterator>
@@ -702,15 +703,23 @@ double ImplicitShape::Value(const Vec3& p) const {
 
 Vec3 ImplicitShape::Gradient(const Vec3& p) const {
   // Fourth-order central differences: error h^4 f^(5) / 30 + rounding eps |f| / h; exact for quartics.
+  // The 12 points in one batch (Values gives Value's values bitwise, a few times faster).
   const double h = kGradientStep * (1.0 + p.cwiseAbs().maxCoeff());
+  std::array<Vec3, 12> q;
+  for (int i = 0; i < 3; ++i) {
+    Vec3* a = &q[static_cast<size_t>(4 * i)];
+    a[0] = a[1] = a[2] = a[3] = p;
+    a[0][i] += h;
+    a[1][i] -= h;
+    a[2][i] += 2.0 * h;
+    a[3][i] -= 2.0 * h;
+  }
+  std::array<double, 12> v;
+  Values(q.data(), 12, v.data());
   Vec3 g;
   for (int i = 0; i < 3; ++i) {
-    Vec3 a1 = p, b1 = p, a2 = p, b2 = p;
-    a1[i] += h;
-    b1[i] -= h;
-    a2[i] += 2.0 * h;
-    b2[i] -= 2.0 * h;
-    g[i] = (8.0 * (Value(a1) - Value(b1)) - (Value(a2) - Value(b2))) / (12.0 * h);
+    const double* f = &v[static_cast<size_t>(4 * i)];
+    g[i] = (8.0 * (f[0] - f[1]) - (f[2] - f[3])) / (12.0 * h);
   }
   return g;
 }
@@ -718,12 +727,18 @@ Vec3 ImplicitShape::Gradient(const Vec3& p) const {
 Vec3 ImplicitShape::NewtonGradient(const Vec3& p) const {
   // Second order is enough to steer Newton (its accuracy sets the rate, not the limit).
   const double h = kNewtonStep * (1.0 + p.cwiseAbs().maxCoeff());
+  std::array<Vec3, 6> q;
+  for (int i = 0; i < 3; ++i) {
+    q[static_cast<size_t>(2 * i)] = q[static_cast<size_t>(2 * i + 1)] = p;
+    q[static_cast<size_t>(2 * i)][i] += h;
+    q[static_cast<size_t>(2 * i + 1)][i] -= h;
+  }
+  std::array<double, 6> v;
+  Values(q.data(), 6, v.data());
   Vec3 g;
   for (int i = 0; i < 3; ++i) {
-    Vec3 a = p, b = p;
-    a[i] += h;
-    b[i] -= h;
-    g[i] = (Value(a) - Value(b)) / (a[i] - b[i]);
+    const size_t k = static_cast<size_t>(2 * i);
+    g[i] = (v[k] - v[k + 1]) / (q[k][i] - q[k + 1][i]);
   }
   return g;
 }
