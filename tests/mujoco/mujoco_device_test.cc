@@ -139,8 +139,9 @@ TEST_F(MujocoTest, AFreeMoveReportsClearanceAndLength) {
 }
 
 // The clearance range bounds how far a move advances between poses: a wider one poses the same moves fewer
-// times, with the same outcome (the guard's stop and the closest gap, both posed where the gap is measured).
-TEST_F(MujocoTest, AWiderClearanceRangeTakesFewerPosesToTheSameStop) {
+// times (here 12 against 36), and the guard still stops the blocked one free, within a pose step of where the
+// narrower range stopped it (which poses are checked decides where exactly).
+TEST_F(MujocoTest, AWiderClearanceRangeTakesFewerPosesAndKeepsTheGuard) {
   Scenario s = BaseScenario(1.0, 0.2, 0.02);
   s.world.mujoco.objects.push_back(Primitive("sphere", {0.5}));
   struct Outcome {
