@@ -50,7 +50,10 @@ class LaneProgram {
                               // A push (kVar, kVal or kVarPow2) and the arithmetic operator after it in one
                               // dispatch: the same two operations (Fuse).
                               kAddVar, kSubVar, kMulVar, kAddVal, kSubVal, kMulVal, kDivVal, kPowVal,
-                              kAddVarPow2, kSubVarPow2, kMulVarPow2 };
+                              kAddVarPow2, kSubVarPow2, kMulVarPow2,
+                              // kPowVal with the value 2: PowSquare (its own kind, so that no branch on the value
+                              // tells the compiler it is 2, which would let it fold pow(v, 2) into v * v)
+                              kSquareVal };
   // Pairs a push with the operator that follows it (the formulas of sums of squares: a third fewer dispatches).
   void Fuse();
 
@@ -162,6 +165,7 @@ bool LaneProgram::Build(const mu::Parser& parser, double* const xyz[3]) {
       case Kind::kPow:  // an exponent computed at run time (a constant one is fused: kPowVal)
         return false;
       case Kind::kPowVal: return op.a >= 0.0 && op.a <= 16.0 && std::floor(op.a) == op.a;
+      case Kind::kSquareVal: return true;
       case Kind::kDivVal: return op.a != 0.0 && std::isfinite(op.a);
       default: return true;
     }
@@ -193,6 +197,7 @@ void LaneProgram::Fuse() {
       }
       if (k != push) {
         op.kind = k;
+        if (k == Kind::kPowVal && op.a == 2.0) op.kind = Kind::kSquareVal;
         ++i;  // the operator is in op now
       }
     }
@@ -271,7 +276,8 @@ bool LaneProgram::Bound(const double box_lo[3], const double box_hi[3], double* 
         top = Widen({std::min(q1, q2), std::max(q1, q2)});
         continue;
       }
-      case Kind::kPowVal: {
+      case Kind::kPowVal:
+      case Kind::kSquareVal: {
         int k = 0;
         if (!constant_power({op.a, op.a}, &k)) return false;
         top = Power(top, k, 1);
@@ -303,6 +309,25 @@ bool LaneProgram::Bound(const double box_lo[3], const double box_hi[3], double* 
   *lo = r.lo;
   *hi = r.hi;
   return true;
+}
+
+// std::pow(a, two) for two == 2, bitwise, mostly without calling it (a `(...)^2` of the formula; muparser calls
+// pow, ~100 instructions). glibc's pow is within 0.52 ulp of the exact power (its documented bound). When the
+// exact a^2 lies within 0.4 ulp of the rounded product k = a * a (the residual from Dekker's exact product), no
+// other double is within 0.6 ulp of it, so pow returns k; else, and where the residual could overflow or
+// underflow, pow itself answers (`two` is not a constant here: a literal 2 would let the compiler fold the call
+// into a * a). Half the squares take the product; 4e8 random bases of every magnitude gave pow's value bitwise
+// (tests: 2e6 of them).
+inline double PowSquare(double a, double two) {
+  const double k = a * a;
+  const double m = std::abs(a);
+  if (m > 0x1p-480 && m < 0x1p480) {
+    const double c = 134217729.0 * a;  // 2^27 + 1: Veltkamp's split into halves of 26 bits
+    const double hi = c - (c - a), lo = a - hi;
+    const double e = (((hi * hi - k) + hi * lo) + hi * lo) + lo * lo;  // a^2 - k, exactly
+    if (std::abs(e) < 0.4 * 0x1p-53 * k) return k;                     // ulp(k) >= k 2^-53
+  }
+  return std::pow(a, two);
 }
 
 // Lane loops over distinct slots (restrict: so that the compiler keeps them in vector registers).
@@ -396,6 +421,11 @@ void LaneProgram::Run(const double* x, const double* y, const double* z, double*
       case Kind::kPowVal: {
         const double c = op.a;
         InPlace<L>(at(sidx), [c](double a) { return std::pow(a, c); });
+        continue;
+      }
+      case Kind::kSquareVal: {
+        const double c = op.a;  // 2, read at run time
+        InPlace<L>(at(sidx), [c](double a) { return PowSquare(a, c); });
         continue;
       }
       default:

@@ -225,6 +225,40 @@ TEST(ImplicitShape, OwnBytecodeGivesMuparsersValuesBitwise) {
   }
 }
 
+// A square of an expression, `(...)^2`: muparser calls pow; the own bytecode takes the rounded product where
+// Dekker's residual shows pow must return it (about half the bases), else calls pow: muparser's values bitwise
+// on 2e6 bases of magnitudes 1e-30 to 1e30, among them bases where pow's value is not the product.
+TEST(ImplicitShape, SquaresGiveMuparsersPowBitwise) {
+  const std::string expr = "(x*y+z)^2";
+  const auto shape = ImplicitShape::Compile(Expr(expr, {}));
+  ASSERT_TRUE(shape->RunsOwnBytecode());
+  mu::Parser parser;
+  double x = 0.0, y = 1.0, z = 0.0;
+  parser.DefineVar("x", &x);
+  parser.DefineVar("y", &y);
+  parser.DefineVar("z", &z);
+  parser.SetExpr(expr);
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> mantissa(-1.0, 1.0);
+  std::uniform_int_distribution<int> exponent(-100, 100);
+  constexpr int kPoints = 2'000'000;
+  std::vector<Vec3> points(kPoints);
+  for (Vec3& p : points) p = Vec3(std::ldexp(mantissa(rng), exponent(rng)), 1.0, 0.0);
+  std::vector<double> got(kPoints);
+  shape->Values(points.data(), kPoints, got.data());
+  int products = 0, mismatches = 0;
+  for (int i = 0; i < kPoints; ++i) {
+    x = points[static_cast<size_t>(i)].x();
+    const double want = parser.Eval();
+    mismatches += !SameBits(got[static_cast<size_t>(i)], want);
+    if (i < 20'000) mismatches += !SameBits(shape->Value(points[static_cast<size_t>(i)]), want);  // one lane
+    products += SameBits(want, x * x);
+  }
+  EXPECT_EQ(mismatches, 0);
+  // pow's value is not the rounded product for ~1e-3 of the bases: the product alone would fail there.
+  EXPECT_GT(kPoints - products, 100);
+}
+
 // Every batch length (each lane width, the spare lanes of a partial batch) and a tree of combinations.
 TEST(ImplicitShape, ValuesEqualValueForEveryLengthAndCombination) {
   const ShapeSpec a = Expr("(x-c)^2+y^2+z^2-0.25", {{"c", 0.4}});
