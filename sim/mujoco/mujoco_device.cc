@@ -547,6 +547,37 @@ std::unique_ptr<ProbeDevice> MakeMujocoDevice(const Scenario& scenario) {
   }
   const ProbeOptions& probe = scenario.probe;
 
+  // The device options first: a bad step, guard or clearance range fails before any object is built (a
+  // tessellation takes seconds).
+  MujocoDeviceOptions options;
+  // Same default as the analytic world (apps/device_factory.cc): the diameter of the standoff shell.
+  options.max_range = scenario.device.max_range > 0.0 ? scenario.device.max_range
+                                                      : 2.0 * probe.omega.Inflated(probe.standoff).CircumRadius();
+  options.step = mj.step;
+  // The proximity guard at one pose step: no pose between two checks can touch (issue 5).
+  options.guard = mj.guard >= 0.0 ? mj.guard : mj.step > 0.0 ? mj.step : 0.5 * scenario.device.head_radius;
+  options.dynamic = mj.mode == "dynamic";
+  if (!mj.velocity_limits.empty()) {
+    options.dynamic_options.limits.velocity = Eigen::Map<const Eigen::VectorXd>(mj.velocity_limits.data(), 5);
+    options.dynamic_options.limits.acceleration = Eigen::Map<const Eigen::VectorXd>(mj.acceleration_limits.data(), 5);
+  }
+  if (options.step > 0.5 * scenario.device.head_radius) {
+    throw std::invalid_argument(where + ": world.mujoco.step: " + std::to_string(options.step) +
+                                " exceeds half the head radius (" + std::to_string(0.5 * scenario.device.head_radius) +
+                                " m): the head could pass through a thin part between two checks");
+  }
+  const double pose_step = options.step > 0.0 ? options.step : 0.5 * scenario.device.head_radius;
+  if (options.guard > 0.0 && options.guard < pose_step) {
+    throw std::invalid_argument(where + ": world.mujoco.guard: " + std::to_string(options.guard) +
+                                " is below the pose step (" + std::to_string(pose_step) +
+                                " m): a pose between two checks could touch; use 0 (no guard) or >= the step");
+  }
+  if (mj.clearance_range > 0.0 && !(mj.clearance_range >= options.guard)) {
+    throw std::invalid_argument(where + ": world.mujoco.clearance_range: " + std::to_string(mj.clearance_range) +
+                                " is below the guard (" + std::to_string(options.guard) +
+                                " m): gaps are measured only within it; use 0 (sixteen head radii) or >= the guard");
+  }
+
   SceneSpec spec;
   spec.name = where;
   spec.gantry.omega = probe.omega;
@@ -626,34 +657,6 @@ std::unique_ptr<ProbeDevice> MakeMujocoDevice(const Scenario& scenario) {
     truths.push_back(std::move(truth));
   }
 
-  MujocoDeviceOptions options;
-  // Same default as the analytic world (apps/device_factory.cc): the diameter of the standoff shell.
-  options.max_range = scenario.device.max_range > 0.0 ? scenario.device.max_range
-                                                      : 2.0 * probe.omega.Inflated(probe.standoff).CircumRadius();
-  options.step = mj.step;
-  // The proximity guard at one pose step: no pose between two checks can touch (issue 5).
-  options.guard = mj.guard >= 0.0 ? mj.guard : mj.step > 0.0 ? mj.step : 0.5 * scenario.device.head_radius;
-  options.dynamic = mj.mode == "dynamic";
-  if (!mj.velocity_limits.empty()) {
-    options.dynamic_options.limits.velocity = Eigen::Map<const Eigen::VectorXd>(mj.velocity_limits.data(), 5);
-    options.dynamic_options.limits.acceleration = Eigen::Map<const Eigen::VectorXd>(mj.acceleration_limits.data(), 5);
-  }
-  if (options.step > 0.5 * scenario.device.head_radius) {
-    throw std::invalid_argument(where + ": world.mujoco.step: " + std::to_string(options.step) +
-                                " exceeds half the head radius (" + std::to_string(0.5 * scenario.device.head_radius) +
-                                " m): the head could pass through a thin part between two checks");
-  }
-  const double pose_step = options.step > 0.0 ? options.step : 0.5 * scenario.device.head_radius;
-  if (options.guard > 0.0 && options.guard < pose_step) {
-    throw std::invalid_argument(where + ": world.mujoco.guard: " + std::to_string(options.guard) +
-                                " is below the pose step (" + std::to_string(pose_step) +
-                                " m): a pose between two checks could touch; use 0 (no guard) or >= the step");
-  }
-  if (mj.clearance_range > 0.0 && !(mj.clearance_range >= options.guard)) {
-    throw std::invalid_argument(where + ": world.mujoco.clearance_range: " + std::to_string(mj.clearance_range) +
-                                " is below the guard (" + std::to_string(options.guard) +
-                                " m): gaps are measured only within it; use 0 (sixteen head radii) or >= the guard");
-  }
   auto device = std::make_unique<MujocoDevice>(MujocoWorld(spec), std::move(truths), options);
   device->set_build_time(SecondsSince(start));
   return device;

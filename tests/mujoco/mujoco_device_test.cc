@@ -182,29 +182,22 @@ TEST_F(MujocoTest, AMoveOutOfReachIsAFault) {
 TEST_F(MujocoTest, ScenarioErrorsNameTheField) {
   Scenario s = BaseScenario(1.0, 0.2, 0.0);
   s.world.mujoco.objects.push_back(Primitive("sphere", {0.5}));
-  try {
-    MakeMujocoDevice(s);
-    FAIL();
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("device.head_radius"), std::string::npos) << e.what();
-  }
+  const auto refused_naming = [&](const std::string& field) {
+    try {
+      MakeMujocoDevice(s);
+      ADD_FAILURE() << "accepted; expected an error naming " << field;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+    }
+  };
+  refused_naming("device.head_radius");
   s.device.head_radius = 0.02;
   s.world.mujoco.step = 0.05;
-  try {
-    MakeMujocoDevice(s);
-    FAIL();
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("world.mujoco.step"), std::string::npos) << e.what();
-  }
+  refused_naming("world.mujoco.step");
   // Gaps are measured only within the clearance range: one below the guard (the pose step here) is refused.
   s.world.mujoco.step = 0.0;
   s.world.mujoco.clearance_range = 0.005;
-  try {
-    MakeMujocoDevice(s);
-    FAIL();
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("world.mujoco.clearance_range"), std::string::npos) << e.what();
-  }
+  refused_naming("world.mujoco.clearance_range");
 }
 
 TEST_F(MujocoTest, OffMeshIsConvertedAndCheckedAgainstTheFile) {
