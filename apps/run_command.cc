@@ -143,10 +143,6 @@ int Run(const RunArgs& args) {
   std::printf("shapeprobe: scenario %s (%s), seed %llu, epsilon %s, epsilon_s %s\n", s.name.c_str(), s.path.c_str(),
               static_cast<unsigned long long>(s.probe.seed), Short(s.probe.epsilon).c_str(),
               Short(s.probe.epsilon_s).c_str());
-  if (s.probe.cast_from == CastFrom::kLine && std::max(s.device.head_radius, s.probe.clearance) > 0.0)
-    std::printf("shapeprobe: note: strategy.cast_from: line is not used with a head (head radius %s m, clearance %s "
-                "m): rays start at the vertices the head enters\n",
-                Short(s.device.head_radius).c_str(), Short(s.probe.clearance).c_str());
   std::fflush(stdout);
 
   std::unique_ptr<ProbeDevice> device;

@@ -155,6 +155,9 @@ struct Node {
   bool infinite = false;
   bool outside = false;     // outside Omega (infinite nodes too): a root, reachable by definition
   bool line_visited = false;  // a head cannot enter it; its edges are answered along their lines (LineDetect)
+  // Activated by a head's line casts (Impl::head_lines) over a free edge the head never traversed: the way to
+  // prev (or to the anchor) is free for a point, not known free for the head, so the planner does not take it.
+  bool unwalked = false;
   bool deep = false;          // inside Omega by more than Impl::omega_tolerance (Side needs no clipping)
 };
 
@@ -378,6 +381,10 @@ struct Prober::Impl {
   // Planner::kShortestKnownFree also moves lazily: DETECT_ACCESS visits vertices in the paper's order, but
   // the device travels (along known free segments) only to where a ray must physically be cast.
   bool lazy_motion = false;
+  // CastFrom::kLine with a head (issue 9): the device moves lazily and answers every edge along its line from
+  // points it reaches by straight guarded hops; the roadmap holds only segments it has traversed (every
+  // activation is `unwalked`), so a planned way is one the head has moved along. See Resolve.
+  bool head_lines = false;
   // RefineOrder::kNearestWithinFactor: bad balls bucketed on a grid by centre. A bucket keeps an upper bound
   // on its entries' radii, so the nearest-ball search skips buckets of balls below the threshold unread:
   // without deferral far buckets fill with small balls that wait for the largest to shrink (chair at 0.1 with
@@ -487,9 +494,10 @@ struct Prober::Impl {
     }
     lazy_motion = opt.planner == Planner::kShortestKnownFree;
     clear = std::max(opt.clearance, device.head_radius());
-    // A head travels only along segments it has traversed once (guarded): no lazy motion, and the planner's
-    // graph holds only traversed edges.
-    if (clear > 0.0) lazy_motion = false;
+    // A head travels only along segments it has traversed once (guarded), and the planner's graph holds only
+    // traversed edges; with vertex casts it moves eagerly, to every vertex it activates.
+    head_lines = clear > 0.0 && opt.cast_from == CastFrom::kLine && lazy_motion;
+    if (clear > 0.0 && !head_lines) lazy_motion = false;
     for (size_t k = 0; k < components.size(); ++k) components[k].name = opt.interior_points[k].name;
   }
 
@@ -827,6 +835,10 @@ struct Prober::Impl {
         }
         chain.push_back(x);
         if (search[x].chain_stamp != search_id) search[x].chain_stamp = search_id, search[x].chain_dist = d;
+        if (nodes[x].unwalked) {  // the head never moved up from here: the chain ends for it
+          truncated = true;
+          break;
+        }
         const int p = nodes[x].prev;
         if (p < 0) throw std::logic_error("ShortestPath: inactive vertex on a stored path");
         if (nodes[p].outside) break;
@@ -869,7 +881,7 @@ struct Prober::Impl {
       if (search[x].chain_stamp == search_id && d + search[x].chain_dist < best)
         best = d + search[x].chain_dist, best_node = x, best_via_shell = false;
       const int p = nodes[x].prev;
-      if (p >= 0 && nodes[p].outside) {
+      if (p >= 0 && nodes[p].outside && !nodes[x].unwalked) {
         // The way around Omega is at least its chord: build it only when that could beat the best.
         const double out = d + (nodes[x].pos - nodes[x].anchor).norm() + other_exit_cost;
         if (out + (other_exit - nodes[x].anchor).norm() < std::min(best, bound)) {
@@ -879,7 +891,8 @@ struct Prober::Impl {
       }
       ForEachFreeNeighbor(x, [&](int y) { relax(y, d + (nodes[y].pos - nodes[x].pos).norm(), x); });
     }
-    if (best_node < 0) return bound < kInf ? Polyline{} : PlanPath(target_node, target);
+    // With a head's line casts the paper's way may climb edges the head never traversed: none then.
+    if (best_node < 0) return bound < kInf || head_lines ? Polyline{} : PlanPath(target_node, target);
     // x -> ... -> root, following the search tree.
     std::vector<int> tree;
     for (int x = best_node; x >= 0; x = search[x].parent) tree.push_back(x);
@@ -910,16 +923,34 @@ struct Prober::Impl {
                                                       : PlanPath(target_node, target);
   }
 
-  void GoToNode(int id, TrajectoryEvent::Motion motion) {
-    if (device_node == id) return;
+  // @returns whether the device is at node id: always, but with a head's line casts (head_lines), where the
+  // planner knows no way the head traversed to it and no straight guarded move reached it.
+  bool GoToNode(int id, TrajectoryEvent::Motion motion) {
+    if (device_node == id) return true;
     const Polyline planned = Plan(id, Vec3::Zero());
     const int from = device_node;
+    const Vec3 here = device.position();
     if (Shortcut(nodes[id].pos, planned, motion)) {
-      if (from >= 0 && !nodes[from].outside) AddFreeEdge(from, id);  // traversed: the roadmap may use it
+      JoinTraversed(from, here, id);  // traversed: the roadmap may use it
     } else {
+      if (planned.empty()) return false;
       MoveAlong(planned, motion);
     }
     device_node = id;
+    return true;
+  }
+
+  // The device moved straight from `here` (at node `from`, or outside Omega when from < 0) to node `to`: the
+  // segment joins the roadmap. For a head's line casts a move from outside Omega hangs a waypoint at `here`
+  // off a root (its way out), so every node the head stands at has a way out the head traversed.
+  void JoinTraversed(int from, const Vec3& here, int to) {
+    if (from >= 0 && !nodes[from].outside) {
+      AddFreeEdge(from, to);
+    } else if (head_lines && from < 0) {
+      const int entry = CreateWaypoint(here, first_root);
+      nodes[entry].anchor = here;
+      AddFreeEdge(entry, to);
+    }
   }
 
   // With a head the planner's way runs over segments the head has traversed (stored paths, earlier
@@ -936,7 +967,8 @@ struct Prober::Impl {
     if (!(clear > 0.0) || opt.planner != Planner::kShortestKnownFree) return false;
     const Vec3 here = device.position();
     const double d = (to - here).norm();
-    if (!(d > 0.0) || PathLength(planned) <= d + opt.ray_cost * opt.epsilon) return false;
+    const double known = planned.empty() ? kInf : PathLength(planned);  // empty: no known way (head_lines)
+    if (!(d > 0.0) || known <= d + opt.ray_cost * opt.epsilon) return false;
     const RayHit way = Cast((to - here) / d);
     if (way.hit && way.distance <= d + 2.0 * clear) return false;
     if (!MoveAlong({here, to}, motion, /*guarded=*/true)) {
@@ -951,13 +983,19 @@ struct Prober::Impl {
   void GoToOutsidePoint(const Vec3& p, TrajectoryEvent::Motion motion) {
     if (device_node < 0 && device.position() == p) return;
     const Polyline planned = Plan(-1, p);
-    if (!Shortcut(p, planned, motion)) MoveAlong(planned, motion);
+    if (!Shortcut(p, planned, motion)) {
+      // The head came along segments it traversed, which lead out of Omega (JoinTraversed).
+      if (planned.empty()) throw std::logic_error("GoToOutsidePoint: no traversed way out of Omega");
+      MoveAlong(planned, motion);
+    }
     device_node = -1;
   }
 
   // ---------------------------------------------------------------- PROBE and DETECT_ACCESS (Figure 2)
   // Answers PROBE for the edge dual to facet (id, i) from node id, casting only when no record answers.
-  // @pre the device is at node id when id is inside Omega.
+  // @pre the device is at node id when id is inside Omega, unless it moves lazily.
+  // @returns 1 (the dual facet is in Del^v), 0 (the edge is free), -1 (a head's line casts found no point
+  // of the line to cast from: the edge stays unanswered, Costs::unanswered_edges).
   int Resolve(int id, int i, const SideGeometry& g) {
     // An edge known free from its other end need not be cast again; one crossing S seen from the other end
     // is not free either, and its dual facet is already in Del^v through that end's record.
@@ -968,14 +1006,18 @@ struct Prober::Impl {
     if (key != 0 && Remember(key, g, &Filled(id, i))) {
       ++costs.reused_answers;
     } else {
-      const bool answered = opt.cast_from == CastFrom::kLine && clear == 0.0 && CastAlongLine(id, i, g);
-      SideRecord& cast = Filled(id, i);  // CastAlongLine may have grown `nodes`
+      const bool answered =
+          opt.cast_from == CastFrom::kLine && (clear == 0.0 || head_lines) && CastAlongLine(id, i, g);
       if (!answered) {
-        if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
-        else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
-        Record(&cast, g, Cast(g.dir));
+        if (!nodes[id].outside && head_lines && device_node != id) {
+          if (!HeadLineAnswer(id, i, g)) return -1;  // it filled the record
+        } else {
+          if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
+          else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
+          Record(&Filled(id, i), g, Cast(g.dir));
+        }
       }
-      if (key != 0) line_memory.Add(key, LineRay{g.origin, g.dir, cast});
+      if (key != 0) line_memory.Add(key, LineRay{g.origin, g.dir, Rec(id, i)});
     }
     SideRecord& rec = Rec(id, i);
     if (rec.hit && rec.t_hit <= g.length) {
@@ -1042,6 +1084,9 @@ struct Prober::Impl {
     // vertex answers exactly as the vertex's own. Behind a root's start the line leaves Omega: not used.
     double s = (here - g.origin).dot(g.dir);
     if (root) s = std::max(0.0, s);
+    // A head's device reaches only so far past Omega (a gantry's travel): x stays inside Omega behind it too.
+    double s_in = 0.0, s_out = 0.0;
+    if (clear > 0.0 && s < 0.0) s = opt.omega.ClipLine(g.origin, g.dir, &s_in, &s_out) ? std::max(s, s_in) : 0.0;
     // Past the edge's far end the far end is the edge's point nearest to the device: a ray from there back
     // along the edge answers it when it finds the edge free (a hit there is where a ray cast the other way
     // enters O, which would misorient the facet: then the edge's start is used instead).
@@ -1072,8 +1117,15 @@ struct Prober::Impl {
       }
     }
     if (d > 0.0) {
+      // A head's hop needs room past x too (as for entering a vertex), and its guard may stop it.
       const RayHit way = Cast((x - here) / d);
-      if (way.hit && way.distance <= d) {  // S lies between the device and the edge
+      if (way.hit && way.distance <= d + 2.0 * clear) {  // S lies between the device and the edge
+        GoStraightToStart(id, g);
+        return false;
+      }
+      if (!MoveAlong({here, x}, TrajectoryEvent::Motion::kDetection, clear > 0.0)) {
+        ++costs.guarded_stops;
+        MoveAlong({device.position(), here}, TrajectoryEvent::Motion::kDetection);
         GoStraightToStart(id, g);
         return false;
       }
@@ -1081,7 +1133,6 @@ struct Prober::Impl {
       const int from = device_node >= 0 ? device_node : nodes[id].outside ? id : first_root;
       const int waypoint = CreateWaypoint(x, from);
       if (device_node < 0) nodes[waypoint].anchor = here;
-      MoveAlong({here, x}, TrajectoryEvent::Motion::kDetection);
       device_node = waypoint;
     }
     SideRecord& r = Filled(id, i);
@@ -1114,23 +1165,49 @@ struct Prober::Impl {
   }
 
   // CastFrom::kLine: moves straight to the start of the edge dual to facet (id, i) (the vertex, or where a
-  // root's edge enters Omega) when a ray finds the segment free; the segment joins the roadmap.
+  // root's edge enters Omega) when a ray finds the segment free (a head: and twice its clearance past the
+  // start, guarded); the segment joins the roadmap.
   // @returns whether the device is there.
   bool GoStraightToStart(int id, const SideGeometry& g) {
     const Vec3 here = device.position();
     const double length = (g.origin - here).norm();
     if (!(length > 0.0)) return false;
     const RayHit way = Cast((g.origin - here) / length);
-    if (way.hit && way.distance <= length) return false;
+    if (way.hit && way.distance <= length + 2.0 * clear) return false;
     const int from = device_node;
-    MoveAlong({here, g.origin}, TrajectoryEvent::Motion::kDetection);
+    if (!MoveAlong({here, g.origin}, TrajectoryEvent::Motion::kDetection, clear > 0.0)) {  // a head's guard
+      ++costs.guarded_stops;
+      MoveAlong({device.position(), here}, TrajectoryEvent::Motion::kDetection);
+      return false;
+    }
     if (nodes[id].outside) {
       device_node = -1;
     } else {
-      if (from >= 0 && !nodes[from].outside) AddFreeEdge(from, id);
+      JoinTraversed(from, here, id);
       device_node = id;
     }
     return true;
+  }
+
+  // A head's line casts (head_lines) when CastAlongLine did not answer the edge of vertex id (inside Omega)
+  // and the device is not at id: from a point of the line behind the vertex that a straight guarded hop
+  // reaches (LineHop), from the vertex along a way the head traversed or a straight guarded move, else from
+  // where the line crosses Omega's boundary (LineFromOmega). A first hit past the vertex answers as the
+  // vertex's own cast would. Fills the record; false when S hides the edge from all of them.
+  bool HeadLineAnswer(int id, int i, const SideGeometry& g) {
+    if (LineHop(id, i, g) >= 0) {
+      ++costs.line_answers;
+      return true;
+    }
+    if (GoToNode(id, TrajectoryEvent::Motion::kDetection)) {
+      Record(&Filled(id, i), g, Cast(g.dir));
+      return true;
+    }
+    if (LineFromOmega(id, i, g) >= 0) {
+      ++costs.line_answers;
+      return true;
+    }
+    return false;
   }
 
   // A roadmap node without a cell at a free point x, joined to node `from` by a free segment: its stored path
@@ -2048,10 +2125,11 @@ struct Prober::Impl {
       if (g.meets_omega && !(only_side >= 0 && stack.size() == 1) && Defer(id, i, g)) continue;
       ++costs.probe_requests;
       if (!g.meets_omega) continue;  // outside Omega: free, and the neighbour is outside too (a root)
-      if (Resolve(id, i, g) == 1) continue;  // the dual facet is in Del^v
+      if (Resolve(id, i, g) != 0) continue;  // the dual facet is in Del^v (or, -1, the edge is unanswered)
       const int nb = g.neighbor;
       if (nodes[nb].prev >= 0) continue;
-      if (clear > 0.0 && !HasClearance(id, i, g)) {
+      // A head's line casts never enter a vertex: every edge is answered along its line, as for a point.
+      if (clear > 0.0 && !head_lines && !HasClearance(id, i, g)) {
         LineDetect(nb);
         continue;
       }
@@ -2066,7 +2144,8 @@ struct Prober::Impl {
       }
       // v becomes active: it is inside Omega (else it would be a root) and the free edge reaches it.
       nodes[nb].prev = id;
-      if (!nodes[id].outside) AddFreeEdge(id, nb);
+      if (head_lines) nodes[nb].unwalked = true;  // free for a point; the head has not moved along it
+      else if (!nodes[id].outside) AddFreeEdge(id, nb);
       if (nodes[id].outside) nodes[nb].anchor = g.origin;
       stack.push_back({nb, 0, 4});
     }
@@ -2832,8 +2911,7 @@ struct Prober::Impl {
       const int v = FindAccessToComponent(o);
       std::array<Vec3, 3> f;
       bool built = false;
-      if (v >= 0) {
-        GoToNode(v, TrajectoryEvent::Motion::kPositioning);
+      if (v >= 0 && GoToNode(v, TrajectoryEvent::Motion::kPositioning)) {
         f = PersistentFacet(o, opt.interior_points[target].name);
         built = (ToVec(dt.nearest_vertex(ToPoint(f[0]))->point()) - f[0]).norm() > opt.epsilon;
       }

@@ -182,17 +182,17 @@ TEST(Cli, SmallRunConvergesAndWritesTheRunDirectory) {
   EXPECT_TRUE(Contains(ReadAll(out / "trajectory.jsonl"), "{\"kind\":\"probe\""));
 }
 
-// A strategy option a head cannot use is named, not dropped silently.
-TEST(Cli, RunSaysWhichStrategyOptionAHeadDoesNotUse) {
+// Line casts apply to a head too (issue 9): the run takes them, and no note says otherwise.
+TEST(Cli, LineCastsApplyToAHead) {
   const std::string args = "run " + Scenario("sphere.yaml") +
-                           " --set epsilon=0.5 --set strategy.planner=shortest_known_free --set strategy.cast_from=line";
-  const Outcome head = Shapeprobe(args + " --set device.head_radius=0.01 --out " + Quote((TestDir() / "h").string()));
-  ASSERT_EQ(head.code, 0) << head.output;
-  EXPECT_TRUE(Contains(head.output, "note: strategy.cast_from: line is not used with a head")) << head.output;
-  EXPECT_TRUE(Metrics(TestDir() / "h").contains("shortcuts"));
-  const Outcome point = Shapeprobe(args + " --out " + Quote((TestDir() / "p").string()));
-  ASSERT_EQ(point.code, 0) << point.output;
-  EXPECT_FALSE(Contains(point.output, "note:")) << point.output;
+                           " --set epsilon=0.5 --set strategy.planner=shortest_known_free --set device.head_radius=0.01";
+  const Outcome line = Shapeprobe(args + " --set strategy.cast_from=line --out " + Quote((TestDir() / "l").string()));
+  ASSERT_EQ(line.code, 0) << line.output;
+  EXPECT_FALSE(Contains(line.output, "note:")) << line.output;
+  const Outcome vertex = Shapeprobe(args + " --out " + Quote((TestDir() / "v").string()));
+  ASSERT_EQ(vertex.code, 0) << vertex.output;
+  EXPECT_TRUE(Metrics(TestDir() / "l").contains("shortcuts"));
+  EXPECT_NE(Metrics(TestDir() / "l")["probes"], Metrics(TestDir() / "v")["probes"]);
 }
 
 TEST(Cli, DefaultOutputIsRunsNameInTheWorkingFolder) {

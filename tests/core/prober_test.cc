@@ -348,6 +348,35 @@ TEST(ProberHead, AnswersTheEdgesOfVerticesNoHeadCanEnter) {
   EXPECT_GT(r.costs.line_answers, 100);
 }
 
+// Issue 9 with a head: line casts (fast_line_defer) move the head lazily. It enters no vertex; every edge is
+// answered along its line from points it reaches by straight guarded hops, and it travels only along
+// segments it has moved along before, so the guarantees hold (ExpectHeadRun: closed, genus 1, no contact,
+// every move free, Hausdorff, replayed bitwise, no edge unanswered). Measured on the torus at 0.2 with a head
+// of 0.02: 6.60 m per sample with vertex casts (fast_defer, eager), 1.63 m with line casts, at 19.5 rays per
+// sample (13.6).
+TEST(ProberHead, LineCastsMoveAHeadLazily) {
+  constexpr double kMaxMotionRatio = 0.4;  // measured 0.25
+  const ProbeResult eager = ExpectHeadRun(0.2, 0.02, [](ProbeOptions* o) {
+    kStrategies[7].ApplyTo(o);  // fast_defer with nearest-first visits, as LocalStrategiesCutAHeadsMotionAndRays
+    o->update_order = UpdateOrder::kNearestFirst;
+  });
+  const ProbeResult line = ExpectHeadRun(0.2, 0.02, [](ProbeOptions* o) { kStrategies[8].ApplyTo(o); });
+  EXPECT_EQ(line.costs.clearance_samples, 0);  // no vertex is entered: E is sampled as for a point
+  EXPECT_GT(line.costs.guarded_stops, 0);      // the guard stopped hops, which fell back
+  EXPECT_GT(line.costs.deferred_sides, 0);
+  const double move_eager = eager.costs.displacement_total / eager.costs.samples;
+  const double move_line = line.costs.displacement_total / line.costs.samples;
+  EXPECT_LT(move_line, kMaxMotionRatio * move_eager) << move_eager << " -> " << move_line;
+}
+
+// The wide head of AnswersTheEdgesOfVerticesNoHeadCanEnter under line casts: the guard stops many hops
+// (39 measured), each falls back to another point of the line or to Omega's boundary, and every edge is
+// answered.
+TEST(ProberHead, LineCastsAnswerEveryEdgeForAWideHead) {
+  const ProbeResult r = ExpectHeadRun(0.15, 0.07, [](ProbeOptions* o) { kStrategies[8].ApplyTo(o); });
+  EXPECT_GT(r.costs.guarded_stops, 10);
+}
+
 TEST(Prober, RunsAreBitwiseDeterministic) {
   World a = LoadWorld("ellipsoid", 0.15);
   World b = LoadWorld("ellipsoid", 0.15);
