@@ -1,10 +1,11 @@
 # The suite CI checks on every submission (tests/CMakeLists.txt: bench_check_ci_suite) against
 # bench/baseline.json. Every reference shape at a coarse epsilon where it converges, the paper's strategy as
 # the reference and nearest + shortest (and with line casts, issue 9) beside it, and the MuJoCo gantry
-# (kinematic) on two primitives, the second also with the local strategy for a head; each entry runs in seconds, the whole suite in ~20 s on one core.
+# (kinematic) on two primitives, the second also with the local strategies for a head (vertex and line
+# casts); each entry runs in seconds, the whole suite in ~20 s on one core.
 # Two MuJoCo primitives live in bench/scenarios/; the tessellated torus of scenarios/mujoco_torus.yaml (a
-# non-convex mesh collided through 420 convex pieces) runs as shipped, ~3 s since its tessellation is the same
-# on every run and its poses lie up to 16 head radii apart.
+# non-convex mesh collided through 420 convex pieces) runs as shipped (line casts) and with vertex casts,
+# ~2-3 s each since its tessellation is the same on every run and its poses lie up to 16 head radii apart.
 # Rebaseline (from the repository root) after an intended change of costs:
 #   build/apps/shapeprobe bench bench/ci_suite.yaml --update-baseline bench/baseline.json
 name: ci
@@ -109,3 +110,11 @@ entries:
   - name: mujoco_ellipsoid_nearest_shortest_reuse_defer_visits
     scenario: scenarios/mujoco_ellipsoid.yaml
     strategy: {order: nearest_within_factor, planner: shortest_known_free, reuse_lines: true, defer_beyond: 1, update_order: nearest}
+  # Line casts with a head: lazy motion, guarded hops onto the edges' lines (scenarios/mujoco_torus.yaml runs
+  # them as shipped; its vertex casts, as shipped before, beside it).
+  - name: mujoco_ellipsoid_nearest_shortest_line_reuse_defer
+    scenario: scenarios/mujoco_ellipsoid.yaml
+    strategy: {order: nearest_within_factor, planner: shortest_known_free, cast_from: line, reuse_lines: true, ray_cost: 0.75, defer_beyond: 0.625}
+  - name: mujoco_torus_nearest_shortest_reuse_defer_visits
+    scenario: ../scenarios/mujoco_torus.yaml
+    strategy: {cast_from: vertex, ray_cost: 3, defer_beyond: 1, update_order: nearest}

@@ -35,7 +35,11 @@ enum class Planner { kPaper, kShortestKnownFree };
 /// ray that certifies the hop; a ray from x along e answers PROBE(e) when it meets S on e (the facet is in
 /// Del_|S), or, with a ray back toward e's start, finds e free. When that is not the cheapest, the device
 /// goes to e's start straight under a ray, or along the planned way. More rays, less motion. Needs
-/// Planner::kShortestKnownFree; not used while clearance > 0 (the clearance test casts from the vertex).
+/// Planner::kShortestKnownFree. With a head (clearance > 0) the device moves lazily too: it enters no
+/// vertex (no clearance test, no clearance sample); each hop is guarded and needs the way free for twice the
+/// clearance past x, x stays inside Omega, and a hop the guard stops falls back to points of the line behind
+/// the vertex, a way the head traversed, or where the line crosses Omega's boundary. Its roadmap holds only
+/// segments it has moved along. Del^v is the one a point probe would find (Costs::unanswered_edges).
 enum class CastFrom { kVertex, kLine };
 /// In which order Update (Section 3.1) visits the Voronoi vertices an insertion created (issue 9).
 /// kCreation: CGAL's order (the paper leaves it open). kNearestFirst: a nearest-neighbour chain from the
@@ -94,9 +98,9 @@ struct ProbeOptions {
   /// Issue 9: a side whose ray would be cast farther than this many epsilon from the device is set aside and
   /// served when the device comes that near, or once no bad ball is known, nearest first (a new sample's
   /// Voronoi cell reaches far; the next samples nearby cut most of that away before it is served). 0: off
-  /// (the paper's order). Needs Planner::kShortestKnownFree. With a head (no lazy motion: the device stands
-  /// at the vertex whose edges it answers) only the edges of roots are set aside, those that enter Omega far
-  /// from the device, which it would reach along the shell.
+  /// (the paper's order). Needs Planner::kShortestKnownFree. With a head and vertex casts (no lazy motion:
+  /// the device stands at the vertex whose edges it answers) only the edges of roots are set aside, those
+  /// that enter Omega far from the device, which it would reach along the shell.
   double defer_beyond = 0.0;
   /// Issue 9, CastFrom::kLine with defer_beyond > 0: once no bad ball is known, the next side served is the
   /// one whose hop onto its line is shortest from where the device stands, among this many set-aside sides
@@ -105,9 +109,9 @@ struct ProbeOptions {
   /// 381 M / 496 M / 608 M instructions) for less motion (chair at 0.025: 10.21 / 9.93 / 9.29 displacement per
   /// sample and epsilon).
   int serve_candidates = 32;
-  /// Head clearance [m], >= 0; the prober uses max(clearance, the device's head radius). A Voronoi vertex
-  /// is entered only when the ray along the edge that reaches it stays free for twice this beyond it and
-  /// its empty ball is wider than twice this; the surface point seen too close beyond it is inserted as a
+  /// Head clearance [m], >= 0; the prober uses max(clearance, the device's head radius). With vertex casts
+  /// (for CastFrom::kLine see there) a Voronoi vertex is entered only when the ray along the edge that
+  /// reaches it stays free for twice this beyond it and its empty ball is wider than twice this; the surface point seen too close beyond it is inserted as a
   /// sample while farther than epsilon / 2 from all samples. With a head the device travels only along
   /// segments it has traversed, and a first traversal stopped by the device's proximity guard
   /// (MoveReport::blocked) turns back and inserts the surface point found there. The edges of a free vertex

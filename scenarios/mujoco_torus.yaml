@@ -22,4 +22,7 @@ interior_points: [{name: torus, point: [0.1, 0, 0]}]
 epsilon: 0.015
 epsilon_s: 0.04
 device: {head_radius: 0.001}
-strategy: {order: nearest_within_factor, planner: shortest_known_free, reuse_lines: true, defer_beyond: 1, update_order: nearest}
+# Line casts with a head (issue 9): the head enters no vertex and answers every edge along its line from
+# points it reaches by guarded hops; 7.4 displacement per sample and epsilon at 19.7 rays per sample (vertex
+# casts, nearest-first visits and roots' far edges set aside: 30.6 at 13.5; the paper's strategy: 30.6).
+strategy: {order: nearest_within_factor, planner: shortest_known_free, cast_from: line, reuse_lines: true, ray_cost: 0.75, defer_beyond: 0.625}

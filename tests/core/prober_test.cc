@@ -327,7 +327,7 @@ TEST(ProberHead, LocalStrategiesCutAHeadsMotionAndRays) {
   constexpr double kMaxMotionRatio = 0.65, kMaxRayRatio = 0.9;  // measured 0.47 and 0.78
   const ProbeResult paper = ExpectHeadRun(0.2, 0.02);
   const ProbeResult fast = ExpectHeadRun(0.2, 0.02, [](ProbeOptions* o) {
-    kStrategies[7].ApplyTo(o);  // fast_defer, as scenarios/mujoco_torus.yaml: with nearest-first visits
+    kStrategies[7].ApplyTo(o);  // fast_defer with nearest-first visits (scenarios/mujoco_torus.yaml before line casts)
     ASSERT_EQ(o->defer_beyond, 1.0);
     o->update_order = UpdateOrder::kNearestFirst;
   });
