@@ -31,6 +31,7 @@
 #include <stdexcept>
 #include <tuple>
 #include <unordered_map>
+#include <unordered_set>
 
 #include "core/prober.h"
 #include "core/prober_state.h"
@@ -158,6 +159,7 @@ struct Node {
   // Activated by a head's line casts (Impl::head_lines) over a free edge the head never traversed: the way to
   // prev (or to the anchor) is free for a point, not known free for the head, so the planner does not take it.
   bool unwalked = false;
+  bool blocked_up = false;  // the head's guard stopped its walk from prev down to this node (WalkDownTo)
   bool deep = false;          // inside Omega by more than Impl::omega_tolerance (Side needs no clipping)
 };
 
@@ -385,6 +387,11 @@ struct Prober::Impl {
   // points it reaches by straight guarded hops; the roadmap holds only segments it has traversed (every
   // activation is `unwalked`), so a planned way is one the head has moved along. See Resolve.
   bool head_lines = false;
+  // head_lines: sides no point of their line the head reached could answer (HeadLineAnswer), by SideKey:
+  // not tried again until the next insertion (which may open a way; Closure would loop otherwise), else
+  // left unanswered (Costs::unanswered_edges).
+  std::unordered_set<uint64_t> head_unanswered;
+  static uint64_t SideKey(int id, int i) { return (static_cast<uint64_t>(id) << 2) | static_cast<uint64_t>(i); }
   // RefineOrder::kNearestWithinFactor: bad balls bucketed on a grid by centre. A bucket keeps an upper bound
   // on its entries' radii, so the nearest-ball search skips buckets of balls below the threshold unread:
   // without deferral far buckets fill with small balls that wait for the largest to shrink (chair at 0.1 with
@@ -811,7 +818,12 @@ struct Prober::Impl {
     // when there is one; 8 % of them ran into the thousands and made 81 % of the planner's work (torus
     // 0.025): capped at 100, the costs stay within 1 % on the seven default shapes (at 40 the torus at 0.2
     // went from 9.3 to 10.4 displacement per sample and epsilon).
-    const int kMaxExpansions = bound < kInf ? 100 : opt.cast_from != CastFrom::kLine ? 4000 : 100000;
+    // A head's line casts have no paper's way to fall back on (it may climb edges the head never moved
+    // along): an unbounded search for them runs to the end.
+    const int kMaxExpansions = bound < kInf ? 100
+                               : head_lines ? std::numeric_limits<int>::max()
+                               : opt.cast_from != CastFrom::kLine ? 4000
+                                                                  : 100000;
     const bool to_node = target_node >= 0;
     const int root = to_node ? target_node : device_node;
     if (root < 0) return PlanPath(target_node, target);
@@ -1010,7 +1022,11 @@ struct Prober::Impl {
           opt.cast_from == CastFrom::kLine && (clear == 0.0 || head_lines) && CastAlongLine(id, i, g);
       if (!answered) {
         if (!nodes[id].outside && head_lines && device_node != id) {
-          if (!HeadLineAnswer(id, i, g)) return -1;  // it filled the record
+          if (head_unanswered.count(SideKey(id, i)) != 0) return -1;
+          if (!HeadLineAnswer(id, i, g)) {
+            head_unanswered.insert(SideKey(id, i));
+            return -1;
+          }  // it filled the record
         } else {
           if (nodes[id].outside) GoToOutsidePoint(g.origin, TrajectoryEvent::Motion::kDetection);
           else if (lazy_motion) GoToNode(id, TrajectoryEvent::Motion::kDetection);
@@ -1199,7 +1215,7 @@ struct Prober::Impl {
       ++costs.line_answers;
       return true;
     }
-    if (GoToNode(id, TrajectoryEvent::Motion::kDetection)) {
+    if (GoToNode(id, TrajectoryEvent::Motion::kDetection) || WalkDownTo(id)) {
       Record(&Filled(id, i), g, Cast(g.dir));
       return true;
     }
@@ -1208,6 +1224,49 @@ struct Prober::Impl {
       return true;
     }
     return false;
+  }
+
+  // head_lines: walks to vertex id down its stored path (the prev chain, free edges a point would have
+  // walked) from the nearest node on it that the head reaches (one on the roadmap, or the anchor where the
+  // path enters Omega), each link a guarded first traversal that then joins the roadmap. A link the guard
+  // stops is marked and not tried again. @returns whether the device is at id.
+  bool WalkDownTo(int id) {
+    std::vector<int> down;  // id, prev(id), ...: the nodes to walk to, last first
+    int top = -1;           // the reached node above them; -1: enter from the last one's anchor
+    for (int x = id;;) {
+      if (nodes[x].blocked_up) return false;
+      down.push_back(x);
+      const int p = nodes[x].prev;
+      if (p < 0 || p == x) return false;
+      if (nodes[p].outside) break;
+      if (p == device_node || free_adj[p].head >= 0) {
+        top = p;
+        break;
+      }
+      x = p;
+    }
+    if (top >= 0) {
+      if (!GoToNode(top, TrajectoryEvent::Motion::kDetection)) return false;
+    } else {
+      GoToOutsidePoint(nodes[down.back()].anchor, TrajectoryEvent::Motion::kDetection);
+    }
+    for (int k = static_cast<int>(down.size()) - 1; k >= 0; --k) {
+      const int c = down[static_cast<size_t>(k)];
+      const Vec3 here = device.position();
+      const int from = device_node;
+      if (!MoveAlong({here, nodes[c].pos}, TrajectoryEvent::Motion::kDetection, /*guarded=*/true)) {
+        // As for a first traversal with vertex casts (TurnBack): the surface point found there is inserted
+        // (while farther than epsilon / 2 from every sample), which removes the edge where it is current.
+        QueueNearbySurfacePoint();
+        ++costs.guarded_stops;
+        MoveAlong({device.position(), here}, TrajectoryEvent::Motion::kDetection);
+        nodes[c].blocked_up = true;
+        return false;
+      }
+      JoinTraversed(from, here, c);
+      device_node = c;
+    }
+    return true;
   }
 
   // A roadmap node without a cell at a free point x, joined to node `from` by a free segment: its stored path
@@ -1269,6 +1328,15 @@ struct Prober::Impl {
   // is queued for insertion like a blocked hit (see HasClearance); it lies inside the empty balls of the
   // edge's points, so inserting it removes the edge. Then the device goes back where the move started.
   void TurnBack(int id, const SideGeometry& g) {
+    QueueNearbySurfacePoint();
+    ++costs.guarded_stops;
+    const Vec3 back = nodes[id].outside ? g.origin : nodes[id].pos;
+    MoveAlong({device.position(), back}, TrajectoryEvent::Motion::kDetection);
+    device_node = nodes[id].outside ? -1 : id;
+  }
+
+  // Where the guard stopped the head: the nearest first hit of the pencil (TurnBack), queued as a blocked hit.
+  void QueueNearbySurfacePoint() {
     static const std::array<Vec3, 14> kPencil = [] {
       std::array<Vec3, 14> d{};
       int k = 0;
@@ -1287,10 +1355,6 @@ struct Prober::Impl {
       if (h.hit && h.distance < best) best = h.distance, nearest = h.point;
     }
     if (best < 8.0 * clear) blocked_hits.push_back(nearest);
-    ++costs.guarded_stops;
-    const Vec3 back = nodes[id].outside ? g.origin : nodes[id].pos;
-    MoveAlong({device.position(), back}, TrajectoryEvent::Motion::kDetection);
-    device_node = nodes[id].outside ? -1 : id;
   }
 
   // Issue 5: a free vertex that no head can enter (HasClearance failed, or the guard stopped the move to it)
@@ -2081,6 +2145,7 @@ struct Prober::Impl {
         if (!g.finite_facet || !g.meets_omega) continue;
         const int a = KnownAnswer(id, i, g);
         if (a == 1 || (a == 0 && nodes[g.neighbor].prev >= 0)) continue;
+        if (head_lines && head_unanswered.count(SideKey(id, i)) != 0) continue;
         ++costs.closure_sides;
         if (!lazy_motion && !nodes[id].outside) GoToNode(id, TrajectoryEvent::Motion::kPositioning);
         DetectAccess(id, i);
@@ -2173,6 +2238,7 @@ struct Prober::Impl {
                                        boundary.front().second);
     v->info().sample = static_cast<int>(samples.size());
     samples.push_back(p);
+    head_unanswered.clear();
     std::vector<Cell> created;
     dt.incident_cells(v, std::back_inserter(created));
     std::vector<int> ids;
@@ -2911,7 +2977,7 @@ struct Prober::Impl {
       const int v = FindAccessToComponent(o);
       std::array<Vec3, 3> f;
       bool built = false;
-      if (v >= 0 && GoToNode(v, TrajectoryEvent::Motion::kPositioning)) {
+      if (v >= 0 && (GoToNode(v, TrajectoryEvent::Motion::kPositioning) || (head_lines && WalkDownTo(v)))) {
         f = PersistentFacet(o, opt.interior_points[target].name);
         built = (ToVec(dt.nearest_vertex(ToPoint(f[0]))->point()) - f[0]).norm() > opt.epsilon;
       }

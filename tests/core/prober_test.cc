@@ -377,6 +377,18 @@ TEST(ProberHead, LineCastsAnswerEveryEdgeForAWideHead) {
   EXPECT_GT(r.costs.guarded_stops, 10);
 }
 
+// Line casts with a head where no hop answers an edge and the planner knows no way the head moved along to
+// its vertex: the head walks down the vertex's stored path under the guard (torus at 0.2, 0.01 head: five
+// such walks; the run never ended without them), and where the guard stops that walk the surface point found
+// there is inserted, as with vertex casts (0.05 head: one such sample; one edge was left unanswered and the
+// mesh open without it).
+TEST(ProberHead, LineCastsWalkStoredPathsAndSampleWhereTheHeadCannotPass) {
+  const auto line = [](ProbeOptions* o) { kStrategies[8].ApplyTo(o); };
+  ExpectHeadRun(0.2, 0.01, line);
+  const ProbeResult r = ExpectHeadRun(0.2, 0.05, line);
+  EXPECT_GT(r.costs.clearance_samples, 0);
+}
+
 TEST(Prober, RunsAreBitwiseDeterministic) {
   World a = LoadWorld("ellipsoid", 0.15);
   World b = LoadWorld("ellipsoid", 0.15);
