@@ -159,7 +159,7 @@ struct Node {
   // Activated by a head's line casts (Impl::head_lines) over a free edge the head never traversed: the way to
   // prev (or to the anchor) is free for a point, not known free for the head, so the planner does not take it.
   bool unwalked = false;
-  bool blocked_up = false;  // the head's guard stopped its walk from prev down to this node (WalkDownTo)
+  bool blocked_up = false;  // the head's guard stopped its walk from prev down to this node (WalkDown)
   bool deep = false;          // inside Omega by more than Impl::omega_tolerance (Side needs no clipping)
 };
 
@@ -1215,36 +1215,62 @@ struct Prober::Impl {
       ++costs.line_answers;
       return true;
     }
-    if (GoToNode(id, TrajectoryEvent::Motion::kDetection) || WalkDownTo(id)) {
+    if (GoToNode(id, TrajectoryEvent::Motion::kDetection)) {
       Record(&Filled(id, i), g, Cast(g.dir));
       return true;
     }
-    if (LineFromOmega(id, i, g) >= 0) {
+    // Down the stored path, or from Omega's boundary: the shorter of the two first, by straight distances
+    // (mujoco_torus: 61.1 -> 54.9 m beside walking first).
+    std::vector<int> down;
+    int top = -1;
+    const bool walkable = StoredPathDown(id, &down, &top);
+    double walk = kInf, trip = kInf;
+    if (walkable) {
+      walk = (device.position() - (top >= 0 ? nodes[top].pos : nodes[down.back()].anchor)).norm();
+      for (size_t k = 0; k < down.size(); ++k)
+        walk += (nodes[down[k]].pos - (k + 1 < down.size() ? nodes[down[k + 1]].pos : top >= 0 ? nodes[top].pos
+                                                                                           : nodes[down.back()].anchor))
+                    .norm();
+    }
+    double s_in = 0.0, s_out = 0.0;
+    if (opt.omega.ClipLine(g.origin, g.dir, &s_in, &s_out)) trip = (g.origin + s_in * g.dir - device.position()).norm();
+    const auto walked = [&] {
+      if (!walkable || !WalkDown(down, top)) return false;
+      Record(&Filled(id, i), g, Cast(g.dir));
+      return true;
+    };
+    const auto from_omega = [&] {
+      if (LineFromOmega(id, i, g) < 0) return false;
       ++costs.line_answers;
       return true;
-    }
-    return false;
+    };
+    return walk <= trip ? walked() || from_omega() : from_omega() || walked();
   }
 
-  // head_lines: walks to vertex id down its stored path (the prev chain, free edges a point would have
-  // walked) from the nearest node on it that the head reaches (one on the roadmap, or the anchor where the
-  // path enters Omega), each link a guarded first traversal that then joins the roadmap. A link the guard
-  // stops is marked and not tried again. @returns whether the device is at id.
-  bool WalkDownTo(int id) {
-    std::vector<int> down;  // id, prev(id), ...: the nodes to walk to, last first
-    int top = -1;           // the reached node above them; -1: enter from the last one's anchor
+  // head_lines: the stored path of vertex id (its prev chain, free edges a point would have walked) up to the
+  // nearest node on it that the head reaches (one on the roadmap: *top; -1: the anchor where the path
+  // enters Omega), as *down = id, prev(id), ... (the nodes to walk to, last first). False when a link of it
+  // stopped the head's guard before (WalkDown).
+  bool StoredPathDown(int id, std::vector<int>* down, int* top) const {
+    *top = -1;
     for (int x = id;;) {
       if (nodes[x].blocked_up) return false;
-      down.push_back(x);
+      down->push_back(x);
       const int p = nodes[x].prev;
       if (p < 0 || p == x) return false;
-      if (nodes[p].outside) break;
+      if (nodes[p].outside) return true;
       if (p == device_node || free_adj[p].head >= 0) {
-        top = p;
-        break;
+        *top = p;
+        return true;
       }
       x = p;
     }
+  }
+
+  // head_lines: walks down a stored path (StoredPathDown), each link a guarded first traversal that then
+  // joins the roadmap. A link the guard stops is marked and not tried again. @returns whether the device is
+  // at down[0].
+  bool WalkDown(const std::vector<int>& down, int top) {
     if (top >= 0) {
       if (!GoToNode(top, TrajectoryEvent::Motion::kDetection)) return false;
     } else {
@@ -2977,7 +3003,9 @@ struct Prober::Impl {
       const int v = FindAccessToComponent(o);
       std::array<Vec3, 3> f;
       bool built = false;
-      if (v >= 0 && (GoToNode(v, TrajectoryEvent::Motion::kPositioning) || (head_lines && WalkDownTo(v)))) {
+      // A head's line casts stand wherever their hops left them, maybe close beside S, where the
+      // initialization's moves toward S would not leave the head room: it starts from Omega's boundary.
+      if (v >= 0 && !head_lines && GoToNode(v, TrajectoryEvent::Motion::kPositioning)) {
         f = PersistentFacet(o, opt.interior_points[target].name);
         built = (ToVec(dt.nearest_vertex(ToPoint(f[0]))->point()) - f[0]).norm() > opt.epsilon;
       }

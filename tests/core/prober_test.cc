@@ -378,15 +378,17 @@ TEST(ProberHead, LineCastsAnswerEveryEdgeForAWideHead) {
 }
 
 // Line casts with a head where no hop answers an edge and the planner knows no way the head moved along to
-// its vertex: the head walks down the vertex's stored path under the guard (torus at 0.2, 0.01 head: five
-// such walks; the run never ended without them), and where the guard stops that walk the surface point found
-// there is inserted, as with vertex casts (0.05 head: one such sample; one edge was left unanswered and the
-// mesh open without it).
-TEST(ProberHead, LineCastsWalkStoredPathsAndSampleWhereTheHeadCannotPass) {
+// its vertex: the edge is answered from where its line crosses Omega's boundary or by walking down the
+// vertex's stored path under the guard, the shorter first (torus at 0.2: eight and one with a 0.01 head;
+// a side none answers is not tried again before the next insertion, and the surface point where the guard
+// stopped a walk is inserted, as with vertex casts). Before that the 0.01 head's run never ended (its
+// closure retried an unanswerable side) and the 0.05 head's left an edge unanswered and the mesh open.
+TEST(ProberHead, LineCastsAnswerEdgesNoHopReaches) {
   const auto line = [](ProbeOptions* o) { kStrategies[8].ApplyTo(o); };
-  ExpectHeadRun(0.2, 0.01, line);
-  const ProbeResult r = ExpectHeadRun(0.2, 0.05, line);
-  EXPECT_GT(r.costs.clearance_samples, 0);
+  for (double head : {0.01, 0.05}) {
+    const ProbeResult r = ExpectHeadRun(0.2, head, line);
+    EXPECT_GT(r.costs.line_answers, 0) << head;
+  }
 }
 
 TEST(Prober, RunsAreBitwiseDeterministic) {
