@@ -944,9 +944,18 @@ struct Prober::Impl {
     const Vec3 here = device.position();
     if (Shortcut(nodes[id].pos, planned, motion)) {
       JoinTraversed(from, here, id);  // traversed: the roadmap may use it
-    } else {
-      if (planned.empty()) return false;
+    } else if (!planned.empty()) {
       MoveAlong(planned, motion);
+    } else {
+      // head_lines: the way the head traversed to node id may leave Omega elsewhere than the device's (the
+      // search from id completes through the device's chain, which stops at a vertex the head never moved
+      // up from): out of Omega first, nearest to id, then in from there.
+      if (!head_lines || device_node < 0 || free_adj[id].head < 0) return false;
+      const Vec3 out = nodes[id].pos - opt.omega.center;
+      GoToOutsidePoint(opt.omega.BoundaryPoint(out.norm() > 0.0 ? Vec3(out.normalized()) : Vec3::UnitZ()), motion);
+      const Polyline in = Plan(id, Vec3::Zero());
+      if (in.empty()) return false;
+      MoveAlong(in, motion);
     }
     device_node = id;
     return true;
@@ -1208,8 +1217,9 @@ struct Prober::Impl {
   // A head's line casts (head_lines) when CastAlongLine did not answer the edge of vertex id (inside Omega)
   // and the device is not at id: from a point of the line behind the vertex that a straight guarded hop
   // reaches (LineHop), from the vertex along a way the head traversed or a straight guarded move, else from
-  // where the line crosses Omega's boundary (LineFromOmega). A first hit past the vertex answers as the
-  // vertex's own cast would. Fills the record; false when S hides the edge from all of them.
+  // where the line crosses Omega's boundary (LineFromOmega) or from the vertex reached down its stored path
+  // (WalkDown). A first hit past the vertex answers as the vertex's own cast would. Fills the record; false
+  // when S hides the edge from all of them.
   bool HeadLineAnswer(int id, int i, const SideGeometry& g) {
     if (LineHop(id, i, g) >= 0) {
       ++costs.line_answers;
@@ -1226,11 +1236,9 @@ struct Prober::Impl {
     const bool walkable = StoredPathDown(id, &down, &top);
     double walk = kInf, trip = kInf;
     if (walkable) {
-      walk = (device.position() - (top >= 0 ? nodes[top].pos : nodes[down.back()].anchor)).norm();
-      for (size_t k = 0; k < down.size(); ++k)
-        walk += (nodes[down[k]].pos - (k + 1 < down.size() ? nodes[down[k + 1]].pos : top >= 0 ? nodes[top].pos
-                                                                                           : nodes[down.back()].anchor))
-                    .norm();
+      Polyline way{device.position(), top >= 0 ? nodes[top].pos : nodes[down.back()].anchor};
+      for (auto k = down.rbegin(); k != down.rend(); ++k) way.push_back(nodes[*k].pos);
+      walk = PathLength(way);
     }
     double s_in = 0.0, s_out = 0.0;
     if (opt.omega.ClipLine(g.origin, g.dir, &s_in, &s_out)) trip = (g.origin + s_in * g.dir - device.position()).norm();
