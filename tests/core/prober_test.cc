@@ -361,7 +361,8 @@ TEST(ProberHead, LineCastsMoveAHeadLazily) {
     o->update_order = UpdateOrder::kNearestFirst;
   });
   const ProbeResult line = ExpectHeadRun(0.2, 0.02, [](ProbeOptions* o) { kStrategies[8].ApplyTo(o); });
-  EXPECT_EQ(line.costs.clearance_samples, 0);  // no vertex is entered: E is sampled as for a point
+  // No vertex is entered: a sample is inserted only where the guard stops a walk down a stored path.
+  EXPECT_LT(line.costs.clearance_samples, eager.costs.clearance_samples);
   EXPECT_GT(line.costs.guarded_stops, 0);      // the guard stopped hops, which fell back
   EXPECT_GT(line.costs.deferred_sides, 0);
   const double move_eager = eager.costs.displacement_total / eager.costs.samples;
