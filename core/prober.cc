@@ -2272,7 +2272,7 @@ struct Prober::Impl {
                                        boundary.front().second);
     v->info().sample = static_cast<int>(samples.size());
     samples.push_back(p);
-    head_unanswered.clear();
+    if (!head_unanswered.empty()) head_unanswered.clear();  // head_lines: the next insertion may open a way
     std::vector<Cell> created;
     dt.incident_cells(v, std::back_inserter(created));
     std::vector<int> ids;

@@ -11,11 +11,14 @@ world:
       - {name: mug, type: mesh, file: /usr/share/mujoco/model/mug/mug.obj, scale: 0.01}
 omega: {ball: {center: [0.0169, 0.036, 0.0], radius: 0.1}}
 interior_points: [{name: mug, point: [-0.0419, 0.036, 0.0]}]
-# Measured (1 mm head): epsilon 0.003 converges, closed, genus 1, 4148 samples, 0 contacts, 475 s, two-sided
-# Hausdorff distance to the mug's mesh 1.63 mm (4136 samples, 603 s, 1.57 mm with the clearance range at 4 head
-# radii); 0.004 leaves two triangular holes (invalid_input); 0.01 is
-# too coarse for the 5.6 mm walls (holes and non-manifold edges).
+# Measured (1 mm head), line casts (the head enters no vertex, issue 9): epsilon 0.003 converges, closed,
+# genus 1, 3860 samples, 0 contacts, 122 s, 248 m of motion, 37.6 rays per sample, two-sided Hausdorff
+# distance to the mug's mesh 1.80 mm (`shapeprobe compare RUN --mesh .../mug.obj --scale 0.01`). With vertex
+# casts (nearest + shortest, as shipped before): 4148 samples, 475 s, 1.63 mm; under a budget of 600 samples
+# 1303 m and 93 s beside 23.6 m and 9.3 s (539 of its 600 samples were inserted where the head could not
+# enter a vertex, none with line casts). 0.004 leaves two triangular holes (invalid_input); 0.01 is too
+# coarse for the 5.6 mm walls (holes and non-manifold edges).
 epsilon: 0.003
 epsilon_s: 0.002
 device: {head_radius: 0.001}
-strategy: {order: nearest_within_factor, planner: shortest_known_free}
+strategy: {order: nearest_within_factor, planner: shortest_known_free, cast_from: line, reuse_lines: true, ray_cost: 0.75, defer_beyond: 0.625}
