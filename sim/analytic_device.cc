@@ -331,7 +331,11 @@ MoveReport AnalyticDevice::DoMove(const Polyline& path, Vec3* reached) {
     double t_lowest = 0.0;
     const std::optional<Crossing> crossing = FirstCrossing(a, u, length, +1.0, &t_lowest);
     if (r > 0.0) {
-      const std::optional<double> stop = HeadContact(a, u, crossing ? crossing->t_free : length);
+      // Up to where the laser origin's path is known inside O: t_free is only known free, and may lie well
+      // short of the crossing when the bracket converged from one side (a move from Omega's boundary to the
+      // centre of the unit sphere: t_free 0.375, the crossing at 0.5), where the head's test stopped short
+      // and the guard never saw S.
+      const std::optional<double> stop = HeadContact(a, u, crossing ? crossing->t_contact : length);
       if (stop) {
         stats_.length += *stop;
         *reached = a + *stop * u;

@@ -100,7 +100,8 @@ class AnalyticDevice : public ProbeDevice {
   /// First crossing of {sign * f <= 0} along o + t u, t in [0, t_max]; see the .cc for the argument.
   struct Crossing {
     double t_free = 0.0;     ///< last parameter known with sign * f > 0
-    double t_contact = 0.0;  ///< first parameter known with sign * f <= 0; t_contact - t_free is tiny
+    double t_contact = 0.0;  ///< first parameter known with sign * f <= 0; t_contact - t_free is usually tiny
+                             ///< (not always: the bracket may converge from one side)
     double distance = 0.0;   ///< the end of [t_free, t_contact] with the smaller |f|: the reported hit
   };
   std::optional<Crossing> FirstCrossing(const Vec3& o, const Vec3& u, double t_max, double sign,

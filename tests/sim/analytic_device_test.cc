@@ -290,6 +290,27 @@ TEST(AnalyticDevice, HeadPassingCloserThanItsRadiusIsStopped) {
   EXPECT_GE(device.stats().min_clearance, 1.5 * kHead - kDistanceTolerance);
 }
 
+// A head moving straight into S is stopped by its guard, however the crossing's bracket converged: from
+// Omega's boundary to (almost) the centre of the unit sphere, the last point known free lay at 0.375 and the
+// crossing at 0.5, and the head's test, which stopped at the former, let the move run into S (found by line
+// casts for a head without their hops' rays).
+TEST(AnalyticDevice, GuardStopsAHeadMovingStraightIntoS) {
+  AnalyticDeviceOptions options;
+  options.max_range = 3.2;
+  options.head_radius = 0.01;
+  options.guard = 0.005;
+  options.feature_size = 1.0;
+  options.object_bound = Omega{};
+  options.object_bound->radius = 1.5;
+  AnalyticDevice device(ImplicitShape::Compile(Expr("x^2+y^2+z^2-1")), options);
+  const Vec3 a(-1.2369521098372158, 0.84721680502977614, -0.046617199019227507);
+  const Vec3 b(-2.2204460492503131e-16, 2.2204460492503131e-16, -3.4694469519536142e-17);
+  device.Reset(a);
+  const MoveReport report = device.Move({a, b});
+  EXPECT_TRUE(report.blocked) << report.message;
+  EXPECT_EQ(device.stats().contacts, 0);
+}
+
 // A guard stops the same kind of move before any contact, free, where the head still keeps the guard's gap,
 // and says so (MoveReport::blocked): the prober may turn back. Beyond the guard the move is free.
 TEST(AnalyticDevice, GuardStopsAHeadBeforeContact) {
