@@ -1142,11 +1142,15 @@ struct Prober::Impl {
       }
     }
     if (d > 0.0) {
-      // A head's hop needs room past x too (as for entering a vertex), and its guard may stop it.
-      const RayHit way = Cast((x - here) / d);
-      if (way.hit && way.distance <= d + 2.0 * clear) {  // S lies between the device and the edge
-        GoStraightToStart(id, g);
-        return false;
+      // A point's hop is certified by a ray. A head's is certified by its guard, which stops it free beside S
+      // (with a ray that must find room for twice the clearance past x: MuJoCo torus 19.7 -> 11.1 rays per
+      // sample, 7.38 -> 7.53 displacement per sample and epsilon, 11 -> 35 guarded stops without it).
+      if (!head_lines) {
+        const RayHit way = Cast((x - here) / d);
+        if (way.hit && way.distance <= d) {  // S lies between the device and the edge
+          GoStraightToStart(id, g);
+          return false;
+        }
       }
       if (!MoveAlong({here, x}, TrajectoryEvent::Motion::kDetection, clear > 0.0)) {
         ++costs.guarded_stops;

@@ -36,8 +36,8 @@ enum class Planner { kPaper, kShortestKnownFree };
 /// Del_|S), or, with a ray back toward e's start, finds e free. When that is not the cheapest, the device
 /// goes to e's start straight under a ray, or along the planned way. More rays, less motion. Needs
 /// Planner::kShortestKnownFree. With a head (clearance > 0) the device moves lazily too: it enters no
-/// vertex (no clearance test); each hop stays inside Omega, is guarded and needs the way free for twice the
-/// clearance past x, and a hop the guard stops falls back to points of the line behind the vertex, a way the
+/// vertex (no clearance test); each hop stays inside Omega and is certified by the device's proximity guard
+/// instead of a ray, and a hop the guard stops falls back to points of the line behind the vertex, a way the
 /// head traversed, where the line crosses Omega's boundary, or a walk down the vertex's stored path (where the
 /// guard stops that, the surface point there is inserted, as with vertex casts). Its roadmap holds only
 /// segments it has moved along. Del^v is the one a point probe would find (Costs::unanswered_edges).

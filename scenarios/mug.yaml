@@ -11,12 +11,13 @@ world:
       - {name: mug, type: mesh, file: /usr/share/mujoco/model/mug/mug.obj, scale: 0.01}
 omega: {ball: {center: [0.0169, 0.036, 0.0], radius: 0.1}}
 interior_points: [{name: mug, point: [-0.0419, 0.036, 0.0]}]
-# Measured (1 mm head), line casts (the head enters no vertex, issue 9): epsilon 0.003 converges, closed,
-# genus 1, 3860 samples, 0 contacts, 122 s, 248 m of motion, 37.6 rays per sample, two-sided Hausdorff
-# distance to the mug's mesh 1.80 mm (`shapeprobe compare RUN --mesh .../mug.obj --scale 0.01`). With vertex
-# casts (nearest + shortest, as shipped before): 4148 samples, 475 s, 1.63 mm; under a budget of 600 samples
-# 1303 m and 93 s beside 23.6 m and 9.3 s (539 of its 600 samples were inserted where the head could not
-# enter a vertex, none with line casts). 0.004 leaves two triangular holes (invalid_input); 0.01 is too
+# Measured (1 mm head), line casts (the head enters no vertex; its guard certifies its hops; issue 9):
+# epsilon 0.003 converges, closed, genus 1, 3860 samples, 0 contacts, 280 m of motion, 20.8 rays per sample,
+# two-sided Hausdorff distance to the mug's mesh 1.77 mm (`shapeprobe compare RUN --mesh .../mug.obj --scale
+# 0.01`), 175 s beside another job (122 s, 248 m and 37.6 rays per sample with a ray certifying each hop).
+# With vertex casts (nearest + shortest, as shipped before): 4148 samples, 475 s, 1.63 mm; under a budget of
+# 600 samples 1303 m and 93 s beside 27.1 m and 13.9 s (539 of its 600 samples were inserted where the head
+# could not enter a vertex, none with line casts). 0.004 leaves two triangular holes (invalid_input); 0.01 is too
 # coarse for the 5.6 mm walls (holes and non-manifold edges).
 epsilon: 0.003
 epsilon_s: 0.002

@@ -23,6 +23,7 @@ epsilon: 0.015
 epsilon_s: 0.04
 device: {head_radius: 0.001}
 # Line casts with a head (issue 9): the head enters no vertex and answers every edge along its line from
-# points it reaches by guarded hops; 7.4 displacement per sample and epsilon at 19.7 rays per sample (vertex
-# casts, nearest-first visits and roots' far edges set aside: 30.6 at 13.5; the paper's strategy: 30.6).
+# points it reaches by hops its guard certifies; 7.53 displacement per sample and epsilon at 11.1 rays per
+# sample (vertex casts, nearest-first visits and roots' far edges set aside: 30.6 at 13.5; the paper's
+# strategy: 81.6 at 16.6).
 strategy: {order: nearest_within_factor, planner: shortest_known_free, cast_from: line, reuse_lines: true, ray_cost: 0.75, defer_beyond: 0.625}

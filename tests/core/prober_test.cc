@@ -351,11 +351,11 @@ TEST(ProberHead, AnswersTheEdgesOfVerticesNoHeadCanEnter) {
 // Issue 9 with a head: line casts (fast_line_defer) move the head lazily. It enters no vertex; every edge is
 // answered along its line from points it reaches by straight guarded hops, and it travels only along
 // segments it has moved along before, so the guarantees hold (ExpectHeadRun: closed, genus 1, no contact,
-// every move free, Hausdorff, replayed bitwise, no edge unanswered). Measured on the torus at 0.2 with a head
-// of 0.02: 6.60 m per sample with vertex casts (fast_defer, eager), 1.63 m with line casts, at 19.5 rays per
-// sample (13.6).
+// every move free, Hausdorff, replayed bitwise, no edge unanswered). The guard certifies the hops, so they
+// cost no ray. Measured on the torus at 0.2 with a head of 0.02: 6.60 m per sample with vertex casts
+// (fast_defer, eager), 1.71 m with line casts, at 11.1 rays per sample (13.6).
 TEST(ProberHead, LineCastsMoveAHeadLazily) {
-  constexpr double kMaxMotionRatio = 0.4;  // measured 0.25
+  constexpr double kMaxMotionRatio = 0.4, kMaxRayRatio = 0.95;  // measured 0.26 and 0.82
   const ProbeResult eager = ExpectHeadRun(0.2, 0.02, [](ProbeOptions* o) {
     kStrategies[7].ApplyTo(o);  // fast_defer with nearest-first visits, as LocalStrategiesCutAHeadsMotionAndRays
     o->update_order = UpdateOrder::kNearestFirst;
@@ -368,6 +368,8 @@ TEST(ProberHead, LineCastsMoveAHeadLazily) {
   const double move_eager = eager.costs.displacement_total / eager.costs.samples;
   const double move_line = line.costs.displacement_total / line.costs.samples;
   EXPECT_LT(move_line, kMaxMotionRatio * move_eager) << move_eager << " -> " << move_line;
+  EXPECT_LT(RaysPerSample(line), kMaxRayRatio * RaysPerSample(eager))
+      << RaysPerSample(eager) << " -> " << RaysPerSample(line);
 }
 
 // The wide head of AnswersTheEdgesOfVerticesNoHeadCanEnter under line casts: the guard stops many hops
