@@ -306,9 +306,13 @@ MoveReport MujocoDevice::DoMove(const Polyline& path, Vec3* reached) {
         return {false, "device fault: " + why + " (segment " + std::to_string(i) + " of " +
                            std::to_string(path.size() - 1) + ")"};
       }
+      const double seen = stats_.min_clearance;
       const ContactSummary contact = PoseAndCollide(p);
       if (options_.guard > 0.0 && contact.near > 0 && contact.min_distance < options_.guard) {
         ++stats_.guarded_stops;
+        // The rejected pose is never executed: the run reports the executed motion's clearance, as the
+        // dynamic mode's look-ahead does (line casts' guarded hops reported ~0 with zero contacts).
+        stats_.min_clearance = seen;
         PoseAndCollide(current);  // back to the last pose outside the guard (a pose checked already)
         *reached = current;
         std::ostringstream msg;

@@ -55,7 +55,8 @@ struct MujocoDeviceStats {
   int64_t contacts = 0;           ///< poses where the head touched or penetrated an object (each stops a move)
   int64_t guarded_stops = 0;      ///< kinematic moves the guard stopped before any contact
   int64_t piece_only_contacts = 0;  ///< free poses where a collision piece (not the surface) touched the head
-  double min_clearance = std::numeric_limits<double>::infinity();  ///< smallest head-object gap seen [m]
+  /// Smallest head-object gap of the executed motion [m] (a pose the guard rejects is not executed).
+  double min_clearance = std::numeric_limits<double>::infinity();
   double clearance_range = 0.0;   ///< gaps above this are not measured: min_clearance <= clearance_range [m]
   int64_t casts = 0;              ///< rays cast
   int64_t hits = 0;               ///< casts that hit an object within max range

@@ -114,7 +114,8 @@ TEST_F(MujocoTest, TheGuardStopsAMoveBeforeContact) {
   const MujocoDeviceStats& st = AsMujoco(*device).stats();
   EXPECT_EQ(st.contacts, 0);
   EXPECT_EQ(st.guarded_stops, 1);
-  EXPECT_GT(st.min_clearance, 0.0);
+  // The executed motion kept the guard; the rejected pose, never executed, is not reported.
+  EXPECT_GE(st.min_clearance, step);
   // A guard below the pose step could let a pose between two checks touch: refused.
   s.world.mujoco.guard = 0.5 * step;
   EXPECT_THROW(MakeMujocoDevice(s), std::invalid_argument);
