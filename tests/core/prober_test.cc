@@ -323,22 +323,32 @@ TEST(ProberHead, PlansAroundTheObjectForAHead) {
 // can start far from it) keep every guarantee (ExpectHeadRun) and cut motion and rays. Measured on the torus
 // at 0.2 with a head of 0.02 beside the paper's strategy: displacement per sample 13.95 -> 6.60 m, rays per
 // sample 17.4 -> 13.6.
+// fast_defer with nearest-first visits: the local strategy for a head with vertex casts
+// (scenarios/mujoco_torus.yaml before line casts).
+void FastDeferVisits(ProbeOptions* o) {
+  kStrategies[7].ApplyTo(o);
+  ASSERT_EQ(o->defer_beyond, 1.0);
+  o->update_order = UpdateOrder::kNearestFirst;
+}
+
+// `better` moves less than max_motion_ratio and casts fewer than max_ray_ratio times `base` per sample.
+void ExpectCheaperPerSample(const ProbeResult& base, const ProbeResult& better, double max_motion_ratio,
+                            double max_ray_ratio) {
+  const double move_base = base.costs.displacement_total / base.costs.samples;
+  const double move_better = better.costs.displacement_total / better.costs.samples;
+  EXPECT_LT(move_better, max_motion_ratio * move_base) << move_base << " -> " << move_better;
+  EXPECT_LT(RaysPerSample(better), max_ray_ratio * RaysPerSample(base))
+      << RaysPerSample(base) << " -> " << RaysPerSample(better);
+}
+
 TEST(ProberHead, LocalStrategiesCutAHeadsMotionAndRays) {
   constexpr double kMaxMotionRatio = 0.65, kMaxRayRatio = 0.9;  // measured 0.47 and 0.78
   const ProbeResult paper = ExpectHeadRun(0.2, 0.02);
-  const ProbeResult fast = ExpectHeadRun(0.2, 0.02, [](ProbeOptions* o) {
-    kStrategies[7].ApplyTo(o);  // fast_defer with nearest-first visits (scenarios/mujoco_torus.yaml before line casts)
-    ASSERT_EQ(o->defer_beyond, 1.0);
-    o->update_order = UpdateOrder::kNearestFirst;
-  });
+  const ProbeResult fast = ExpectHeadRun(0.2, 0.02, FastDeferVisits);
   EXPECT_GT(fast.costs.shortcuts, 0);
   EXPECT_GT(fast.costs.deferred_sides, 0);
   EXPECT_GT(fast.costs.reused_answers, 0);
-  const double move_paper = paper.costs.displacement_total / paper.costs.samples;
-  const double move_fast = fast.costs.displacement_total / fast.costs.samples;
-  EXPECT_LT(move_fast, kMaxMotionRatio * move_paper) << move_paper << " -> " << move_fast;
-  EXPECT_LT(RaysPerSample(fast), kMaxRayRatio * RaysPerSample(paper))
-      << RaysPerSample(paper) << " -> " << RaysPerSample(fast);
+  ExpectCheaperPerSample(paper, fast, kMaxMotionRatio, kMaxRayRatio);
 }
 
 // Issue 5: a head 0.07 wide on a tube of radius 0.4 cannot enter many free Voronoi vertices; their edges
@@ -356,20 +366,13 @@ TEST(ProberHead, AnswersTheEdgesOfVerticesNoHeadCanEnter) {
 // (fast_defer, eager), 1.71 m with line casts, at 11.1 rays per sample (13.6).
 TEST(ProberHead, LineCastsMoveAHeadLazily) {
   constexpr double kMaxMotionRatio = 0.4, kMaxRayRatio = 0.95;  // measured 0.26 and 0.82
-  const ProbeResult eager = ExpectHeadRun(0.2, 0.02, [](ProbeOptions* o) {
-    kStrategies[7].ApplyTo(o);  // fast_defer with nearest-first visits, as LocalStrategiesCutAHeadsMotionAndRays
-    o->update_order = UpdateOrder::kNearestFirst;
-  });
+  const ProbeResult eager = ExpectHeadRun(0.2, 0.02, FastDeferVisits);
   const ProbeResult line = ExpectHeadRun(0.2, 0.02, [](ProbeOptions* o) { kStrategies[8].ApplyTo(o); });
   // No vertex is entered: a sample is inserted only where the guard stops a walk down a stored path.
   EXPECT_LT(line.costs.clearance_samples, eager.costs.clearance_samples);
   EXPECT_GT(line.costs.guarded_stops, 0);      // the guard stopped hops, which fell back
   EXPECT_GT(line.costs.deferred_sides, 0);
-  const double move_eager = eager.costs.displacement_total / eager.costs.samples;
-  const double move_line = line.costs.displacement_total / line.costs.samples;
-  EXPECT_LT(move_line, kMaxMotionRatio * move_eager) << move_eager << " -> " << move_line;
-  EXPECT_LT(RaysPerSample(line), kMaxRayRatio * RaysPerSample(eager))
-      << RaysPerSample(eager) << " -> " << RaysPerSample(line);
+  ExpectCheaperPerSample(eager, line, kMaxMotionRatio, kMaxRayRatio);
 }
 
 // The wide head of AnswersTheEdgesOfVerticesNoHeadCanEnter under line casts: the guard stops many hops
