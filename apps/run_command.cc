@@ -92,8 +92,9 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
     std::printf("  reused         %lld probes answered by earlier rays along the same line (strategy.reuse_lines)\n",
                 static_cast<long long>(c.reused_answers));
   if (c.deferred_sides > 0)
-    std::printf("  deferred       %lld sides set aside and served later (strategy.defer_beyond)%s\n",
-                static_cast<long long>(c.deferred_sides),
+    std::printf("  deferred       %lld sides set aside and served later (strategy.defer_beyond), %lld of them answered "
+                "from the other end meanwhile%s\n",
+                static_cast<long long>(c.deferred_sides), static_cast<long long>(c.answered_while_set_aside),
                 c.closure_sides > 0 ? (", " + std::to_string(c.closure_sides) + " found by the closure").c_str() : "");
   if (c.far_searches > 0)
     std::printf("  far searches   %lld with no bad ball known, %lld of them answered from the far cache\n",

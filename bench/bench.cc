@@ -256,6 +256,7 @@ Json RunProber(const Job& job, const BenchOptions& bench) {
               {"final_edges", c.final_edges},
               {"deferred_sides", c.deferred_sides},
               {"closure_sides", c.closure_sides},
+              {"answered_while_set_aside", c.answered_while_set_aside},
               {"far_searches", c.far_searches},
               {"far_cache_answers", c.far_cache_answers},
               {"time", {{"core_s", c.time_core_s}, {"device_s", c.time_device_s}, {"wall_s", wall_s}}},

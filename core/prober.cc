@@ -456,6 +456,9 @@ struct Prober::Impl {
   std::vector<int64_t> deferred_emptied_scratch;  // PopDeferred's fine cells emptied by a coarse walk (storage reused)
   uint64_t deferred_seq = 0;
   size_t deferred_count = 0;  // entries in `deferred`, stale ones included
+  // The pool's latest entry of each side set aside, by SideKey: its fine cell and seq (an earlier entry of the
+  // same side, set aside again by Update, is served the usual way). TakeAnsweredMirror finds it here.
+  std::unordered_map<uint64_t, std::pair<int64_t, uint64_t>> deferred_of_side;
   // The far searches' cache (line casts): every live side of the pool stored nearer than far_cache_radius to
   // far_cache_at, the device when the last far walk ran (that walk keeps kFarCacheFactor times the
   // serve_candidates); AddDeferred and TakeDeferred keep it current, sides whose node died are dropped where
@@ -1048,9 +1051,11 @@ struct Prober::Impl {
     if (rec.hit && rec.t_hit <= g.length) {
       const double radius = BallRadius(g, rec.point);
       if (radius > opt.epsilon) PushBall(BallEntry{radius, id, i, rec.version, ball_seq++});
+      TakeAnsweredMirror(id, i, g);
       return 1;
     }
     if (!nodes[id].outside && !nodes[w].outside && clear == 0.0) AddFreeEdge(id, w);
+    TakeAnsweredMirror(id, i, g);
     return 0;
   }
 
@@ -1844,6 +1849,7 @@ struct Prober::Impl {
     }
     v.push_back(d);
     ++deferred_count;
+    deferred_of_side[SideKey(d.node, d.side)] = {key, d.seq};
     if (far_cache_radius > 0.0 && (d.where - far_cache_at).norm() < far_cache_radius) far_cache.push_back(d);
   }
 
@@ -1856,6 +1862,7 @@ struct Prober::Impl {
     v[k] = v.back();
     v.pop_back();
     --deferred_count;
+    ForgetDeferred(*out);
     if (v.empty()) EraseDeferredCell(it);
     if (far_cache_radius > 0.0) {
       const auto c = cached < far_cache.size() && far_cache[cached].seq == out->seq
@@ -1867,6 +1874,40 @@ struct Prober::Impl {
         far_cache.pop_back();
       }
     }
+  }
+
+  void ForgetDeferred(const DeferredSide& d) {
+    const auto it = deferred_of_side.find(SideKey(d.node, d.side));
+    if (it != deferred_of_side.end() && it->second.second == d.seq) deferred_of_side.erase(it);
+  }
+
+  // Resolve has just answered side (id, i) of edge g with a ray (or a remembered one). The side across it, when
+  // set aside, is then answered too (KnownAnswer, from this end's record): serving it would move nothing and
+  // cast nothing, only cost a search of the pool (44 % of the far searches on the torus at 0.05 with line
+  // casts). It is taken from the pool now, its request counted, when its serving would do nothing else: the
+  // dual facet in Del^v (its ball was pushed with this end's record), or the edge free with this end active
+  // (DetectAccess would not enter it). Should its edge change before it would have been served, Update visits
+  // its node again, as it visits every active node whose neighbour an insertion replaced.
+  void TakeAnsweredMirror(int id, int i, const SideGeometry& g) {
+    if (deferred_count == 0 || !g.finite_facet || !g.meets_omega) return;
+    const Cell c = nodes[id].cell;
+    const int w = g.neighbor, m = c->neighbor(i)->index(c);
+    const auto at = deferred_of_side.find(SideKey(w, m));
+    if (at == deferred_of_side.end()) return;
+    const auto cell = deferred.find(at->second.first);
+    if (cell == deferred.end()) throw std::logic_error("TakeAnsweredMirror: a side's fine cell is not in the pool");
+    const uint64_t seq = at->second.second;
+    const auto k = std::find_if(cell->second.begin(), cell->second.end(),
+                                [&](const DeferredSide& x) { return x.seq == seq; });
+    if (k == cell->second.end()) throw std::logic_error("TakeAnsweredMirror: a side is not in its fine cell");
+    const SideGeometry gw = Side(w, m);
+    if (!gw.finite_facet || !gw.meets_omega) return;
+    const int a = KnownAnswer(w, m, gw);
+    if (a < 0 || (a == 0 && nodes[id].prev < 0)) return;
+    ++costs.probe_requests;
+    ++costs.answered_while_set_aside;
+    DeferredSide taken;
+    TakeDeferred(cell, static_cast<size_t>(k - cell->second.begin()), &taken);
   }
 
   // Removes the pool's (empty) fine cell `it` and its key from its coarse cell's list.
@@ -1944,6 +1985,7 @@ struct Prober::Impl {
       for (size_t k = 0; k < v.size(); ++k) {
         if (!Live(v[k].node)) {
           --deferred_count;
+          ForgetDeferred(v[k]);
           continue;
         }
         if (keep != k) v[keep] = v[k];

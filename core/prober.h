@@ -155,6 +155,9 @@ struct Costs {
   int64_t reused_answers = 0;     ///< PROBE(e) answered by an earlier ray along e's line (reuse_lines, issue 9)
   int64_t deferred_sides = 0;     ///< sides set aside to be served later (defer_beyond, issue 9)
   int64_t closure_sides = 0;      ///< sides the final closure found unanswered (defer_beyond, issue 9)
+  /// Sides set aside that a ray from the other end of their edge answered, taken from the pool then instead of
+  /// by a search (defer_beyond, issue 9).
+  int64_t answered_while_set_aside = 0;
   /// Searches of the set-aside sides when no bad ball is known, with line casts (each serves one), and how
   /// many of them the far cache answered without walking the pool (the same answer; defer_beyond, issue 9).
   int64_t far_searches = 0;

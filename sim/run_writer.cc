@@ -112,6 +112,7 @@ Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunE
   j["reused_answers"] = c.reused_answers;
   j["deferred_sides"] = c.deferred_sides;
   j["closure_sides"] = c.closure_sides;
+  j["answered_while_set_aside"] = c.answered_while_set_aside;
   j["far_searches"] = c.far_searches;
   j["far_cache_answers"] = c.far_cache_answers;
   j["final_edges"] = c.final_edges;

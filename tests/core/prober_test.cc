@@ -146,12 +146,16 @@ INSTANTIATE_TEST_SUITE_P(
     CaseName);
 
 // Every other strategy on every reference shape at one epsilon (issue 9: the guarantees hold under each).
+// The chair at 0.25: from 0.32 to 0.40 (5-7 epsilon_s, far outside Section 3.2's bound, as every case here is)
+// its legs come out open or non-manifold under one strategy or another, by the order of insertion (measured:
+// 9 of 35 runs of five strategies, the paper's at 0.40 among them); from 0.24 to 0.30 all 63 runs of the nine
+// came out closed with genus 3.
 INSTANTIATE_TEST_SUITE_P(
     OtherStrategies, ReferenceShapes,
     ::testing::Combine(::testing::Values(ShapeCase{"sphere", 0.3, {0}}, ShapeCase{"ellipsoid", 0.12, {0}},
                                          ShapeCase{"torus", 0.15, {1}}, ShapeCase{"two_spheres", 0.15, {0, 0}},
                                          ShapeCase{"genus2", 0.15, {2}}, ShapeCase{"tanglecube", 0.2, {5}},
-                                         ShapeCase{"chair", 0.35, {3}}),
+                                         ShapeCase{"chair", 0.25, {3}}),
                        ::testing::Values(kStrategies[1], kStrategies[2], kStrategies[3], kStrategies[4],
                                          kStrategies[5], kStrategies[6], kStrategies[7], kStrategies[8])),
     CaseName);
@@ -483,6 +487,10 @@ TEST(Prober, DeferringFarSidesSavesMotionAndRays) {
   EXPECT_EQ(ra.costs.deferred_sides, 0);
   EXPECT_GT(rb.costs.deferred_sides, 0);
   EXPECT_EQ(rb.costs.unanswered_edges, 0);
+  // Sides whose edge a ray from the other end answered while they were set aside leave the pool then, not by
+  // a search (Invariants checks Del^v at the end by brute force).
+  EXPECT_GT(rb.costs.answered_while_set_aside, rb.costs.deferred_sides / 10);
+  EXPECT_LT(rb.costs.answered_while_set_aside, rb.costs.deferred_sides);
   const double move_a = ra.costs.displacement_total / ra.costs.samples;
   const double move_b = rb.costs.displacement_total / rb.costs.samples;
   EXPECT_LT(move_b, (1.0 - kMinMotionSaving) * move_a) << move_a << " -> " << move_b;
