@@ -2422,10 +2422,27 @@ struct Prober::Impl {
   // Steps 1-3 of Section 3.2 from the device's current (free) position toward `target`: finds a facet
   // (a, b, c) on S of circumradius <= epsilon/3 with probes only (the device returns points, not normals),
   // and brings the device back to where it started.
-  std::array<Vec3, 3> PersistentFacet(const Vec3& target, const std::string& name) {
+  // @returns nothing when a head's guard stopped one of its moves: the head is back where it started (along
+  // every move it made, backwards) and the caller tries another approach.
+  std::optional<std::array<Vec3, 3>> PersistentFacet(const Vec3& target, const std::string& name) {
     const TrajectoryEvent::Motion kInit = TrajectoryEvent::Motion::kInitialization;
     const Vec3 from = device.position();
     const int from_node = device_node;
+    // A ray certifies a point's way, not a head's: one that grazes S brings S nearer the head than its hit.
+    // A head's moves here are guarded; the way back after a stop is the way it came, which it has swept.
+    Polyline trail{from};
+    const auto move = [&](const Polyline& path) {
+      if (MoveAlong(path, kInit, /*guarded=*/clear > 0.0)) {
+        trail.insert(trail.end(), path.begin() + 1, path.end());
+        return true;
+      }
+      ++costs.guarded_stops;
+      const Polyline done = ExecutedPrefix(path, device.position());
+      trail.insert(trail.end(), done.begin() + 1, done.end());
+      MoveAlong(Polyline(trail.rbegin(), trail.rend()), kInit);
+      device_node = from_node;
+      return false;
+    };
     const double eps = opt.epsilon;
     const Vec3 d0 = (target - from).normalized();
     const double to_target = (target - from).norm();
@@ -2463,7 +2480,7 @@ struct Prober::Impl {
     // direction farthest from them estimates the normal.
     const double eta = std::min(0.5 * a.distance, std::max(opt.epsilon / 20.0, 3.0 * device.head_radius()));
     const Vec3 ab = a.point - eta * d0;
-    MoveAlong({from, ab}, kInit);
+    if (!move({from, ab})) return std::nullopt;
     constexpr int kDirections = 64;
     std::array<bool, kDirections> selected{};
     int n_selected = 0;
@@ -2493,7 +2510,7 @@ struct Prober::Impl {
     const double free_up = up.hit ? up.distance : max_range;
     const double h = std::min(0.5 * free_up, eps);
     const Vec3 a1 = ab + h * n;
-    MoveAlong({ab, a1}, kInit);
+    if (!move({ab, a1})) return std::nullopt;
     const Vec3 t1 = AnyOrthogonal(n);
     const Vec3 t2 = n.cross(t1);
     const Vec3 to_c = (0.5 * t1 + 0.5 * std::sqrt(3.0) * t2).normalized();
@@ -2506,17 +2523,17 @@ struct Prober::Impl {
       if ((toward_b.hit && toward_b.distance <= margin) || (toward_c.hit && toward_c.distance <= margin)) continue;
       const Vec3 b1 = a1 + side * t1, c1 = a1 + side * to_c;
       const RayHit ha = Cast(-n);
-      MoveAlong({a1, b1}, kInit);
+      if (!move({a1, b1})) return std::nullopt;
       const RayHit hb = Cast(-n);
-      MoveAlong({b1, a1, c1}, kInit);
+      if (!move({b1, a1, c1})) return std::nullopt;
       const RayHit hc = Cast(-n);
-      MoveAlong({c1, a1}, kInit);
+      if (!move({c1, a1})) return std::nullopt;
       costs.probe_requests += 3;
       if (!ha.hit || !hb.hit || !hc.hit) continue;
       if (Circumradius(ha.point, hb.point, hc.point) > eps / 3.0) continue;
-      MoveAlong({a1, ab, from}, kInit);
+      if (!move({a1, ab, from})) return std::nullopt;
       device_node = from_node;
-      return {ha.point, hb.point, hc.point};
+      return std::array<Vec3, 3>{ha.point, hb.point, hc.point};
     }
     throw RunStopped{RunStatus::kDeviceFault,
                      "initialization: no facet of circumradius <= epsilon/3 found near (" + VecStr(a.point) + ")"};
@@ -2584,6 +2601,7 @@ struct Prober::Impl {
     }
   }
 
+  static constexpr int kInitialApproaches = 16;  // starts a head tries when its guard stops the approach
   bool Initialize() {
     if (initialized) return !finished;
     initialized = true;
@@ -2597,9 +2615,23 @@ struct Prober::Impl {
       device.Reset(start);
       device_node = -1;
       MoveAlong({start, opt.omega.BoundaryPoint(dir)}, TrajectoryEvent::Motion::kInitialization);
-      const std::array<Vec3, 3> f = PersistentFacet(opt.interior_points[0].point, opt.interior_points[0].name);
-      for (const Vec3& p : f) InsertFirst(p);
-      LeaveDimensionTwo(f);
+      std::optional<std::array<Vec3, 3>> f =
+          PersistentFacet(opt.interior_points[0].point, opt.interior_points[0].name);
+      // A head's guard stopped it (its approach grazed S): another start on Omega's boundary, around outside.
+      for (int attempt = 1; !f && attempt < kInitialApproaches; ++attempt) {
+        const double z2 = 2.0 * uniform() - 1.0, phi2 = 2.0 * M_PI * uniform();
+        const double r2 = std::sqrt(std::max(0.0, 1.0 - z2 * z2));
+        const Vec3 q = opt.omega.BoundaryPoint(Vec3(r2 * std::cos(phi2), r2 * std::sin(phi2), z2));
+        MoveAlong(Shell(device.position(), q), TrajectoryEvent::Motion::kInitialization);
+        f = PersistentFacet(opt.interior_points[0].point, opt.interior_points[0].name);
+      }
+      if (!f) {
+        throw RunStopped{RunStatus::kDeviceFault,
+                         "initialization: the head's guard stopped every approach toward interior point '" +
+                             opt.interior_points[0].name + "' (" + std::to_string(kInitialApproaches) + " starts)"};
+      }
+      for (const Vec3& p : *f) InsertFirst(p);
+      LeaveDimensionTwo(*f);
       InitialConstruction();
       if (opt.check_invariants) CheckInvariants();
       return true;
@@ -3060,8 +3092,11 @@ struct Prober::Impl {
       // A head's line casts stand wherever their hops left them, maybe close beside S, where the
       // initialization's moves toward S would not leave the head room: it starts from Omega's boundary.
       if (v >= 0 && !head_lines && GoToNode(v, TrajectoryEvent::Motion::kPositioning)) {
-        f = PersistentFacet(o, opt.interior_points[target].name);
-        built = (ToVec(dt.nearest_vertex(ToPoint(f[0]))->point()) - f[0]).norm() > opt.epsilon;
+        const std::optional<std::array<Vec3, 3>> g = PersistentFacet(o, opt.interior_points[target].name);
+        if (g) {
+          f = *g;
+          built = (ToVec(dt.nearest_vertex(ToPoint(f[0]))->point()) - f[0]).norm() > opt.epsilon;
+        }
       }
       if (!built) {
         // Fallback: probe toward o from points on the boundary of Omega (Section 6.1's start).
@@ -3076,7 +3111,9 @@ struct Prober::Impl {
           ++costs.probe_requests;
           if (!h.hit || h.distance > (o - q).norm()) continue;
           if ((ToVec(dt.nearest_vertex(ToPoint(h.point))->point()) - h.point).norm() <= opt.epsilon_s) continue;
-          f = PersistentFacet(o, opt.interior_points[target].name);
+          const std::optional<std::array<Vec3, 3>> g = PersistentFacet(o, opt.interior_points[target].name);
+          if (!g) continue;  // a head's guard stopped it: another point
+          f = *g;
           built = true;
         }
       }

@@ -314,6 +314,34 @@ ProbeResult ExpectHeadRun(double epsilon, double head_radius, const std::functio
   return r;
 }
 
+// A ray certifies a point's way, not a head's: the initialization's approach along its first ray, which here
+// grazes the genus-2 surface (seed 16, found by a sweep of 1050 starts: 8 faulted so, on four shapes), brings S
+// within the guard of a 0.02 head before the hit. The head's guard stops it, the head goes back the way it came
+// and starts again elsewhere on Omega's boundary (before: a device fault). Measured: one guarded stop here.
+TEST(ProberHead, InitializationSurvivesAGrazingApproach) {
+  constexpr double kHead = 0.02;
+  World w = LoadWorld("genus2", 0.2);
+  w.scenario.probe.seed = 16;
+  sim::AnalyticDeviceOptions d;
+  d.max_range = w.device->max_range();
+  d.feature_size = w.scenario.probe.epsilon_s;
+  d.object_bound = w.scenario.probe.omega;
+  d.head_radius = kHead;
+  d.guard = 0.5 * kHead;
+  sim::AnalyticDevice head(w.shape, d);
+  Prober prober(head, w.scenario.probe);
+  ASSERT_TRUE(prober.Initialize()) << prober.Snapshot().message;
+  const ProbeResult r = prober.Snapshot();
+  EXPECT_GE(r.samples.size(), 4u);  // the first facet and the far hit of its dual line
+  EXPECT_GE(head.stats().guarded_stops, 1);
+  EXPECT_EQ(r.costs.guarded_stops, head.stats().guarded_stops);
+  EXPECT_EQ(head.stats().contacts, 0);
+  EXPECT_GT(head.stats().min_clearance, kHead);
+  for (const TrajectoryEvent& e : r.trajectory)
+    for (size_t k = 1; e.kind == TrajectoryEvent::Kind::kMove && k < e.path.size(); ++k)
+      EXPECT_FALSE(head.SegmentCrossesSurface(e.path[k - 1], e.path[k]));
+}
+
 TEST(ProberHead, PlansAroundTheObjectForAHead) {
   const ProbeResult r = ExpectHeadRun(0.2, 0.02);
   // The run exercised both mechanisms.
