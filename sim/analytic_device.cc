@@ -69,6 +69,8 @@ AnalyticDevice::AnalyticDevice(std::shared_ptr<const ImplicitShape> shape, const
   if (!shape_) throw std::invalid_argument("AnalyticDevice: null shape");
   options_.Validate();
   march_step_ = options_.feature_size / 8.0;
+  double f_lo = 0.0, f_hi = 0.0;
+  boundable_ = shape_->Bound(Vec3::Constant(-1.0), Vec3::Constant(1.0), &f_lo, &f_hi);
 }
 
 // First crossing along a line. Let g(t) = sign * f(o + t u); we want the smallest t in [0, t_max] with
@@ -292,21 +294,56 @@ double AnalyticDevice::DistanceEstimate(const Vec3& p) const {
 // object_bound, the distance to the bound is a rigorous lower bound of d (S is inside), so it is used
 // uncapped: travel on the standoff shell costs a few checks. Clearance within kHeadClearanceTolerance * r
 // of r counts as contact, which also bounds the number of steps of a tangent pass.
+// For a shape ImplicitShape::Bound encloses, a stretch of the segment is first certified whole when f > 0 on
+// the box of every point within kHeadMeasured head radii of it (interval arithmetic: rigorous, where the
+// steps' distance estimates are not; wider than the touch distance so that the steps still measure every
+// approach closer than that, min_clearance); a stretch that is not is halved, down to kHeadStepStretch head
+// radii, which the steps check from their start. The steps then run only near S.
 std::optional<double> AnalyticDevice::HeadContact(const Vec3& a, const Vec3& u, double length) {
   const double r = options_.head_radius;
   const double touch = (r + options_.guard) * (1.0 + kHeadClearanceTolerance);
-  double t = 0.0, last_safe = 0.0;
-  while (true) {
-    const Vec3 p = a + t * u;
-    const double outside = options_.object_bound ? options_.object_bound->SignedDistance(p) : 0.0;
-    const bool far = outside > touch;
-    const double d = far ? outside : DistanceWithin(p, 2.0 * r + options_.guard);
-    stats_.min_clearance = std::min(stats_.min_clearance, d);
-    if (!(d > touch)) return last_safe;
-    last_safe = t;
-    if (t >= length) return std::nullopt;
-    t = std::min(length, t + (far ? d - r : std::min(d - r, 0.5 * r)));
+  const auto steps = [&](double t, double end) -> std::optional<double> {
+    double last_safe = t;
+    while (true) {
+      const Vec3 p = a + t * u;
+      const double outside = options_.object_bound ? options_.object_bound->SignedDistance(p) : 0.0;
+      const bool far = outside > touch;
+      const double d = far ? outside : DistanceWithin(p, 2.0 * r + options_.guard);
+      stats_.min_clearance = std::min(stats_.min_clearance, d);
+      if (!(d > touch)) return last_safe;
+      last_safe = t;
+      if (t >= end) return std::nullopt;
+      t = std::min(end, t + (far ? d - r : std::min(d - r, 0.5 * r)));
+    }
+  };
+  if (!boundable_) return steps(0.0, length);
+  const auto free = [&](double t0, double t1) {
+    const Vec3 p = a + t0 * u, q = a + t1 * u;
+    const double pad = 1e-12 * (1.0 + p.cwiseAbs().maxCoeff() + q.cwiseAbs().maxCoeff());
+    const Vec3 widen = Vec3::Constant(std::max(touch, kHeadMeasured * r) + pad);
+    double f_lo = 0.0, f_hi = 0.0;
+    return shape_->Bound(p.cwiseMin(q) - widen, p.cwiseMax(q) + widen, &f_lo, &f_hi) && f_lo > 0.0;
+  };
+  // The stretches left, the next one last.
+  std::vector<std::pair<double, double>>& todo = head_stretches_;
+  todo.assign(1, {0.0, length});
+  while (!todo.empty()) {
+    const auto [t0, t1] = todo.back();
+    todo.pop_back();
+    if (free(t0, t1)) {
+      ++stats_.head_stretches_certified;
+      continue;
+    }
+    if (t1 - t0 > kHeadStepStretch * r) {
+      const double mid = 0.5 * (t0 + t1);
+      todo.emplace_back(mid, t1);
+      todo.emplace_back(t0, mid);
+      continue;
+    }
+    // t0 is safe: 0, or the end of a stretch certified or checked to its end.
+    if (const std::optional<double> stop = steps(t0, t1)) return stop;
   }
+  return std::nullopt;
 }
 
 MoveReport AnalyticDevice::DoMove(const Polyline& path, Vec3* reached) {

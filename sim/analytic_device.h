@@ -11,6 +11,8 @@
 #include <limits>
 #include <memory>
 #include <optional>
+#include <utility>
+#include <vector>
 
 #include "core/probe_device.h"
 #include "sim/implicit_shape.h"
@@ -50,6 +52,7 @@ struct AnalyticDeviceStats {
   int64_t guarded_stops = 0;  ///< moves the guard stopped before a contact
   int64_t casts = 0;          ///< rays cast
   int64_t faulty_casts = 0;   ///< rays cast from inside or on S (reported as a hit at distance 0)
+  int64_t head_stretches_certified = 0;  ///< stretches of a head's moves certified free by interval bounds
 };
 
 struct Scenario;
@@ -86,6 +89,12 @@ class AnalyticDevice : public ProbeDevice {
   static constexpr double kHitTolerance = 1e-14;
   /// A head whose distance estimate to S is below head_radius * (1 + this) counts as touching [-].
   static constexpr double kHeadClearanceTolerance = 1e-6;
+  /// A head's move is halved until a stretch is certified free or no longer than this many head radii, which
+  /// the distance steps then check (HeadContact) [-].
+  static constexpr double kHeadStepStretch = 2.0;
+  /// Within this many head radii of S a head's moves are checked by distance steps, which measure the
+  /// clearance (min_clearance); farther, by interval bounds where the shape has them (HeadContact) [-].
+  static constexpr double kHeadMeasured = 2.5;
 
  protected:
   MoveReport DoMove(const Polyline& path, Vec3* reached) override;
@@ -116,6 +125,8 @@ class AnalyticDevice : public ProbeDevice {
 
   std::shared_ptr<const ImplicitShape> shape_;
   AnalyticDeviceOptions options_;
+  bool boundable_ = false;  // ImplicitShape::Bound encloses the shape's formulas (a head's stretches, HeadContact)
+  std::vector<std::pair<double, double>> head_stretches_;  // HeadContact's stretches left (storage reused)
   double march_step_ = 0.0;
   AnalyticDeviceStats stats_;
 };

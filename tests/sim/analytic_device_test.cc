@@ -265,6 +265,31 @@ TEST(AnalyticDevice, GrazingMoveIsStoppedForPointProbe) {
   EXPECT_TRUE(device.Move({Vec3(-3, 1.0 + 1e-7, 0), Vec3(3, 1.0 + 1e-7, 0)}).ok);
 }
 
+// A head's moves far from S are certified by interval bounds where the shape has them (the quadric ball),
+// checked by distance steps where it has not (the same ball through sqrt): the same outcomes, the stop
+// before the closest approach included, and the steps measure every approach within 2.5 head radii.
+TEST(AnalyticDevice, HeadMovesFarFromSAreCertifiedByIntervalBounds) {
+  constexpr double kHead = 0.1;
+  AnalyticDevice bounded = MakeDevice(Ball(Vec3::Zero(), 1.0), 0.5, kHead);
+  AnalyticDevice stepped = MakeDevice(Expr("sqrt(x^2+y^2+z^2)-1", {}), 0.5, kHead);
+  for (AnalyticDevice* device : {&bounded, &stepped}) {
+    const double y_far = 1.0 + 2.0 * kHead;  // within 2.5 radii: measured
+    device->Reset(Vec3(-3, y_far, 0));
+    EXPECT_TRUE(device->Move({Vec3(-3, y_far, 0), Vec3(3, y_far, 0), Vec3(3, 3, 0)}).ok);
+    EXPECT_NEAR(device->stats().min_clearance, 2.0 * kHead, 3e-3 * kHead);
+    const double y_close = 1.0 + 0.5 * kHead;
+    device->Reset(Vec3(-3, y_close, 0));
+    const MoveReport report = device->Move({Vec3(-3, y_close, 0), Vec3(3, y_close, 0)});
+    EXPECT_FALSE(report.ok);
+    EXPECT_LT(device->position().x(), 0.0);
+    EXPECT_GT(device->position().norm() - 1.0, kHead);
+    EXPECT_EQ(device->stats().contacts, 1);
+  }
+  EXPECT_GT(bounded.stats().head_stretches_certified, 0);
+  EXPECT_EQ(stepped.stats().head_stretches_certified, 0);
+  EXPECT_NEAR(bounded.position().x(), stepped.position().x(), 0.5 * kHead);
+}
+
 TEST(AnalyticDevice, HeadPassingCloserThanItsRadiusIsStopped) {
   constexpr double kHead = 0.1;  // [m]
   AnalyticDevice device = MakeDevice(Ball(Vec3::Zero(), 1.0), 0.5, kHead);
