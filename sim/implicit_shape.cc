@@ -64,12 +64,23 @@ class LaneProgram {
     double a = 0.0;  // kVal: the value; kVarMul: v a + b
     double b = 0.0;
     mu::generic_callable_type fun{};
+    bool sqrt = false;  // kFun: muparser's sqrt (IsSqrt), which Bound encloses
   };
   std::vector<Op> ops_;
   size_t depth_ = 0;  // stack slots used (slot 0 unused, as in muparser)
   bool boundable_ = false;
   mutable std::vector<double> stack_;  // depth_ x kLanes
 };
+
+// Whether a function of one argument is the square root, correctly rounded (muparser's sqrt): the same values
+// bitwise as std::sqrt at points of many scales, NaN below 0.
+bool IsSqrt(const mu::generic_callable_type& fun) {
+  for (const double v : {0.0, 1e-300, 0.25, 0.5, 2.0, 3.0, 7.0, 12345.678, 1e300}) {
+    const double got = fun.call_fun<1>(v), want = std::sqrt(v);
+    if (std::memcmp(&got, &want, sizeof got) != 0) return false;
+  }
+  return std::isnan(fun.call_fun<1>(-1.0));
+}
 
 bool LaneProgram::Build(const mu::Parser& parser, double* const xyz[3]) {
   const mu::ParserByteCode& code = parser.GetByteCode();
@@ -122,6 +133,7 @@ bool LaneProgram::Build(const mu::Parser& parser, double* const xyz[3]) {
       op.argc = t.Fun.argc;
       op.fun = t.Fun.cb;
       if (op.argc > 3 || op.argc < -64) return false;
+      op.sqrt = op.argc == 1 && IsSqrt(op.fun);
       sidx += op.argc == 0 ? 1 : -(std::abs(op.argc) - 1);
     } else {
       --sidx;
@@ -160,7 +172,8 @@ bool LaneProgram::Build(const mu::Parser& parser, double* const xyz[3]) {
   }
   boundable_ = std::all_of(ops_.begin(), ops_.end(), [](const Op& op) {
     switch (op.kind) {
-      case Kind::kFun: case Kind::kLe: case Kind::kGe: case Kind::kNeq: case Kind::kEq: case Kind::kLt:
+      case Kind::kFun: return op.sqrt;
+      case Kind::kLe: case Kind::kGe: case Kind::kNeq: case Kind::kEq: case Kind::kLt:
       case Kind::kGt: case Kind::kAnd: case Kind::kOr:
       case Kind::kPow:  // an exponent computed at run time (a constant one is fused: kPowVal)
         return false;
@@ -219,11 +232,20 @@ Interval Widen(Interval a, int roundings = 1) {
   const double w = roundings * 4.0 * std::numeric_limits<double>::epsilon() * m + std::numeric_limits<double>::min();
   return {a.lo - w, a.hi + w};
 }
-Interval Add(Interval a, Interval b) { return Widen({a.lo + b.lo, a.hi + b.hi}); }
+// A sum or product of values >= 0 (squares, say), rounded, is >= 0 too: its enclosure is not widened below 0
+// (a square root's argument then stays in its domain).
+Interval NonNegative(Interval r, bool is) {
+  if (is) r.lo = std::max(r.lo, 0.0);
+  return r;
+}
+Interval Add(Interval a, Interval b) {
+  return NonNegative(Widen({a.lo + b.lo, a.hi + b.hi}), a.lo >= 0.0 && b.lo >= 0.0);
+}
 Interval Sub(Interval a, Interval b) { return Widen({a.lo - b.hi, a.hi - b.lo}); }
 Interval Mul(Interval a, Interval b) {
   const double p[4] = {a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi};
-  return Widen({std::min({p[0], p[1], p[2], p[3]}), std::max({p[0], p[1], p[2], p[3]})});
+  return NonNegative(Widen({std::min({p[0], p[1], p[2], p[3]}), std::max({p[0], p[1], p[2], p[3]})}),
+                     a.lo >= 0.0 && b.lo >= 0.0);
 }
 // a^k for an integer k >= 0; `roundings`: of the operation that computes it (k - 1 products, or one pow).
 Interval Power(Interval a, int k, int roundings) {
@@ -233,7 +255,7 @@ Interval Power(Interval a, int k, int roundings) {
   if (k % 2 == 1 || a.lo >= 0.0) r = {std::min(plo, phi), std::max(plo, phi)};
   else if (a.hi <= 0.0) r = {phi, plo};
   else r = {0.0, std::max(plo, phi)};
-  return Widen(Widen(r, 2), roundings);  // (std::pow here is within 1 ulp too)
+  return NonNegative(Widen(Widen(r, 2), roundings), k % 2 == 0);  // (std::pow here is within 1 ulp too)
 }
 
 }  // namespace
@@ -298,6 +320,11 @@ bool LaneProgram::Bound(const double box_lo[3], const double box_hi[3], double* 
           if (!constant_power(b, &k)) return false;
           a = Power(a, k, 1);
         }
+        continue;
+      }
+      case Kind::kFun: {  // sqrt (the only function built as boundable), correctly rounded, monotone
+        if (!op.sqrt || !(top.lo >= 0.0)) return false;
+        top = NonNegative(Widen({std::sqrt(top.lo), std::sqrt(top.hi)}), true);
         continue;
       }
       default:
@@ -474,7 +501,7 @@ struct ImplicitShape::Impl {
   std::vector<LaneProgram> programs;  // by parser; fast[i]: programs[i] runs it (else muparser does)
   std::vector<bool> fast;
   std::vector<Node> nodes;
-  bool boundable = false;  // ImplicitShape::Bound can bound the tree: no smooth union, every leaf boundable
+  bool boundable = false;  // ImplicitShape::Bound can bound the tree: every leaf boundable
   mutable std::vector<double> lanes;  // EvalLanes' child values, kBatch per slot, a slot per node
 
   /// Appends `spec` and its subtree to `nodes`; returns its index. @throws std::invalid_argument.
@@ -519,19 +546,26 @@ struct ImplicitShape::Impl {
   }
 
   // ImplicitShape::Bound for node `index`: union = min, intersection = max of the children's enclosures (exact
-  // operations); a smooth union is not bounded.
+  // operations). A smooth union of n children, m - k log(sum of exp(-(f_i - m) / k)) with m the least f_i and
+  // the sum in [1, n], lies in [min f_i - k log n, min f_i]: the min of the children's enclosures, its lower end
+  // lowered by k log n, both widened beyond the rounding of exp, log and the subtraction.
   bool BoundNode(int index, const double box_lo[3], const double box_hi[3], double* lo, double* hi) const {
     const Node& node = nodes[static_cast<size_t>(index)];
     if (node.op == ShapeSpec::Op::kExpr) return programs[node.parser].Bound(box_lo, box_hi, lo, hi);
-    if (node.op == ShapeSpec::Op::kSmoothUnion) return false;
     for (size_t i = 0; i < node.children.size(); ++i) {
       double cl, ch;
       if (!BoundNode(node.children[i], box_lo, box_hi, &cl, &ch)) return false;
       if (i == 0) *lo = cl, *hi = ch;
-      else if (node.op == ShapeSpec::Op::kUnion) *lo = std::min(*lo, cl), *hi = std::min(*hi, ch);
-      else *lo = std::max(*lo, cl), *hi = std::max(*hi, ch);
+      else if (node.op == ShapeSpec::Op::kIntersection) *lo = std::max(*lo, cl), *hi = std::max(*hi, ch);
+      else *lo = std::min(*lo, cl), *hi = std::min(*hi, ch);
     }
-    return true;
+    if (node.op == ShapeSpec::Op::kSmoothUnion) {
+      const double blend = node.k * std::log(static_cast<double>(node.children.size()));
+      const double w = 1e-12 * (std::abs(*lo) + std::abs(*hi) + blend) + std::numeric_limits<double>::min();
+      *lo -= blend + w;
+      *hi += w;
+    }
+    return std::isfinite(*lo) && std::isfinite(*hi);
   }
 
   // out[l] = Eval(index) at (px[l], py[l], pz[l]), l < L <= kBatch, bitwise: the same operations lane by lane.
@@ -682,8 +716,7 @@ std::shared_ptr<const ImplicitShape> ImplicitShape::Compile(const ShapeSpec& spe
   if (!own_bytecode) impl->fast.assign(impl->fast.size(), false);
   impl->lanes.assign(impl->nodes.size() * kBatch, 0.0);
   impl->boundable = std::all_of(impl->nodes.begin(), impl->nodes.end(), [&](const Impl::Node& n) {
-    return n.op == ShapeSpec::Op::kExpr ? impl->fast[n.parser] && impl->programs[n.parser].boundable()
-                                        : n.op != ShapeSpec::Op::kSmoothUnion;
+    return n.op != ShapeSpec::Op::kExpr || (impl->fast[n.parser] && impl->programs[n.parser].boundable());
   });
   return std::shared_ptr<const ImplicitShape>(new ImplicitShape(std::move(impl)));
 }

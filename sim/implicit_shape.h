@@ -44,7 +44,8 @@ class ImplicitShape {
 
   /// An enclosure [*lo, *hi] of every value Value() gives in the box [box_lo, box_hi] (interval arithmetic on
   /// the formulas' bytecode, widened beyond rounding), for certifying that f keeps its sign there. False when
-  /// a formula is not bounded (functions, comparisons, non-integer powers, smooth unions, muparser's own).
+  /// a formula is not bounded (functions but sqrt, comparisons, non-integer powers, muparser's own) or a
+  /// square root's argument may be negative in the box.
   bool Bound(const Vec3& box_lo, const Vec3& box_hi, double* lo, double* hi) const;
 
   /// grad f(p) by fourth-order central differences with step kGradientStep * (1 + |p|_inf) [m] (about the

@@ -266,12 +266,13 @@ TEST(AnalyticDevice, GrazingMoveIsStoppedForPointProbe) {
 }
 
 // A head's moves far from S are certified by interval bounds where the shape has them (the quadric ball),
-// checked by distance steps where it has not (the same ball through sqrt): the same outcomes, the stop
-// before the closest approach included, and the steps measure every approach within 2.5 head radii.
+// checked by distance steps where it has not (the same ball with a sine, which Bound does not enclose): the
+// same outcomes, the stop before the closest approach included, and the steps measure every approach within
+// 2.5 head radii.
 TEST(AnalyticDevice, HeadMovesFarFromSAreCertifiedByIntervalBounds) {
   constexpr double kHead = 0.1;
   AnalyticDevice bounded = MakeDevice(Ball(Vec3::Zero(), 1.0), 0.5, kHead);
-  AnalyticDevice stepped = MakeDevice(Expr("sqrt(x^2+y^2+z^2)-1", {}), 0.5, kHead);
+  AnalyticDevice stepped = MakeDevice(Expr("x^2+y^2+z^2-1+0*sin(x)", {}), 0.5, kHead);
   for (AnalyticDevice* device : {&bounded, &stepped}) {
     const double y_far = 1.0 + 2.0 * kHead;  // within 2.5 radii: measured
     device->Reset(Vec3(-3, y_far, 0));

@@ -282,7 +282,8 @@ TEST(ImplicitShape, ValuesEqualValueForEveryLengthAndCombination) {
 }
 
 // Bound encloses every value in its box (checked on points of many small and large boxes, boxes across S
-// included), is tight enough to certify a sign away from S, and refuses what it cannot bound.
+// included; square roots and smooth unions too), is tight enough to certify a sign away from S, and refuses
+// what it cannot bound.
 TEST(ImplicitShape, BoundEnclosesEveryValueOfItsBox) {
   std::mt19937_64 rng(13);
   std::uniform_real_distribution<double> coord(-2.0, 2.0), unit(0.0, 1.0);
@@ -318,14 +319,40 @@ TEST(ImplicitShape, BoundEnclosesEveryValueOfItsBox) {
   ASSERT_TRUE(sphere->Bound(Vec3(0.9, 0, 0), Vec3(1.1, 0.1, 0.1), &lo, &hi));
   EXPECT_LT(lo, 0.0);
   EXPECT_GT(hi, 0.0);
-  // A union is the min of its children's enclosures; functions and smooth unions are not bounded.
+  // A union is the min of its children's enclosures.
   const auto two = ImplicitShape::Compile(Combine(ShapeSpec::Op::kUnion, {Expr("(x-2)^2+y^2+z^2-1"), Expr("(x+2)^2+y^2+z^2-1")}));
   ASSERT_TRUE(two->Bound(Vec3(-0.1, -0.1, -0.1), Vec3(0.1, 0.1, 0.1), &lo, &hi));
   EXPECT_GT(lo, 0.0);
-  EXPECT_FALSE(ImplicitShape::Compile(Expr("sqrt(x^2+y^2+z^2)-1"))->Bound(Vec3::Zero(), Vec3::Ones(), &lo, &hi));
+  // A square root is bounded where its argument cannot be negative (a sum of squares, however widened), not
+  // where it may be; other functions are not bounded.
+  ASSERT_TRUE(ImplicitShape::Compile(Expr("sqrt(x^2+y^2+z^2)-1"))->Bound(Vec3::Zero(), Vec3::Ones(), &lo, &hi));
+  EXPECT_LE(lo, -1.0);
+  EXPECT_GE(hi, std::sqrt(3.0) - 1.0);
+  ASSERT_TRUE(ImplicitShape::Compile(Expr("sqrt(x^2+y^2+z^2)-1"))->Bound(Vec3(2, 0, 0), Vec3(3, 1, 1), &lo, &hi));
+  EXPECT_GT(lo, 0.0);  // certified away from S
+  EXPECT_FALSE(ImplicitShape::Compile(Expr("sqrt(x)-1"))->Bound(Vec3(-1, 0, 0), Vec3::Ones(), &lo, &hi));
+  EXPECT_FALSE(ImplicitShape::Compile(Expr("sin(x)+y^2+z^2-1"))->Bound(Vec3::Zero(), Vec3::Ones(), &lo, &hi));
   EXPECT_FALSE(ImplicitShape::Compile(Expr("x^2.5+y^2+z^2-1"))->Bound(Vec3::Zero(), Vec3::Ones(), &lo, &hi));
-  EXPECT_FALSE(ImplicitShape::Compile(Combine(ShapeSpec::Op::kSmoothUnion, {Expr("x"), Expr("y")}, 0.1))
-                   ->Bound(Vec3::Zero(), Vec3::Ones(), &lo, &hi));
+  // A smooth union of n children lies within k log n below the min of their enclosures: every value of the
+  // genus-2 shape's blend of two tori (sqrt inside) in boxes across and away from S, and its sign far away.
+  const auto tube = [](double c) {
+    return Expr("sqrt((sqrt((x-c)^2+y^2)-R)^2+z^2)-r", {{"c", c}, {"R", 1.0}, {"r", 0.4}});
+  };
+  const auto genus2 = ImplicitShape::Compile(Combine(ShapeSpec::Op::kSmoothUnion, {tube(1.2), tube(-1.2)}, 0.1));
+  for (int box = 0; box < 400; ++box) {
+    const Vec3 c(1.5 * coord(rng), coord(rng), 0.5 * coord(rng));
+    const double half = box % 2 == 0 ? 0.02 : 0.3;
+    const Vec3 blo = c - Vec3::Constant(half), bhi = c + Vec3::Constant(half);
+    ASSERT_TRUE(genus2->Bound(blo, bhi, &lo, &hi));
+    for (int i = 0; i < 50; ++i) {
+      const Vec3 p = blo + Vec3(unit(rng), unit(rng), unit(rng)).cwiseProduct(bhi - blo);
+      const double v = genus2->Value(p);
+      EXPECT_LE(lo, v) << p.transpose();
+      EXPECT_GE(hi, v) << p.transpose();
+    }
+  }
+  ASSERT_TRUE(genus2->Bound(Vec3(-0.2, 1.8, -0.1), Vec3(0.2, 2.0, 0.1), &lo, &hi));
+  EXPECT_GT(lo, 0.0);
   EXPECT_FALSE(ImplicitShape::Compile(Expr("x^2+y^2+z^2-1"), /*own_bytecode=*/false)
                    ->Bound(Vec3::Zero(), Vec3::Ones(), &lo, &hi));
 }
