@@ -325,19 +325,19 @@ std::optional<double> AnalyticDevice::HeadContact(const Vec3& a, const Vec3& u, 
     return shape_->Bound(p.cwiseMin(q) - widen, p.cwiseMax(q) + widen, &f_lo, &f_hi) && f_lo > 0.0;
   };
   // The stretches left, the next one last.
-  std::vector<std::pair<double, double>>& todo = head_stretches_;
-  todo.assign(1, {0.0, length});
-  while (!todo.empty()) {
-    const auto [t0, t1] = todo.back();
-    todo.pop_back();
+  std::vector<std::pair<double, double>>& pending = head_stretches_;
+  pending.assign(1, {0.0, length});
+  while (!pending.empty()) {
+    const auto [t0, t1] = pending.back();
+    pending.pop_back();
     if (free(t0, t1)) {
       ++stats_.head_stretches_certified;
       continue;
     }
     if (t1 - t0 > kHeadStepStretch * r) {
       const double mid = 0.5 * (t0 + t1);
-      todo.emplace_back(mid, t1);
-      todo.emplace_back(t0, mid);
+      pending.emplace_back(mid, t1);
+      pending.emplace_back(t0, mid);
       continue;
     }
     // t0 is safe: 0, or the end of a stretch certified or checked to its end.

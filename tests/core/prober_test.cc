@@ -270,16 +270,21 @@ TEST_P(Invariants, TrajectoryIsFree) {
 // replayed bitwise from its log (guarded stops included, as the viewer re-runs it).
 double RaysPerSample(const ProbeResult& r) { return double(r.costs.probes) / double(r.costs.samples); }
 
-ProbeResult ExpectHeadRun(double epsilon, double head_radius, const std::function<void(ProbeOptions*)>& configure = {}) {
-  World w = LoadWorld("torus", epsilon);
-  if (configure) configure(&w.scenario.probe);
+// The analytic device of world w with a head of `head_radius` and a guard of half that.
+sim::AnalyticDevice HeadDevice(const World& w, double head_radius) {
   sim::AnalyticDeviceOptions d;
   d.max_range = w.device->max_range();
   d.feature_size = w.scenario.probe.epsilon_s;
   d.object_bound = w.scenario.probe.omega;
   d.head_radius = head_radius;
   d.guard = 0.5 * head_radius;
-  sim::AnalyticDevice head(w.shape, d);
+  return sim::AnalyticDevice(w.shape, d);
+}
+
+ProbeResult ExpectHeadRun(double epsilon, double head_radius, const std::function<void(ProbeOptions*)>& configure = {}) {
+  World w = LoadWorld("torus", epsilon);
+  if (configure) configure(&w.scenario.probe);
+  sim::AnalyticDevice head = HeadDevice(w, head_radius);
   const ProbeResult r = Probe(head, w.scenario.probe);
   EXPECT_EQ(r.status, RunStatus::kConverged) << r.message;
   const MeshTopology topo = AnalyzeTopology(r.mesh);
@@ -315,20 +320,14 @@ ProbeResult ExpectHeadRun(double epsilon, double head_radius, const std::functio
 }
 
 // A ray certifies a point's way, not a head's: the initialization's approach along its first ray, which here
-// grazes the genus-2 surface (seed 16, found by a sweep of 1050 starts: 8 faulted so, on four shapes), brings S
-// within the guard of a 0.02 head before the hit. The head's guard stops it, the head goes back the way it came
+// grazes the genus-2 surface (seed 16; a sweep of 300 starts, six shapes at 0.2 with heads of 0.02 and 0.05,
+// found 8 that faulted so, on three shapes), brings S within the guard of a 0.02 head before the hit. The head's guard stops it, the head goes back the way it came
 // and starts again elsewhere on Omega's boundary (before: a device fault). Measured: one guarded stop here.
 TEST(ProberHead, InitializationSurvivesAGrazingApproach) {
   constexpr double kHead = 0.02;
   World w = LoadWorld("genus2", 0.2);
   w.scenario.probe.seed = 16;
-  sim::AnalyticDeviceOptions d;
-  d.max_range = w.device->max_range();
-  d.feature_size = w.scenario.probe.epsilon_s;
-  d.object_bound = w.scenario.probe.omega;
-  d.head_radius = kHead;
-  d.guard = 0.5 * kHead;
-  sim::AnalyticDevice head(w.shape, d);
+  sim::AnalyticDevice head = HeadDevice(w, kHead);
   Prober prober(head, w.scenario.probe);
   ASSERT_TRUE(prober.Initialize()) << prober.Snapshot().message;
   const ProbeResult r = prober.Snapshot();
