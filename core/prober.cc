@@ -2488,7 +2488,9 @@ struct Prober::Impl {
       const double t = 2.0 * M_PI * k / kDirections;
       const RayHit h = Cast((std::cos(t) * e1 + std::sin(t) * e2).normalized());
       ++costs.probe_requests;
-      selected[k] = h.hit && h.distance <= 4.0 * eta;
+      // A head's eta (three radii) can reach another part of S across a gap, whose hits would fill the gap
+      // the normal is read from: a head takes only hits within 2 eta of a (the near part's hits nearest it).
+      selected[k] = h.hit && h.distance <= 4.0 * eta && (clear == 0.0 || (h.point - a.point).norm() <= 2.0 * eta);
       n_selected += selected[k];
     }
     if (n_selected == 0 || n_selected == kDirections) {
