@@ -341,6 +341,25 @@ TEST(ProberHead, InitializationSurvivesAGrazingApproach) {
       EXPECT_FALSE(head.SegmentCrossesSurface(e.path[k - 1], e.path[k]));
 }
 
+// The initialization's normal estimate reads the directions whose rays hit S near the first hit; a head stands
+// three radii off S there, and between the two spheres (0.6 apart) with a 0.08 head its net of rays also hit
+// the other sphere, which filled the gap the normal is read from: no small facet was found (7 of 25 starts
+// failed so). A head now takes only hits within twice that standoff of the first hit.
+TEST(ProberHead, InitializationReadsTheNormalOfTheNearSurface) {
+  constexpr double kHead = 0.08;
+  World w = LoadWorld("two_spheres", 0.2);
+  w.scenario.probe.seed = 4;
+  sim::AnalyticDevice head = HeadDevice(w, kHead);
+  Prober prober(head, w.scenario.probe);
+  ASSERT_TRUE(prober.Initialize()) << prober.Snapshot().message;
+  const ProbeResult r = prober.Snapshot();
+  ASSERT_GE(r.samples.size(), 4u);
+  for (const Vec3& p : r.samples) EXPECT_LT(std::abs(head.DistanceEstimate(p)), kOnSurfaceTolerance) << p.transpose();
+  // The first facet lies on the sphere of the first interior point, small (circumradius <= epsilon / 3).
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR((r.samples[k] - Vec3(0.8, 0, 0)).norm(), 0.5, 1e-9);
+  EXPECT_EQ(head.stats().contacts, 0);
+}
+
 TEST(ProberHead, PlansAroundTheObjectForAHead) {
   const ProbeResult r = ExpectHeadRun(0.2, 0.02);
   // The run exercised both mechanisms.
