@@ -12,9 +12,11 @@ world:
 omega: {ball: {center: [0.0169, 0.036, 0.0], radius: 0.1}}
 interior_points: [{name: mug, point: [-0.0419, 0.036, 0.0]}]
 # Measured (1 mm head), line casts (the head enters no vertex; its guard certifies its hops; issue 9):
-# epsilon 0.003 converges, closed, genus 1, 3860 samples, 0 contacts, 280 m of motion, 20.8 rays per sample,
-# two-sided Hausdorff distance to the mug's mesh 1.77 mm (`shapeprobe compare RUN --mesh .../mug.obj --scale
-# 0.01`), 175 s beside another job (122 s, 248 m and 37.6 rays per sample with a ray certifying each hop).
+# epsilon 0.003 converges, closed, genus 1, 3844 samples, 0 contacts, 223 m of motion, 18.7 rays per sample,
+# two-sided Hausdorff distance to the mug's mesh 1.90 mm (`shapeprobe compare RUN --mesh .../mug.obj --scale
+# 0.01`), 134 s (before sides answered from their other end left the pool at once and a head's normal
+# estimate read only the near surface: 3860 samples, 280 m, 20.8 rays per sample, 1.77 mm; 122 s, 248 m and
+# 37.6 rays per sample with a ray certifying each hop).
 # With vertex casts (nearest + shortest, as shipped before): 4148 samples, 475 s, 1.63 mm; under a budget of
 # 600 samples 1303 m and 93 s beside 27.1 m and 13.9 s (539 of its 600 samples were inserted where the head
 # could not enter a vertex, none with line casts). 0.004 leaves two triangular holes (invalid_input); 0.01 is too
