@@ -44,9 +44,9 @@ struct AnalyticDeviceStats {
   double length = 0.0;        ///< executed path length [m] (up to the stop point of a failed move)
   /// Smallest distance estimate from the laser origin to S seen along executed paths [m] (for a point probe:
   /// at each segment's point of smallest f, |f| / |grad f|, refined to the foot-point distance below half the
-  /// feature size; for a head: the distance
-  /// estimate at every checked sample; outside object_bound the distance to the bound stands in, a lower
-  /// bound).
+  /// feature size; for a head: the distance estimate at every sample its steps check, which for a shape with
+  /// interval bounds is only within kHeadMeasured head radii of S (infinity when no move came that near);
+  /// outside object_bound the distance to the bound stands in, a lower bound).
   double min_clearance = std::numeric_limits<double>::infinity();
   int64_t contacts = 0;       ///< moves stopped by contact with S (or by a head closer than head_radius)
   int64_t guarded_stops = 0;  ///< moves the guard stopped before a contact
