@@ -2603,16 +2603,22 @@ struct Prober::Impl {
     }
   }
 
+  // A direction uniform on the unit sphere from two draws of gen (its height, then its azimuth).
+  static Vec3 UniformDirection(std::mt19937_64& gen) {
+    const auto uniform = [&gen]() { return static_cast<double>(gen() >> 11) * 0x1.0p-53; };
+    const double z = 2.0 * uniform() - 1.0;
+    const double phi = 2.0 * M_PI * uniform();
+    const double rxy = std::sqrt(std::max(0.0, 1.0 - z * z));
+    return Vec3(rxy * std::cos(phi), rxy * std::sin(phi), z);
+  }
+
   static constexpr int kInitialApproaches = 16;  // starts a head tries when its guard stops the approach
   bool Initialize() {
     if (initialized) return !finished;
     initialized = true;
     try {
       std::mt19937_64 gen(opt.seed);
-      const auto uniform = [&gen]() { return static_cast<double>(gen() >> 11) * 0x1.0p-53; };
-      const double z = 2.0 * uniform() - 1.0, phi = 2.0 * M_PI * uniform();
-      const double rxy = std::sqrt(std::max(0.0, 1.0 - z * z));
-      const Vec3 dir(rxy * std::cos(phi), rxy * std::sin(phi), z);
+      const Vec3 dir = UniformDirection(gen);
       const Vec3 start = opt.omega.Inflated(opt.standoff).BoundaryPoint(dir);
       device.Reset(start);
       device_node = -1;
@@ -2621,9 +2627,7 @@ struct Prober::Impl {
           PersistentFacet(opt.interior_points[0].point, opt.interior_points[0].name);
       // A head's guard stopped it (its approach grazed S): another start on Omega's boundary, around outside.
       for (int attempt = 1; !f && attempt < kInitialApproaches; ++attempt) {
-        const double z2 = 2.0 * uniform() - 1.0, phi2 = 2.0 * M_PI * uniform();
-        const double r2 = std::sqrt(std::max(0.0, 1.0 - z2 * z2));
-        const Vec3 q = opt.omega.BoundaryPoint(Vec3(r2 * std::cos(phi2), r2 * std::sin(phi2), z2));
+        const Vec3 q = opt.omega.BoundaryPoint(UniformDirection(gen));
         MoveAlong(Shell(device.position(), q), TrajectoryEvent::Motion::kInitialization);
         f = PersistentFacet(opt.interior_points[0].point, opt.interior_points[0].name);
       }
@@ -3103,11 +3107,8 @@ struct Prober::Impl {
       if (!built) {
         // Fallback: probe toward o from points on the boundary of Omega (Section 6.1's start).
         std::mt19937_64 gen(opt.seed + 7919 * (target + 1));
-        const auto uniform = [&gen]() { return static_cast<double>(gen() >> 11) * 0x1.0p-53; };
         for (int attempt = 0; attempt < 64 && !built; ++attempt) {
-          const double z = 2.0 * uniform() - 1.0, phi = 2.0 * M_PI * uniform();
-          const double rxy = std::sqrt(std::max(0.0, 1.0 - z * z));
-          const Vec3 q = opt.omega.BoundaryPoint(Vec3(rxy * std::cos(phi), rxy * std::sin(phi), z));
+          const Vec3 q = opt.omega.BoundaryPoint(UniformDirection(gen));
           GoToOutsidePoint(q, TrajectoryEvent::Motion::kPositioning);
           const RayHit h = Cast((o - q).normalized());
           ++costs.probe_requests;
