@@ -319,26 +319,39 @@ ProbeResult ExpectHeadRun(double epsilon, double head_radius, const std::functio
   return r;
 }
 
+// The initialization alone (Section 3.2's facet search, then the first tetrahedron) of `shape` at epsilon, seed
+// `seed`, with a head of `head_radius`: the result so far and the head's device.
+struct HeadStart {
+  World w;
+  std::unique_ptr<sim::AnalyticDevice> head;
+  ProbeResult r;
+};
+HeadStart InitializeWithHead(const std::string& shape, double epsilon, uint64_t seed, double head_radius) {
+  HeadStart s{LoadWorld(shape, epsilon), nullptr, {}};
+  s.w.scenario.probe.seed = seed;
+  s.head = std::make_unique<sim::AnalyticDevice>(HeadDevice(s.w, head_radius));
+  Prober prober(*s.head, s.w.scenario.probe);
+  EXPECT_TRUE(prober.Initialize()) << prober.Snapshot().message;
+  s.r = prober.Snapshot();
+  EXPECT_EQ(s.head->stats().contacts, 0);
+  return s;
+}
+
 // A ray certifies a point's way, not a head's: the initialization's approach along its first ray, which here
 // grazes the genus-2 surface (seed 16; a sweep of 300 starts, six shapes at 0.2 with heads of 0.02 and 0.05,
-// found 8 that faulted so, on three shapes), brings S within the guard of a 0.02 head before the hit. The head's guard stops it, the head goes back the way it came
-// and starts again elsewhere on Omega's boundary (before: a device fault). Measured: one guarded stop here.
+// found 8 that faulted so, on three shapes), brings S within the guard of a 0.02 head before the hit. The
+// head's guard stops it, the head goes back the way it came and starts again elsewhere on Omega's boundary
+// (before: a device fault). Measured: one guarded stop here.
 TEST(ProberHead, InitializationSurvivesAGrazingApproach) {
   constexpr double kHead = 0.02;
-  World w = LoadWorld("genus2", 0.2);
-  w.scenario.probe.seed = 16;
-  sim::AnalyticDevice head = HeadDevice(w, kHead);
-  Prober prober(head, w.scenario.probe);
-  ASSERT_TRUE(prober.Initialize()) << prober.Snapshot().message;
-  const ProbeResult r = prober.Snapshot();
-  EXPECT_GE(r.samples.size(), 4u);  // the first facet and the far hit of its dual line
-  EXPECT_GE(head.stats().guarded_stops, 1);
-  EXPECT_EQ(r.costs.guarded_stops, head.stats().guarded_stops);
-  EXPECT_EQ(head.stats().contacts, 0);
-  EXPECT_GT(head.stats().min_clearance, kHead);
-  for (const TrajectoryEvent& e : r.trajectory)
+  const HeadStart s = InitializeWithHead("genus2", 0.2, 16, kHead);
+  EXPECT_GE(s.r.samples.size(), 4u);  // the first facet and the far hit of its dual line
+  EXPECT_GE(s.head->stats().guarded_stops, 1);
+  EXPECT_EQ(s.r.costs.guarded_stops, s.head->stats().guarded_stops);
+  EXPECT_GT(s.head->stats().min_clearance, kHead);
+  for (const TrajectoryEvent& e : s.r.trajectory)
     for (size_t k = 1; e.kind == TrajectoryEvent::Kind::kMove && k < e.path.size(); ++k)
-      EXPECT_FALSE(head.SegmentCrossesSurface(e.path[k - 1], e.path[k]));
+      EXPECT_FALSE(s.head->SegmentCrossesSurface(e.path[k - 1], e.path[k]));
 }
 
 // The initialization's normal estimate reads the directions whose rays hit S near the first hit; a head stands
@@ -346,18 +359,17 @@ TEST(ProberHead, InitializationSurvivesAGrazingApproach) {
 // the other sphere, which filled the gap the normal is read from: no small facet was found (7 of 25 starts
 // failed so). A head now takes only hits within twice that standoff of the first hit.
 TEST(ProberHead, InitializationReadsTheNormalOfTheNearSurface) {
-  constexpr double kHead = 0.08;
-  World w = LoadWorld("two_spheres", 0.2);
-  w.scenario.probe.seed = 4;
-  sim::AnalyticDevice head = HeadDevice(w, kHead);
-  Prober prober(head, w.scenario.probe);
-  ASSERT_TRUE(prober.Initialize()) << prober.Snapshot().message;
-  const ProbeResult r = prober.Snapshot();
-  ASSERT_GE(r.samples.size(), 4u);
-  for (const Vec3& p : r.samples) EXPECT_LT(std::abs(head.DistanceEstimate(p)), kOnSurfaceTolerance) << p.transpose();
-  // The first facet lies on the sphere of the first interior point, small (circumradius <= epsilon / 3).
-  for (int k = 0; k < 3; ++k) EXPECT_NEAR((r.samples[k] - Vec3(0.8, 0, 0)).norm(), 0.5, 1e-9);
-  EXPECT_EQ(head.stats().contacts, 0);
+  constexpr double kEpsilon = 0.2;
+  const HeadStart s = InitializeWithHead("two_spheres", kEpsilon, 4, 0.08);
+  ASSERT_GE(s.r.samples.size(), 4u);
+  for (const Vec3& p : s.r.samples)
+    EXPECT_LT(std::abs(s.head->DistanceEstimate(p)), kOnSurfaceTolerance) << p.transpose();
+  // The first facet lies on the sphere of the first interior point, small (circumradius <= epsilon / 3, so
+  // no side longer than 2 epsilon / 3).
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR((s.r.samples[k] - Vec3(0.8, 0, 0)).norm(), 0.5, 1e-9);
+    EXPECT_LE((s.r.samples[k] - s.r.samples[(k + 1) % 3]).norm(), 2.0 * kEpsilon / 3.0);
+  }
 }
 
 TEST(ProberHead, PlansAroundTheObjectForAHead) {
