@@ -2140,7 +2140,8 @@ struct Prober::Impl {
   // shortest now (a side that needs no move counts as 0; the oldest among equally short ones), and points
   // *key, *k at it. Measured (bench/README.md): 8 candidates within min(2 d, d + 2 epsilon) took the chair at
   // 0.025 from 11.88 to 11.03 displacement per sample and epsilon; within min(8 d, d + 16 epsilon), 8 / 16 / 32
-  // candidates 10.21 / 9.93 / 9.29 (the count matters once the window rarely cuts).
+  // candidates 10.21 / 9.93 / 9.29 (the count matters once the window rarely cuts); at stop 25, 10.4 / 9.77 /
+  // 9.40.
   // The far walk keeps this many times the serve_candidates, and at least kFarCacheLeast.
   static constexpr size_t kFarCacheFactor = 2, kFarCacheLeast = 16;
   static_assert(kFarCacheLeast <= kFarCacheFactor * kMaxServeCandidates, "PopDeferred's array holds them");

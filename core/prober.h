@@ -106,9 +106,10 @@ struct ProbeOptions {
   /// Issue 9, CastFrom::kLine with defer_beyond > 0: once no bad ball is known, the next side served is the
   /// one whose hop onto its line is shortest from where the device stands, among this many set-aside sides
   /// stored nearest to it (within min(8 d, d + 16 epsilon), d the nearest one's distance); 1 to 64; 1: the
-  /// nearest stored. More compare more hops and cost core time (torus at 0.1 under callgrind, 8 / 16 / 32:
-  /// 381 M / 496 M / 608 M instructions) for less motion (chair at 0.025: 10.21 / 9.93 / 9.29 displacement per
-  /// sample and epsilon).
+  /// nearest stored. More compare more hops and cost core time (torus at 0.1, `shapeprobe run` under
+  /// callgrind, 8 / 16 / 32: 341 M / 386 M / 404 M core instructions, the paper's strategy 163 M) for less
+  /// motion (chair at 0.025: 10.4 / 9.77 / 9.40 displacement per sample and epsilon; torus at 0.1: 7.45 / 7.23
+  /// / 6.94).
   int serve_candidates = 32;
   /// Head clearance [m], >= 0; the prober uses max(clearance, the device's head radius). With vertex casts
   /// (for CastFrom::kLine see there) a Voronoi vertex is entered only when the ray along the edge that
