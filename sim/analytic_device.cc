@@ -69,8 +69,6 @@ AnalyticDevice::AnalyticDevice(std::shared_ptr<const ImplicitShape> shape, const
   if (!shape_) throw std::invalid_argument("AnalyticDevice: null shape");
   options_.Validate();
   march_step_ = options_.feature_size / 8.0;
-  double f_lo = 0.0, f_hi = 0.0;
-  boundable_ = shape_->Bound(Vec3::Constant(-1.0), Vec3::Constant(1.0), &f_lo, &f_hi);
 }
 
 // First crossing along a line. Let g(t) = sign * f(o + t u); we want the smallest t in [0, t_max] with
@@ -316,7 +314,7 @@ std::optional<double> AnalyticDevice::HeadContact(const Vec3& a, const Vec3& u, 
       t = std::min(end, t + (far ? d - r : std::min(d - r, 0.5 * r)));
     }
   };
-  if (!boundable_) return steps(0.0, length);
+  if (!shape_->Boundable()) return steps(0.0, length);
   const auto free = [&](double t0, double t1) {
     const Vec3 p = a + t0 * u, q = a + t1 * u;
     const double pad = 1e-12 * (1.0 + p.cwiseAbs().maxCoeff() + q.cwiseAbs().maxCoeff());

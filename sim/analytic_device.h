@@ -125,7 +125,6 @@ class AnalyticDevice : public ProbeDevice {
 
   std::shared_ptr<const ImplicitShape> shape_;
   AnalyticDeviceOptions options_;
-  bool boundable_ = false;  // ImplicitShape::Bound encloses the shape's formulas (a head's stretches, HeadContact)
   std::vector<std::pair<double, double>> head_stretches_;  // HeadContact's stretches left (storage reused)
   double march_step_ = 0.0;
   AnalyticDeviceStats stats_;

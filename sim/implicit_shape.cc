@@ -746,6 +746,8 @@ void ImplicitShape::Values(const Vec3* p, int n, double* out) const {
   }
 }
 
+bool ImplicitShape::Boundable() const { return impl_->boundable; }
+
 bool ImplicitShape::Bound(const Vec3& box_lo, const Vec3& box_hi, double* lo, double* hi) const {
   if (!impl_->boundable) return false;  // decided once at compile time (a march asks at every minimum)
   const double blo[3] = {box_lo.x(), box_lo.y(), box_lo.z()}, bhi[3] = {box_hi.x(), box_hi.y(), box_hi.z()};

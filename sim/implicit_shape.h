@@ -47,6 +47,8 @@ class ImplicitShape {
   /// a formula is not bounded (functions but sqrt, comparisons, non-integer powers, muparser's own) or a
   /// square root's argument may be negative in the box.
   bool Bound(const Vec3& box_lo, const Vec3& box_hi, double* lo, double* hi) const;
+  /// Whether Bound can bound the formulas at all (decided at compile time): false means it refuses every box.
+  bool Boundable() const;
 
   /// grad f(p) by fourth-order central differences with step kGradientStep * (1 + |p|_inf) [m] (about the
   /// fifth root of the machine epsilon, which balances truncation and rounding for unit-sized shapes; exact

@@ -331,6 +331,9 @@ TEST(ImplicitShape, BoundEnclosesEveryValueOfItsBox) {
   ASSERT_TRUE(ImplicitShape::Compile(Expr("sqrt(x^2+y^2+z^2)-1"))->Bound(Vec3(2, 0, 0), Vec3(3, 1, 1), &lo, &hi));
   EXPECT_GT(lo, 0.0);  // certified away from S
   EXPECT_FALSE(ImplicitShape::Compile(Expr("sqrt(x)-1"))->Bound(Vec3(-1, 0, 0), Vec3::Ones(), &lo, &hi));
+  EXPECT_TRUE(ImplicitShape::Compile(Expr("sqrt(x)-1"))->Bound(Vec3(1, 0, 0), Vec3(2, 1, 1), &lo, &hi));
+  EXPECT_TRUE(ImplicitShape::Compile(Expr("sqrt(x)-1"))->Boundable());  // refused in one box, not in all
+  EXPECT_FALSE(ImplicitShape::Compile(Expr("sin(x)+y^2+z^2-1"))->Boundable());
   EXPECT_FALSE(ImplicitShape::Compile(Expr("sin(x)+y^2+z^2-1"))->Bound(Vec3::Zero(), Vec3::Ones(), &lo, &hi));
   EXPECT_FALSE(ImplicitShape::Compile(Expr("x^2.5+y^2+z^2-1"))->Bound(Vec3::Zero(), Vec3::Ones(), &lo, &hi));
   // A smooth union of n children lies within k log n below the min of their enclosures: every value of the
