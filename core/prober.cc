@@ -347,6 +347,14 @@ struct Prober::Impl {
   };
   std::vector<AdjList> free_adj;
   ChunkedVector<AdjBlock> adj_blocks;
+  // The free graph's connected components (union-find over node ids; free edges are only ever added): a
+  // node's root, halving its way up. ShortestPath asks whether a move's two ends are joined at all.
+  mutable std::vector<int> free_component;
+  int FreeComponent(int a) const {
+    while (free_component.size() <= static_cast<size_t>(a)) free_component.push_back(static_cast<int>(free_component.size()));
+    while (free_component[a] != a) a = free_component[a] = free_component[free_component[a]];
+    return a;
+  }
   template <typename F>
   void ForEachFreeNeighbor(int a, F f) const {
     for (int b = free_adj[a].head; b >= 0; b = adj_blocks[b].next)
@@ -813,6 +821,24 @@ struct Prober::Impl {
   // A path is wanted only when shorter than `bound` [m]: the search stops at that distance and returns an
   // empty path when it found none (CastFrom::kLine compares the planned way with a hop onto the line).
   Polyline ShortestPath(int target_node, const Vec3& target, double bound = kInf) const {
+    bool capped = false;
+    Polyline path = ShortestPathSearch(target_node, target, bound, /*components=*/true, &capped);
+    if (opt.check_invariants) {  // the components' bound against the search without it (same length, or shorter)
+      bool capped_without = false;
+      const Polyline without = ShortestPathSearch(target_node, target, bound, /*components=*/false, &capped_without);
+      const double a = path.empty() ? kInf : PathLength(path), b = without.empty() ? kInf : PathLength(without);
+      const bool same = a == b || std::abs(a - b) <= 1e-9 * (1.0 + std::min(a, b));
+      // A search stopped at its cap proves nothing; once the other one stopped there, this one may be shorter.
+      const bool wrong = !capped && (capped_without ? a > b && !same : !same);
+      if (wrong)
+        throw std::logic_error("ShortestPath: the free graph's components changed the way found");
+    }
+    return path;
+  }
+  // `components`: bound the search by the free graph's components (ShortestPath checks it against none).
+  // *capped: the search stopped at kMaxExpansions.
+  Polyline ShortestPathSearch(int target_node, const Vec3& target, double bound, bool components,
+                              bool* capped) const {
     // With line casts a move that must be made (no bound) is rare and searches wider: when the search gives
     // up, the paper's way is taken, which can cross the whole shell (chair at 0.05: 53 moves of 46 m on
     // average; 11.8 -> 11.4 displacement per sample and epsilon, at the same core time). With vertex casts
@@ -865,6 +891,18 @@ struct Prober::Impl {
     // A*: every completion ends at `goal` (the device, or the outside target), so the straight distance
     // to it bounds the rest of the way from below (and is consistent).
     const Vec3 goal = to_node ? device.position() : target;
+    // When no free edges join the two ends (a point's chain lies in the device's component: its links are free
+    // edges; a head's may not be), every completion leaves through an anchor and along the shell to
+    // other_exit and down the chain: the straight way to other_exit plus the chain's part bounds it too
+    // (also consistent). Before, such a search settled every node nearer than the shell's way (chair at 0.1:
+    // 43 moves, 1.6 M settled nodes, 7 at the 100000 cap; 7 % of the run's time).
+    const bool apart = components && to_node && device_node >= 0 && !head_lines &&
+                       FreeComponent(root) != FreeComponent(device_node);
+    if (apart && !(other_exit_cost < kInf)) return bound < kInf ? Polyline{} : PlanPath(target_node, target);
+    const auto rest = [&](const Vec3& x) {
+      const double straight = (x - goal).norm();
+      return apart ? std::max(straight, (x - other_exit).norm() + other_exit_cost) : straight;
+    };
     // A min-heap of (distance so far + straight distance to the goal, node), its storage reused.
     std::vector<SearchItem>& open = search_open;
     open.clear();
@@ -874,7 +912,7 @@ struct Prober::Impl {
       st.stamp = search_id;
       st.dist = d;
       st.parent = parent;
-      const double f = d + (nodes[x].pos - goal).norm();
+      const double f = d + rest(nodes[x].pos);
       // An item at or past the bound would only be popped to end the search: not queued. The heap's order
       // of the others is that of their (f, node) pairs, so the search is the same.
       if (f >= bound) return;
@@ -891,8 +929,12 @@ struct Prober::Impl {
       const auto [f, x] = open.back();
       open.pop_back();
       const double d = search[x].dist;
-      if (f > d + (nodes[x].pos - goal).norm()) continue;  // superseded
-      if (f >= best || f >= bound || ++expansions > kMaxExpansions) break;
+      if (f > d + rest(nodes[x].pos)) continue;  // superseded
+      if (f >= best || f >= bound) break;
+      if (++expansions > kMaxExpansions) {
+        *capped = true;
+        break;
+      }
       if (search[x].chain_stamp == search_id && d + search[x].chain_dist < best)
         best = d + search[x].chain_dist, best_node = x, best_via_shell = false;
       const int p = nodes[x].prev;
@@ -1571,6 +1613,8 @@ struct Prober::Impl {
     if (known) return;
     AppendFreeNeighbor(a, b);
     AppendFreeNeighbor(b, a);
+    const int ra = FreeComponent(a), rb = FreeComponent(b);
+    if (ra != rb) free_component[std::max(ra, rb)] = std::min(ra, rb);
   }
 
   int64_t GridKey(const Vec3& p, double cell) const {
