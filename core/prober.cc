@@ -351,7 +351,8 @@ struct Prober::Impl {
   // node's root, halving its way up. ShortestPath asks whether a move's two ends are joined at all.
   mutable std::vector<int> free_component;
   int FreeComponent(int a) const {
-    while (free_component.size() <= static_cast<size_t>(a)) free_component.push_back(static_cast<int>(free_component.size()));
+    while (free_component.size() <= static_cast<size_t>(a))
+      free_component.push_back(static_cast<int>(free_component.size()));
     while (free_component[a] != a) a = free_component[a] = free_component[free_component[a]];
     return a;
   }
@@ -903,7 +904,7 @@ struct Prober::Impl {
       const double straight = (x - goal).norm();
       return apart ? std::max(straight, (x - other_exit).norm() + other_exit_cost) : straight;
     };
-    // A min-heap of (distance so far + straight distance to the goal, node), its storage reused.
+    // A min-heap of (distance so far + rest's bound, node), its storage reused.
     std::vector<SearchItem>& open = search_open;
     open.clear();
     auto relax = [&](int x, double d, int parent) {
