@@ -649,6 +649,31 @@ TEST(ProberBadInput, InteriorPointJustOutsideTheObjectIsInvalidInput) {
   EXPECT_NE(r.message.find("sphere"), std::string::npos) << r.message;
 }
 
+// Beyond Section 3.2's bound a reached object's mesh may enclose no interior point: the message says the point
+// may be right and epsilon too coarse (two spheres of radius 0.25 at epsilon 0.25, seed 21, line casts: the
+// left one is reached and refined, and its mesh holds not its centre).
+TEST(ProberBadInput, AnUnmeshedObjectOfAnUncertifiedRunNamesEpsilon) {
+  World w = LoadWorld("narrow_gap", 0.25);
+  kStrategies[std::size(kStrategies) - 1].ApplyTo(&w.scenario.probe);
+  w.scenario.probe.seed = 21;
+  const ProbeResult r = Probe(*w.device, w.scenario.probe);
+  ASSERT_FALSE(r.certified);
+  EXPECT_EQ(r.status, RunStatus::kInvalidInput) << r.message;
+  EXPECT_NE(r.message.find("'left'"), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("a smaller epsilon may mesh it"), std::string::npos) << r.message;
+  int meshed = 0;
+  for (const ComponentReport& c : r.components) meshed += c.meshed;
+  EXPECT_EQ(meshed, 1);
+  // A certified run's wrong interior point gets no such hint.
+  World v = LoadWorld("sphere", 0.08);
+  ProbeOptions opt = v.scenario.probe;
+  opt.interior_points[0].point = Vec3(0, 0, 1.3);  // outside the unit sphere, its first ray hits S
+  const ProbeResult s = Probe(*v.device, opt);
+  ASSERT_TRUE(s.certified);
+  EXPECT_EQ(s.status, RunStatus::kInvalidInput) << s.message;
+  EXPECT_EQ(s.message.find("smaller epsilon"), std::string::npos) << s.message;
+}
+
 TEST(ProberBadInput, OmegaThatDoesNotContainTheObjectIsADeviceFault) {
   World w = LoadWorld("sphere", 0.3);
   ProbeOptions opt = w.scenario.probe;
