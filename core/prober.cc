@@ -329,7 +329,11 @@ struct Prober::Impl {
   bool pending_positioning = false;
   int component_run = 0;
   std::vector<ComponentReport> components;  // names and the run in which each was first meshed
-  std::vector<bool> attempted;               // Section 6: a persistent facet was tried on it
+  // Section 6: how many times a first facet was sought on each component, and whether the last search
+  // inserted one (a component still unmeshed after one was inserted is sought again, kComponentAttempts in all).
+  std::vector<int> attempts;
+  std::vector<bool> last_built;
+  static constexpr int kComponentAttempts = 4;
   Clock::time_point start_time = Clock::now();
   double device_seconds = 0.0;
   Clock::time_point last_progress = Clock::now();
@@ -496,7 +500,8 @@ struct Prober::Impl {
       throw std::invalid_argument(msg.str());
     }
     components.resize(opt.interior_points.size());
-    attempted.assign(components.size(), false);
+    attempts.assign(components.size(), 0);
+    last_built.assign(components.size(), false);
     grid_cell = opt.omega.CircumRadius() / 16.0;
     omega_tolerance = 1e-9 * opt.omega.CircumRadius();
     // The pool's fine cells tile the ball grid's: defer_cell = grid_cell / m, m <= 32, near D epsilon (or
@@ -3126,7 +3131,7 @@ struct Prober::Impl {
       if (now[k].meshed && components[k].run < 0) components[k].run = component_run;
     int target = -1;
     for (size_t k = 0; k < components.size(); ++k) {
-      if (!now[k].meshed && !attempted[k]) {
+      if (!now[k].meshed && (attempts[k] == 0 || (last_built[k] && attempts[k] < kComponentAttempts))) {
         target = static_cast<int>(k);
         break;
       }
@@ -3135,7 +3140,8 @@ struct Prober::Impl {
       final_evaluation = Evaluation{std::move(mesh), std::move(sample_index), std::move(now)};
       return false;
     }
-    attempted[target] = true;
+    const int attempt = attempts[target]++;
+    last_built[target] = false;
     const Vec3& o = opt.interior_points[target].point;
     try {
       const int v = FindAccessToComponent(o);
@@ -3152,7 +3158,8 @@ struct Prober::Impl {
       }
       if (!built) {
         // Fallback: probe toward o from points on the boundary of Omega (Section 6.1's start).
-        std::mt19937_64 gen(opt.seed + 7919 * (target + 1));
+        // A later attempt on the same component starts from other points of the boundary.
+        std::mt19937_64 gen(opt.seed + 7919 * (target + 1) + 104729 * static_cast<uint64_t>(attempt));
         for (int attempt = 0; attempt < 64 && !built; ++attempt) {
           const Vec3 q = opt.omega.BoundaryPoint(UniformDirection(gen));
           GoToOutsidePoint(q, TrajectoryEvent::Motion::kPositioning);
@@ -3167,6 +3174,7 @@ struct Prober::Impl {
         }
       }
       if (!built) return NextComponent();  // this one stays unmeshed; reported as such
+      last_built[target] = true;
       ++component_run;
       for (const Vec3& p : f) {
         std::vector<int> created = Insert(p, dt.locate(ToPoint(p)));

@@ -649,29 +649,43 @@ TEST(ProberBadInput, InteriorPointJustOutsideTheObjectIsInvalidInput) {
   EXPECT_NE(r.message.find("sphere"), std::string::npos) << r.message;
 }
 
-// Beyond Section 3.2's bound a reached object's mesh may enclose no interior point: the message says the point
-// may be right and epsilon too coarse (two spheres of radius 0.25 at epsilon 0.25, seed 21, line casts: the
-// left one is reached and refined, and its mesh holds not its centre).
+// An uncertified run cannot tell a wrong interior point from an epsilon too coarse to mesh its object: the
+// message says both; a certified run's says only the first.
 TEST(ProberBadInput, AnUnmeshedObjectOfAnUncertifiedRunNamesEpsilon) {
-  World w = LoadWorld("narrow_gap", 0.25);
-  kStrategies[std::size(kStrategies) - 1].ApplyTo(&w.scenario.probe);
-  w.scenario.probe.seed = 21;
-  const ProbeResult r = Probe(*w.device, w.scenario.probe);
+  World w = LoadWorld("sphere", 0.2);
+  ProbeOptions opt = w.scenario.probe;
+  opt.interior_points[0].point = Vec3(0, 0, 1.3);  // outside the unit sphere, its first ray hits S
+  const ProbeResult r = Probe(*w.device, opt);
   ASSERT_FALSE(r.certified);
   EXPECT_EQ(r.status, RunStatus::kInvalidInput) << r.message;
-  EXPECT_NE(r.message.find("'left'"), std::string::npos) << r.message;
   EXPECT_NE(r.message.find("a smaller epsilon may mesh it"), std::string::npos) << r.message;
-  int meshed = 0;
-  for (const ComponentReport& c : r.components) meshed += c.meshed;
-  EXPECT_EQ(meshed, 1);
-  // A certified run's wrong interior point gets no such hint.
   World v = LoadWorld("sphere", 0.08);
-  ProbeOptions opt = v.scenario.probe;
-  opt.interior_points[0].point = Vec3(0, 0, 1.3);  // outside the unit sphere, its first ray hits S
+  opt = v.scenario.probe;
+  opt.interior_points[0].point = Vec3(0, 0, 1.3);
   const ProbeResult s = Probe(*v.device, opt);
   ASSERT_TRUE(s.certified);
   EXPECT_EQ(s.status, RunStatus::kInvalidInput) << s.message;
   EXPECT_EQ(s.message.find("smaller epsilon"), std::string::npos) << s.message;
+}
+
+// Section 6: a component's first facet may lie where the refinement finds no bad ball (its dual edge crosses
+// the small sphere twice and the first hit is the near one: hidden_three, seed 2, the shipped line casts, the
+// third sphere kept its three samples and was reported unmeshed). A component still unmeshed after a first facet
+// was inserted is sought again from other points of Omega's boundary, whose rays hit its far side.
+TEST(ProberComponents, AComponentLeftWithItsFirstFacetIsSoughtAgain) {
+  World w = LoadWorld("hidden_three", 0.12);
+  kStrategies[std::size(kStrategies) - 1].ApplyTo(&w.scenario.probe);
+  w.scenario.probe.seed = 2;
+  const ProbeResult r = Probe(*w.device, w.scenario.probe);
+  ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
+  for (const ComponentReport& c : r.components) {
+    EXPECT_TRUE(c.meshed) << c.name;
+    EXPECT_GT(c.samples, 20) << c.name;
+    EXPECT_EQ(c.genus, 0) << c.name;
+  }
+  const MeshTopology topo = AnalyzeTopology(r.mesh);
+  EXPECT_TRUE(topo.closed_manifold()) << topo.Describe();
+  EXPECT_EQ(topo.components, 3) << topo.Describe();
 }
 
 TEST(ProberBadInput, OmegaThatDoesNotContainTheObjectIsADeviceFault) {
