@@ -213,7 +213,7 @@ struct ProbeResult {
   Costs costs;
   std::vector<TrajectoryEvent> trajectory;
   std::vector<ComponentReport> components;
-  int runs = 0;              ///< runs of the algorithm (Section 6), at most the number of components
+  int runs = 0;              ///< runs of the algorithm (Section 6): one per component, more when one is sought again
 };
 
 /// Runs the probing algorithm. Never throws for expected outcomes; device faults and budgets end the run
