@@ -20,6 +20,7 @@
 #include "apps/exit_codes.h"
 #include "apps/progress_reporter.h"
 #include "apps/recording_device.h"
+#include "core/mesh.h"
 #include "core/prober.h"
 #include "sim/huge_pages.h"
 #include "sim/run_writer.h"
@@ -120,6 +121,20 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
       list += (list.empty() ? "" : ", ") + cr.name + (cr.meshed ? " genus " + std::to_string(cr.genus) : " not meshed");
     }
     std::printf("  components     %d/%zu meshed (%s)\n", meshed, r.components.size(), list.c_str());
+  }
+  if (extras.error.empty() && !r.mesh.triangles.empty()) {
+    // The output's topology, measured: a converged run beyond Section 3.2's bound may still join objects at a
+    // vertex (two spheres 0.2 apart at epsilon 0.25).
+    const MeshTopology t = AnalyzeTopology(r.mesh);
+    if (t.closed_manifold())
+      std::printf("  mesh           closed 2-manifold%s, %d component%s\n",
+                  t.consistently_oriented() ? ", oriented" : ", NOT consistently oriented", t.components,
+                  t.components == 1 ? "" : "s");
+    else
+      std::printf("  mesh           NOT a closed 2-manifold: %d boundary edges, %d non-manifold edges, %d non-manifold "
+                  "vertices, %d degenerate faces%s\n",
+                  t.boundary_edges, t.nonmanifold_edges, t.nonmanifold_vertices, t.degenerate_faces,
+                  r.certified ? "" : " (uncertified epsilon: a smaller one may close it)");
   }
   PrintDeviceReport(extras.device_report);
   if (c.clearance_samples > 0 || c.guarded_stops > 0 || c.line_answers > 0)

@@ -178,8 +178,22 @@ TEST(Cli, SmallRunConvergesAndWritesTheRunDirectory) {
   EXPECT_GT(m["samples"].get<int>(), 4);
   EXPECT_GT(m["facets"].get<int>(), 4);
   EXPECT_EQ(m["topology"]["closed_manifold"], true);
+  EXPECT_TRUE(Contains(o.output, "mesh           closed 2-manifold, oriented, 1 component\n")) << o.output;
   EXPECT_TRUE(Contains(ReadAll(out / "mesh.ply"), "element face " + std::to_string(m["facets"].get<int>())));
   EXPECT_TRUE(Contains(ReadAll(out / "trajectory.jsonl"), "{\"kind\":\"probe\""));
+}
+
+// A converged run whose mesh is not a closed manifold says so (two spheres 0.2 apart at epsilon 0.25, far
+// beyond Section 3.2's bound, joined at a vertex; seed 24, the paper's strategy).
+TEST(Cli, AnOpenOrPinchedMeshIsNamedInTheSummary) {
+  const fs::path out = TestDir() / "pinched";
+  const Outcome o = Shapeprobe("run " + Scenario("narrow_gap.yaml") + " --set epsilon=0.25 --set seed=24 --out " +
+                               Quote(out.string()));
+  ASSERT_EQ(o.code, 0) << o.output;
+  EXPECT_EQ(Metrics(out)["topology"]["closed_manifold"], false);
+  EXPECT_TRUE(Contains(o.output, "mesh           NOT a closed 2-manifold: 0 boundary edges, 0 non-manifold edges, 1 "
+                                 "non-manifold vertices")) << o.output;
+  EXPECT_TRUE(Contains(o.output, "a smaller one may close it")) << o.output;
 }
 
 // Line casts apply to a head too (issue 9): the run takes them, and no note says otherwise.
