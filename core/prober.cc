@@ -3219,8 +3219,8 @@ struct Prober::Impl {
       if (c.meshed || result.status != RunStatus::kConverged) continue;
       status = result.status = RunStatus::kInvalidInput;
       message = result.message = "interior point '" + c.name + "' lies in no object that the probe could reach";
-      // Beyond Section 3.2's bound a reached object's mesh may enclose no interior point (two spheres of
-      // radius 0.25 at epsilon 0.25): the point may be right and epsilon too coarse.
+      // Beyond Section 3.2's bound a reached object's mesh may enclose no interior point, sought again or not:
+      // the point may be right and epsilon too coarse.
       if (!result.certified) {
         std::ostringstream hint;
         hint << " and mesh at epsilon " << opt.epsilon << " (uncertified: not below 0.091 epsilon_s = "
