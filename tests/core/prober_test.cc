@@ -672,20 +672,30 @@ TEST(ProberBadInput, AnUnmeshedObjectOfAnUncertifiedRunNamesEpsilon) {
 // the small sphere twice and the first hit is the near one: hidden_three, seed 2, the shipped line casts, the
 // third sphere kept its three samples and was reported unmeshed). A component still unmeshed after a first facet
 // was inserted is sought again from other points of Omega's boundary, whose rays hit its far side.
+// Before, at the scenes' own epsilons, seeds 1-40, the line casts left a sphere so in 12 hidden_three runs and 4
+// two_spheres runs (the paper's strategy in none).
 TEST(ProberComponents, AComponentLeftWithItsFirstFacetIsSoughtAgain) {
-  World w = LoadWorld("hidden_three", 0.12);
-  kStrategies[std::size(kStrategies) - 1].ApplyTo(&w.scenario.probe);
-  w.scenario.probe.seed = 2;
-  const ProbeResult r = Probe(*w.device, w.scenario.probe);
-  ASSERT_EQ(r.status, RunStatus::kConverged) << r.message;
-  for (const ComponentReport& c : r.components) {
-    EXPECT_TRUE(c.meshed) << c.name;
-    EXPECT_GT(c.samples, 20) << c.name;
-    EXPECT_EQ(c.genus, 0) << c.name;
+  const struct {
+    const char* scene;
+    double epsilon;
+    uint64_t seed;
+    int objects;
+  } cases[] = {{"hidden_three", 0.12, 2, 3}, {"two_spheres", 0.1, 3, 2}};
+  for (const auto& k : cases) {
+    World w = LoadWorld(k.scene, k.epsilon);
+    kStrategies[std::size(kStrategies) - 1].ApplyTo(&w.scenario.probe);
+    w.scenario.probe.seed = k.seed;
+    const ProbeResult r = Probe(*w.device, w.scenario.probe);
+    ASSERT_EQ(r.status, RunStatus::kConverged) << k.scene << ": " << r.message;
+    for (const ComponentReport& c : r.components) {
+      EXPECT_TRUE(c.meshed) << k.scene << " " << c.name;
+      EXPECT_GT(c.samples, 20) << k.scene << " " << c.name;
+      EXPECT_EQ(c.genus, 0) << k.scene << " " << c.name;
+    }
+    const MeshTopology topo = AnalyzeTopology(r.mesh);
+    EXPECT_TRUE(topo.closed_manifold()) << k.scene << ": " << topo.Describe();
+    EXPECT_EQ(topo.components, k.objects) << k.scene << ": " << topo.Describe();
   }
-  const MeshTopology topo = AnalyzeTopology(r.mesh);
-  EXPECT_TRUE(topo.closed_manifold()) << topo.Describe();
-  EXPECT_EQ(topo.components, 3) << topo.Describe();
 }
 
 TEST(ProberBadInput, OmegaThatDoesNotContainTheObjectIsADeviceFault) {
