@@ -72,7 +72,8 @@ void PrintDeviceReport(const std::vector<std::pair<std::string, double>>& report
   if (!line.empty()) std::printf("  device         %s\n", line.c_str());
 }
 
-void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunExtras& extras) {
+void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunExtras& extras,
+                  const MeshTopology& t) {
   const Costs& c = r.costs;
   const std::string status = sim::RunStatusName(r, extras);
   std::printf("\n== %s: %s%s ==\n", s.name.c_str(), status.c_str(), sim::IsPartialRun(r, extras) ? " (partial)" : "");
@@ -123,9 +124,8 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
     std::printf("  components     %d/%zu meshed (%s)\n", meshed, r.components.size(), list.c_str());
   }
   if (extras.error.empty() && !r.mesh.triangles.empty()) {
-    // The output's topology, measured: a converged run beyond Section 3.2's bound may still join objects at a
-    // vertex (two spheres 0.2 apart at epsilon 0.25).
-    const MeshTopology t = AnalyzeTopology(r.mesh);
+    // The output's topology, as measured for metrics.json: a converged run beyond Section 3.2's bound may still
+    // join objects at a vertex (two spheres 0.2 apart at epsilon 0.25).
     if (t.closed_manifold())
       std::printf("  mesh           closed 2-manifold%s, %d component%s\n",
                   t.consistently_oriented() ? ", oriented" : ", NOT consistently oriented", t.components,
@@ -214,13 +214,14 @@ int Run(const RunArgs& args) {
   extras.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   extras.device_report = recorder.Report();
 
+  MeshTopology topology;
   try {
-    sim::WriteRunDirectory(s.output_dir, s, result, extras);
+    topology = sim::WriteRunDirectory(s.output_dir, s, result, extras);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "shapeprobe: cannot write the run directory: %s\n", e.what());
     return kExitInternalError;
   }
-  PrintSummary(s, result, extras);
+  PrintSummary(s, result, extras, topology);
   if (extras.interrupted) return kExitInterrupted;
   if (!extras.error.empty()) return kExitInternalError;
   return ExitCodeFor(result.status);

@@ -83,7 +83,8 @@ Json ScenarioJson(const Scenario& scenario) {
   return nullptr;
 }
 
-Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunExtras& extras) {
+Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunExtras& extras,
+                 const MeshTopology& topo) {
   const Costs& c = result.costs;
   Json j;
   j["format"] = "shapeprobe-metrics";
@@ -126,7 +127,6 @@ Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunE
       c.samples > 0 ? Json(c.displacement_total / (double(c.samples) * scenario.probe.epsilon)) : Json(nullptr);
   j["normalized"] = normalized;
 
-  const MeshTopology topo = AnalyzeTopology(result.mesh);
   j["topology"] = Json{{"vertices", topo.vertices},
                        {"edges", topo.edges},
                        {"faces", topo.faces},
@@ -315,8 +315,8 @@ std::vector<TrajectoryEvent> ReadTrajectory(const std::string& path) {
   return events;
 }
 
-void WriteRunDirectory(const std::string& dir, const Scenario& scenario, const ProbeResult& result,
-                       const RunExtras& extras) {
+MeshTopology WriteRunDirectory(const std::string& dir, const Scenario& scenario, const ProbeResult& result,
+                               const RunExtras& extras) {
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) throw std::runtime_error(dir + ": cannot create the run directory (" + ec.message() + ")");
@@ -339,9 +339,11 @@ void WriteRunDirectory(const std::string& dir, const Scenario& scenario, const P
 
   WriteTrajectory((d / kTrajectoryFile).string(), result.trajectory);
 
+  const MeshTopology topo = AnalyzeTopology(result.mesh);
   OutFile out((d / kMetricsFile).string());
-  out.Write(MetricsJson(scenario, result, extras).dump(2) + "\n");
+  out.Write(MetricsJson(scenario, result, extras, topo).dump(2) + "\n");
   out.Close();
+  return topo;
 }
 
 }  // namespace shapeprobe::sim

@@ -17,6 +17,7 @@
 #include <utility>
 #include <vector>
 
+#include "core/mesh.h"
 #include "core/prober.h"
 #include "sim/scenario.h"
 
@@ -49,9 +50,10 @@ bool IsPartialRun(const ProbeResult& result, const RunExtras& extras);
 std::string RunStatusName(const ProbeResult& result, const RunExtras& extras);
 
 /// Creates `dir` (and parents) and writes the five files, metrics.json last.
+/// @returns the mesh's topology, as metrics.json records it (measured once; `run`'s summary prints it).
 /// @throws std::runtime_error naming the file that cannot be written.
-void WriteRunDirectory(const std::string& dir, const Scenario& scenario, const ProbeResult& result,
-                       const RunExtras& extras = {});
+MeshTopology WriteRunDirectory(const std::string& dir, const Scenario& scenario, const ProbeResult& result,
+                               const RunExtras& extras = {});
 
 /// One trajectory.jsonl line (without the newline).
 std::string TrajectoryEventJson(const TrajectoryEvent& event);
