@@ -140,6 +140,53 @@ void CheckIndices(const TriMesh& mesh) {
   }
 }
 
+/// Whether each vertex is non-manifold: the non-degenerate faces around it that share an edge (v, w) form
+/// more than one group (umbrella). A manifold vertex (interior or on the boundary) has exactly one; more means
+/// the surface pinches there.
+std::vector<char> PinchedVertices(const TriMesh& mesh) {
+  const int nf = static_cast<int>(mesh.triangles.size());
+  const int nv = static_cast<int>(mesh.vertices.size());
+  std::vector<char> pinched(nv, 0);
+  // The non-degenerate faces at each vertex, flat: vertex v's are at_vertex[vertex_begin[v] ..
+  // vertex_begin[v + 1]), in face order.
+  std::vector<int> vertex_begin(nv + 1, 0);
+  for (int f = 0; f < nf; ++f) {
+    if (IsDegenerate(mesh.triangles[f])) continue;
+    for (int v : mesh.triangles[f]) ++vertex_begin[v + 1];
+  }
+  std::partial_sum(vertex_begin.begin(), vertex_begin.end(), vertex_begin.begin());
+  std::vector<int> at_vertex(vertex_begin[nv]);
+  {
+    std::vector<int> fill(vertex_begin.begin(), vertex_begin.end() - 1);
+    for (int f = 0; f < nf; ++f) {
+      if (IsDegenerate(mesh.triangles[f])) continue;
+      for (int v : mesh.triangles[f]) at_vertex[fill[v]++] = f;
+    }
+  }
+  std::vector<std::pair<int, int>> first_face_at_w;  // (w, first face index at v with an edge v-w)
+  for (int v = 0; v < nv; ++v) {
+    const int* fs = at_vertex.data() + vertex_begin[v];
+    const int n = vertex_begin[v + 1] - vertex_begin[v];
+    if (n < 2) continue;
+    // Local union-find over the faces at v, joined through the other endpoint w of their edges at v.
+    first_face_at_w.clear();
+    DisjointSets sets(n);
+    for (int i = 0; i < n; ++i) {
+      for (int w : mesh.triangles[fs[i]]) {
+        if (w == v) continue;
+        const auto it = std::find_if(first_face_at_w.begin(), first_face_at_w.end(),
+                                     [w](const std::pair<int, int>& x) { return x.first == w; });
+        if (it == first_face_at_w.end()) first_face_at_w.emplace_back(w, i);
+        else sets.Union(it->second, i);
+      }
+    }
+    int groups = 0;
+    for (int i = 0; i < n; ++i) groups += sets.Find(i) == i;
+    pinched[v] = groups > 1;
+  }
+  return pinched;
+}
+
 }  // namespace
 
 std::string MeshTopology::Describe() const {
@@ -176,45 +223,8 @@ MeshTopology AnalyzeTopology(const TriMesh& mesh) {
     if (n == 2 && edges.Use(e, 0).from == edges.Use(e, 1).from) ++topo.inconsistent_edges;
   }
 
-  // Umbrellas: at each vertex v, group the non-degenerate faces around v that share an edge (v, w).
-  // A manifold vertex (interior or on the boundary) has exactly one group; more means the surface pinches.
-  // The non-degenerate faces at each vertex, flat: vertex v's are at_vertex[vertex_begin[v] ..
-  // vertex_begin[v + 1]), in face order.
-  std::vector<int> vertex_begin(nv + 1, 0);
-  for (int f = 0; f < nf; ++f) {
-    if (IsDegenerate(mesh.triangles[f])) continue;
-    for (int v : mesh.triangles[f]) ++vertex_begin[v + 1];
-  }
-  std::partial_sum(vertex_begin.begin(), vertex_begin.end(), vertex_begin.begin());
-  std::vector<int> at_vertex(vertex_begin[nv]);
-  {
-    std::vector<int> fill(vertex_begin.begin(), vertex_begin.end() - 1);
-    for (int f = 0; f < nf; ++f) {
-      if (IsDegenerate(mesh.triangles[f])) continue;
-      for (int v : mesh.triangles[f]) at_vertex[fill[v]++] = f;
-    }
-  }
-  std::vector<std::pair<int, int>> first_face_at_w;  // (w, first face index at v with an edge v-w)
-  for (int v = 0; v < nv; ++v) {
-    const int* fs = at_vertex.data() + vertex_begin[v];
-    const int n = vertex_begin[v + 1] - vertex_begin[v];
-    if (n < 2) continue;
-    // Local union-find over the faces at v, joined through the other endpoint w of their edges at v.
-    first_face_at_w.clear();
-    DisjointSets sets(n);
-    for (int i = 0; i < n; ++i) {
-      for (int w : mesh.triangles[fs[i]]) {
-        if (w == v) continue;
-        const auto it = std::find_if(first_face_at_w.begin(), first_face_at_w.end(),
-                                     [w](const std::pair<int, int>& x) { return x.first == w; });
-        if (it == first_face_at_w.end()) first_face_at_w.emplace_back(w, i);
-        else sets.Union(it->second, i);
-      }
-    }
-    int groups = 0;
-    for (int i = 0; i < n; ++i) groups += sets.Find(i) == i;
-    if (groups > 1) ++topo.nonmanifold_vertices;
-  }
+  const std::vector<char> pinched = PinchedVertices(mesh);
+  topo.nonmanifold_vertices = static_cast<int>(std::count(pinched.begin(), pinched.end(), 1));
 
   // Genus per component from chi = V - E + F = 2 - 2g - b, b the number of boundary loops (connected
   // pieces of the boundary-edge graph). Meaningful for orientable manifold components; -1 when chi
@@ -252,6 +262,27 @@ MeshTopology AnalyzeTopology(const TriMesh& mesh) {
     topo.genus[c] = (twice_genus >= 0 && twice_genus % 2 == 0) ? static_cast<int>(twice_genus / 2) : -1;
   }
   return topo;
+}
+
+std::vector<int> DefectFaces(const TriMesh& mesh) {
+  CheckIndices(mesh);
+  const int nf = static_cast<int>(mesh.triangles.size());
+  std::vector<char> defect(nf, 0);
+  const EdgeTable edges = BuildEdges(mesh);
+  for (int e = 0; e < edges.size(); ++e) {
+    const int n = edges.UseCount(e);
+    if (n == 2) continue;
+    for (int k = 0; k < n; ++k) defect[edges.Use(e, k).face] = 1;
+  }
+  const std::vector<char> pinched = PinchedVertices(mesh);
+  for (int f = 0; f < nf; ++f) {
+    const auto& t = mesh.triangles[f];
+    if (IsDegenerate(t) || pinched[t[0]] || pinched[t[1]] || pinched[t[2]]) defect[f] = 1;
+  }
+  std::vector<int> out;
+  for (int f = 0; f < nf; ++f)
+    if (defect[f]) out.push_back(f);
+  return out;
 }
 
 double SignedVolume(const TriMesh& mesh) {

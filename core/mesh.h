@@ -40,6 +40,11 @@ struct MeshTopology {
 /// Measures the topology of `mesh`.
 MeshTopology AnalyzeTopology(const TriMesh& mesh);
 
+/// The faces that keep `mesh` from being a closed 2-manifold, in increasing order: those on a boundary edge
+/// (one face) or a non-manifold edge (more than two), those at a non-manifold vertex (more than one
+/// umbrella), and degenerate ones. Empty exactly when the mesh is a closed 2-manifold or has no face.
+std::vector<int> DefectFaces(const TriMesh& mesh);
+
 /// Signed volume enclosed by a closed mesh (positive when oriented outward) [m^3].
 double SignedVolume(const TriMesh& mesh);
 

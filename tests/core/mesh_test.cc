@@ -195,5 +195,47 @@ TEST(MeshTopology, EmptyMeshIsNotClosed) {
   EXPECT_EQ(SignedVolume(TriMesh{}), 0.0);
 }
 
+// DefectFaces names the faces AnalyzeTopology counts against closedness, so the prober can refine them.
+TEST(MeshDefects, AClosedMeshHasNone) {
+  EXPECT_TRUE(DefectFaces(Tetrahedron()).empty());
+  EXPECT_TRUE(DefectFaces(Octahedron()).empty());
+  EXPECT_TRUE(DefectFaces(Torus(12, 8)).empty());
+  EXPECT_TRUE(DefectFaces(TriMesh{}).empty());
+}
+
+TEST(MeshDefects, BoundaryEdgesNameTheirFaces) {
+  TriMesh m = Tetrahedron();
+  m.triangles.pop_back();  // the disk bounded by 1-2-3: each face left has one boundary edge
+  EXPECT_EQ(DefectFaces(m), (std::vector<int>{0, 1, 2}));
+  TriMesh o = Octahedron();
+  o.triangles.erase(o.triangles.begin() + 5);  // {1, 2, 5}: its three neighbours, across 1-2, 2-5, 5-1
+  EXPECT_EQ(DefectFaces(o), (std::vector<int>{1, 4, 5}));
+}
+
+TEST(MeshDefects, ANonManifoldEdgeNamesEveryFaceOnIt) {
+  TriMesh m = Tetrahedron();
+  m.vertices.push_back(Vec3(-1, -1, 0));
+  m.triangles.push_back({0, 4, 1});  // a third face on edge 0-1, whose own other edges are boundary
+  EXPECT_EQ(DefectFaces(m), (std::vector<int>{0, 1, 4}));
+}
+
+TEST(MeshDefects, APinchedVertexNamesEveryFaceAtIt) {
+  TriMesh m = Tetrahedron();
+  m.vertices.push_back(Vec3(-1, 0, 0));
+  m.vertices.push_back(Vec3(0, -1, 0));
+  m.vertices.push_back(Vec3(0, 0, -1));
+  m.triangles.push_back({0, 4, 5});
+  m.triangles.push_back({0, 6, 4});
+  m.triangles.push_back({0, 5, 6});
+  m.triangles.push_back({4, 6, 5});
+  EXPECT_EQ(DefectFaces(m), (std::vector<int>{0, 1, 2, 4, 5, 6}));  // not {1,2,3} nor {4,6,5}
+}
+
+TEST(MeshDefects, ADegenerateFaceIsNamed) {
+  TriMesh m = Tetrahedron();
+  m.triangles.push_back({0, 0, 1});
+  EXPECT_EQ(DefectFaces(m), std::vector<int>{4});
+}
+
 }  // namespace
 }  // namespace shapeprobe
