@@ -276,6 +276,7 @@ struct BallEntry {
   int side;
   uint32_t version;
   uint64_t seq;
+  bool defect = false;  // queued by a manifold round (ProbeOptions::manifold), whatever its radius
   bool operator<(const BallEntry& o) const {  // priority_queue: top = largest radius, then oldest
     if (radius != o.radius) return radius < o.radius;
     return seq > o.seq;
@@ -2795,6 +2796,7 @@ struct Prober::Impl {
       } else {
         p = Rec(e.node, e.side).point;
         radius = e.radius;
+        costs.manifold_samples += e.defect;
         hint = nodes[e.node].cell;
         ++Rec(e.node, e.side).version;  // this ball is consumed, whatever the insertion leaves of it
       }
@@ -2856,11 +2858,14 @@ struct Prober::Impl {
   // The output mesh in a canonical form: CGAL reports each facet from whichever of its two cells comes first
   // in memory, so vertices are numbered by sample index and triangles rotated and sorted, which makes the
   // mesh bitwise reproducible.
-  TriMesh ExtractMesh(std::vector<int>* sample_index) const {
+  // probed (optional): each triangle's probed side (node, side), in the mesh's order.
+  TriMesh ExtractMesh(std::vector<int>* sample_index, std::vector<std::pair<int, int>>* probed = nullptr) const {
     TriMesh mesh;
     sample_index->clear();
+    if (probed) probed->clear();
     if (dt.dimension() < 3) return mesh;
     std::vector<std::array<int, 3>> tris;  // sample indices, outward
+    std::vector<std::pair<std::array<int, 3>, std::pair<int, int>>> tagged;  // with probed only
     for (auto f = dt.finite_facets_begin(); f != dt.finite_facets_end(); ++f) {
       Dt::Facet side;
       SideGeometry g;
@@ -2875,7 +2880,12 @@ struct Prober::Impl {
       const Vec3 nrm = (samples[tri[1]] - samples[tri[0]]).cross(samples[tri[2]] - samples[tri[0]]);
       if ((nrm.dot(g.dir) > 0.0) != exits) std::swap(tri[1], tri[2]);
       std::rotate(tri.begin(), std::min_element(tri.begin(), tri.end()), tri.end());
-      tris.push_back(tri);
+      if (probed) tagged.push_back({tri, {side.first->info().node, side.second}});
+      else tris.push_back(tri);
+    }
+    if (probed) {
+      std::sort(tagged.begin(), tagged.end());  // triangles are distinct: the order of tris alone
+      for (const auto& t : tagged) tris.push_back(t.first), probed->push_back(t.second);
     }
     std::sort(tris.begin(), tris.end());
     std::vector<int> map(samples.size(), -1);
@@ -3121,11 +3131,34 @@ struct Prober::Impl {
     return -1;
   }
 
+  // ProbeOptions::manifold: queues the surface Delaunay ball of every facet of `mesh` (probed: each one's
+  // probed side) that keeps it from being a closed 2-manifold, if wider than epsilon / 100, as one round (at
+  // most kManifoldRounds). Returns whether it queued any: the refinement then goes on. Each is the centre of
+  // an empty ball on S, like any insertion of Section 3.2, so the guarantees of the certified regime are kept
+  // (where Del^v is a closed manifold anyway, Theorem 3.3, and no round runs).
+  bool QueueDefects(const TriMesh& mesh, const std::vector<std::pair<int, int>>& probed) {
+    if (costs.manifold_rounds >= kManifoldRounds) return false;
+    bool queued = false;
+    for (int f : DefectFaces(mesh)) {
+      const auto [id, i] = probed[f];
+      const SideRecord& r = Rec(id, i);
+      const double radius = BallRadius(Side(id, i), r.point);
+      if (!(radius > 0.01 * opt.epsilon)) continue;
+      BallEntry e{radius, id, i, r.version, ball_seq++};
+      e.defect = true;
+      PushBall(e);
+      queued = true;
+    }
+    if (queued) ++costs.manifold_rounds;
+    return queued;
+  }
+
   bool NextComponent() {
     if (finished) return false;
     final_evaluation.reset();
     std::vector<int> sample_index;
-    TriMesh mesh = ExtractMesh(&sample_index);
+    std::vector<std::pair<int, int>> probed;
+    TriMesh mesh = ExtractMesh(&sample_index, opt.manifold ? &probed : nullptr);
     std::vector<ComponentReport> now = EvaluateComponents(mesh, sample_index);
     for (size_t k = 0; k < components.size(); ++k)
       if (now[k].meshed && components[k].run < 0) components[k].run = component_run;
@@ -3137,6 +3170,7 @@ struct Prober::Impl {
       }
     }
     if (target < 0) {
+      if (opt.manifold && QueueDefects(mesh, probed)) return true;
       final_evaluation = Evaluation{std::move(mesh), std::move(sample_index), std::move(now)};
       return false;
     }

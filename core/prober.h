@@ -74,6 +74,9 @@ struct InteriorPoint {
 /// The largest ProbeOptions::serve_candidates.
 inline constexpr int kMaxServeCandidates = 64;
 
+/// ProbeOptions::manifold: at most this many rounds of refining the facets around the mesh's defects.
+inline constexpr int kManifoldRounds = 32;
+
 struct ProbeOptions {
   double epsilon = 0.1;     ///< refinement radius bound [m], > 0
   double epsilon_s = 0.4;   ///< known lower bound on the reach (A3) [m], > 0
@@ -121,6 +124,13 @@ struct ProbeOptions {
   /// that the head reaches (Costs::line_answers), so Del^v is the one a point probe would find there.
   /// 0 with a point probe.
   double clearance = 0.0;
+  /// Beyond Section 3.2's bound (epsilon >= 0.091 epsilon_s) Del^v may be pinched or torn (two objects
+  /// joined at a vertex across a gap narrower than epsilon, thin parts): when no bad ball is left and the
+  /// mesh is not a closed 2-manifold, refine the surface Delaunay ball of every facet on a boundary or
+  /// non-manifold edge or at a non-manifold vertex, whatever its radius, and go on, until the mesh is one
+  /// (as CGAL's surface mesher does with Manifold_tag). Up to kManifoldRounds such rounds; a round with no
+  /// ball wider than epsilon / 100 ends it. Runs that end closed are unchanged. Costs::manifold_samples.
+  bool manifold = true;
   bool record_trajectory = true;
   bool check_invariants = false;  ///< expensive O(n) checks after every insertion and nearest-first search (tests)
   /// Called now and then with the state of the run (never from another thread).
@@ -163,6 +173,10 @@ struct Costs {
   /// many of them the far cache answered without walking the pool (the same answer; defer_beyond, issue 9).
   int64_t far_searches = 0;
   int64_t far_cache_answers = 0;
+  /// Samples inserted because the mesh was not a closed 2-manifold when no bad ball was left
+  /// (ProbeOptions::manifold), and the rounds that queued them.
+  int64_t manifold_samples = 0;
+  int64_t manifold_rounds = 0;
   int64_t line_answers = 0;       ///< edges of vertices no head can enter, answered along their lines (issue 5)
   /// Current Voronoi edges that meet Omega with an active endpoint: the rays any edge-by-edge certification
   /// must have cast at least (issue 9). Each needs an answer, and a ray, cast along one line, answers at most

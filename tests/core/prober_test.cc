@@ -124,6 +124,8 @@ TEST_P(ReferenceShapes, OutputIsAFaithfulMesh) {
   EXPECT_LE(test::MaxDistanceToSampleSet(dense, r.samples), 2.0 * c.epsilon);
   EXPECT_EQ(w.device->stats().contacts, 0);
   for (const ComponentReport& comp : r.components) EXPECT_TRUE(comp.meshed) << comp.name;
+  // Closed by the algorithm itself, not by the manifold rounds (ProbeOptions::manifold).
+  EXPECT_EQ(r.costs.manifold_rounds, 0);
 }
 
 std::string CaseName(const ::testing::TestParamInfo<std::tuple<ShapeCase, Strategy>>& info) {
@@ -695,6 +697,52 @@ TEST(ProberComponents, AComponentLeftWithItsFirstFacetIsSoughtAgain) {
     const MeshTopology topo = AnalyzeTopology(r.mesh);
     EXPECT_TRUE(topo.closed_manifold()) << k.scene << ": " << topo.Describe();
     EXPECT_EQ(topo.components, k.objects) << k.scene << ": " << topo.Describe();
+  }
+}
+
+// ProbeOptions::manifold: far beyond Section 3.2's bound the refinement may end with no bad ball and Del^v
+// pinched or torn: the tanglecube at 0.5 (a non-manifold edge), the chair at 0.5 (boundary and non-manifold
+// edges), two spheres 0.2 apart at 0.5 (joined at a vertex). Refining the balls of the facets around the
+// defects closes them, each object with its own genus. Without the rounds every case stays open (that is what
+// the cases exercise).
+TEST(ProberManifold, APinchedOrTornMeshIsRefinedUntilClosed) {
+  const struct {
+    const char* scene;
+    uint64_t seed;
+    std::vector<int> genus;  // per component, sorted
+  } cases[] = {{"tanglecube", 1, {5}}, {"chair", 1, {3}}, {"narrow_gap", 1, {0, 0}}};
+  for (const auto& k : cases) {
+    for (const Strategy& strategy : {kStrategies[0], kStrategies[std::size(kStrategies) - 1]}) {
+      const std::string what = std::string(k.scene) + " " + strategy.name;
+      World w = LoadWorld(k.scene, 0.5);
+      strategy.ApplyTo(&w.scenario.probe);
+      w.scenario.probe.seed = k.seed;
+      ProbeOptions off = w.scenario.probe;
+      off.manifold = false;
+      const ProbeResult open = Probe(*w.device, off);
+      ASSERT_EQ(open.status, RunStatus::kConverged) << what << ": " << open.message;
+      EXPECT_FALSE(AnalyzeTopology(open.mesh).closed_manifold()) << what;
+      EXPECT_EQ(open.costs.manifold_rounds, 0) << what;
+
+      const ProbeResult r = Probe(*w.device, w.scenario.probe);
+      ASSERT_EQ(r.status, RunStatus::kConverged) << what << ": " << r.message;
+      const MeshTopology topo = AnalyzeTopology(r.mesh);
+      EXPECT_TRUE(topo.closed_manifold()) << what << ": " << topo.Describe();
+      EXPECT_TRUE(topo.consistently_oriented()) << what << ": " << topo.Describe();
+      std::vector<int> genus = topo.genus;
+      std::sort(genus.begin(), genus.end());
+      EXPECT_EQ(genus, k.genus) << what << ": " << topo.Describe();
+      for (const TriMesh& part : SplitComponents(r.mesh)) EXPECT_GT(SignedVolume(part), 0.0) << what;
+      for (const Vec3& v : r.mesh.vertices)
+        ASSERT_LT(std::abs(w.device->DistanceEstimate(v)), kOnSurfaceTolerance) << what << " " << v.transpose();
+      EXPECT_GE(r.costs.manifold_rounds, 1) << what;
+      EXPECT_LE(r.costs.manifold_rounds, kManifoldRounds) << what;
+      EXPECT_GE(r.costs.manifold_samples, 1) << what;
+      // The run up to the first round is the run without them: only samples are added.
+      EXPECT_GE(r.costs.samples, open.costs.samples + r.costs.manifold_samples) << what;
+      EXPECT_EQ(std::vector<Vec3>(r.samples.begin(), r.samples.begin() + open.samples.size()), open.samples) << what;
+      EXPECT_EQ(w.device->stats().contacts, 0) << what;
+    }
   }
 }
 
