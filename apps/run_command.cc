@@ -101,6 +101,11 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
   if (c.far_searches > 0)
     std::printf("  far searches   %lld with no bad ball known, %lld of them answered from the far cache\n",
                 static_cast<long long>(c.far_searches), static_cast<long long>(c.far_cache_answers));
+  if (c.manifold_rounds > 0)
+    std::printf("  manifold       %lld samples in %lld round%s at the facets that kept the mesh from being a closed "
+                "2-manifold (key `manifold`)\n",
+                static_cast<long long>(c.manifold_samples), static_cast<long long>(c.manifold_rounds),
+                c.manifold_rounds == 1 ? "" : "s");
   if (c.final_edges > 0)
     std::printf("  final edges    %lld (%s per sample; Voronoi edges meeting Omega with an active endpoint, a "
                 "lower bound on the probes)\n",

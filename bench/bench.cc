@@ -259,6 +259,8 @@ Json RunProber(const Job& job, const BenchOptions& bench) {
               {"answered_while_set_aside", c.answered_while_set_aside},
               {"far_searches", c.far_searches},
               {"far_cache_answers", c.far_cache_answers},
+              {"manifold_samples", c.manifold_samples},
+              {"manifold_rounds", c.manifold_rounds},
               {"time", {{"core_s", c.time_core_s}, {"device_s", c.time_device_s}, {"wall_s", wall_s}}},
               {"memory_kb", memory.DeltaKb()},
               {"memory_exact", memory.exact()},

@@ -110,6 +110,8 @@ Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunE
   j["guarded_stops"] = c.guarded_stops;
   j["shortcuts"] = c.shortcuts;
   j["line_answers"] = c.line_answers;
+  j["manifold_samples"] = c.manifold_samples;
+  j["manifold_rounds"] = c.manifold_rounds;
   j["reused_answers"] = c.reused_answers;
   j["deferred_sides"] = c.deferred_sides;
   j["closure_sides"] = c.closure_sides;

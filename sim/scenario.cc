@@ -41,8 +41,8 @@ using internal::YamlNode;
 using Json = nlohmann::ordered_json;
 
 const std::vector<std::string> kTopKeys = {"name",   "seed",    "world",  "omega",    "standoff",
-                                           "interior_points", "epsilon", "epsilon_s", "device",
-                                           "budgets", "strategy", "output"};
+                                           "interior_points", "epsilon", "epsilon_s", "manifold",
+                                           "device", "budgets", "strategy", "output"};
 
 /// Default standoff as a fraction of Omega's circumradius.
 constexpr double kDefaultStandoffFraction = 0.05;
@@ -463,6 +463,7 @@ Json ResolvedJson(const Scenario& s) {
   j["interior_points"] = points;
   j["epsilon"] = s.probe.epsilon;
   j["epsilon_s"] = s.probe.epsilon_s;
+  j["manifold"] = s.probe.manifold;
   j["device"] = Json{{"max_range", s.device.max_range}, {"head_radius", s.device.head_radius}};
   const Budgets& b = s.probe.budgets;
   j["budgets"] = Json{{"max_samples", b.max_samples},
@@ -578,6 +579,7 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
                    FormatDouble(s.probe.epsilon_s) + " exceeds world.reach = " + FormatDouble(s.world.reach) +
                        " (epsilon_s is a lower bound on the reach, assumption A3)",
                    "0 < epsilon_s <= world.reach");
+  if (const YamlNode* n = top.Find("manifold")) s.probe.manifold = internal::ReadBool(*n, "manifold");
 
   if (const YamlNode* n = top.Find("device")) {
     MapReader m(*n, "device", {"max_range", "head_radius"});

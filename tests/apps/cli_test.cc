@@ -185,15 +185,28 @@ TEST(Cli, SmallRunConvergesAndWritesTheRunDirectory) {
 
 // A converged run whose mesh is not a closed manifold says so (two spheres 0.2 apart at epsilon 0.25, far
 // beyond Section 3.2's bound, joined at a vertex; seed 24, the paper's strategy).
+// Two spheres 0.2 apart at epsilon 0.25, seed 24: without the manifold rounds the paper's strategy joins them at
+// a vertex, and the summary says so; with them (the default) the summary counts the samples they added.
 TEST(Cli, AnOpenOrPinchedMeshIsNamedInTheSummary) {
   const fs::path out = TestDir() / "pinched";
-  const Outcome o = Shapeprobe("run " + Scenario("narrow_gap.yaml") + " --set epsilon=0.25 --set seed=24 --out " +
-                               Quote(out.string()));
+  const std::string args = "run " + Scenario("narrow_gap.yaml") + " --set epsilon=0.25 --set seed=24";
+  const Outcome o = Shapeprobe(args + " --set manifold=false --out " + Quote(out.string()));
   ASSERT_EQ(o.code, 0) << o.output;
   EXPECT_EQ(Metrics(out)["topology"]["closed_manifold"], false);
+  EXPECT_EQ(Metrics(out)["manifold_rounds"], 0);
   EXPECT_TRUE(Contains(o.output, "mesh           NOT a closed 2-manifold: 0 boundary edges, 0 non-manifold edges, 1 "
                                  "non-manifold vertices")) << o.output;
   EXPECT_TRUE(Contains(o.output, "a smaller one may close it")) << o.output;
+  EXPECT_FALSE(Contains(o.output, "  manifold  ")) << o.output;
+
+  const fs::path closed = TestDir() / "closed";
+  const Outcome c = Shapeprobe(args + " --out " + Quote(closed.string()));
+  ASSERT_EQ(c.code, 0) << c.output;
+  EXPECT_EQ(Metrics(closed)["topology"]["closed_manifold"], true);
+  EXPECT_GE(Metrics(closed)["manifold_rounds"], 1);
+  EXPECT_GE(Metrics(closed)["manifold_samples"], 1);
+  EXPECT_TRUE(Contains(c.output, "mesh           closed 2-manifold, oriented, 2 components")) << c.output;
+  EXPECT_TRUE(Contains(c.output, "at the facets that kept the mesh from being a closed 2-manifold")) << c.output;
 }
 
 // Line casts apply to a head too (issue 9): the run takes them, and no note says otherwise.

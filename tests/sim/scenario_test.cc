@@ -118,6 +118,7 @@ TEST(Scenario, MinimalLoadsWithDocumentedDefaults) {
   EXPECT_EQ(s.probe.serve_candidates, 32);
   EXPECT_EQ(s.probe.update_order, UpdateOrder::kCreation);
   EXPECT_EQ(s.probe.ray_cost, 3.0);
+  EXPECT_TRUE(s.probe.manifold);
   EXPECT_EQ(s.output_dir, (fs::current_path() / "runs" / "minimal").string());
   EXPECT_NE(s.resolved_yaml.find("epsilon: 0.5"), std::string::npos) << s.resolved_yaml;
   EXPECT_NE(s.resolved_json.find("\"epsilon\": 0.5"), std::string::npos) << s.resolved_json;
@@ -143,6 +144,7 @@ TEST(Scenario, FullSchemaIsRead) {
       "  - {name: b, point: [-0.3, 0, 0]}\n"
       "epsilon: 0.05\n"
       "epsilon_s: 0.25\n"
+      "manifold: false\n"
       "device: {max_range: 7, head_radius: 0.01}\n"
       "budgets: {max_samples: 100, max_probes: 2000, max_displacement: 30.5, max_wall_time_s: 12}\n"
       "strategy: {order: nearest_within_factor, planner: shortest_known_free, order_factor: 3, cast_from: line, "
@@ -187,6 +189,7 @@ TEST(Scenario, FullSchemaIsRead) {
   EXPECT_EQ(s.probe.serve_candidates, 12);
   EXPECT_EQ(s.probe.update_order, UpdateOrder::kNearestFirst);
   EXPECT_EQ(s.probe.ray_cost, 2.0);
+  EXPECT_FALSE(s.probe.manifold);
   EXPECT_EQ(s.output_dir, (fs::absolute(TestDir()) / "out" / "here").lexically_normal().string());
 }
 
@@ -230,8 +233,8 @@ TEST(Scenario, RelativePathsResolveAgainstTheScenarioFolder) {
 
 TEST(Scenario, UnknownKeysAreRejectedWithTheAllowedKeys) {
   ExpectError(std::string(kGood) + "epsilo: 0.1\n", ":8:1", "epsilo",
-              "unknown key (allowed: name, seed, world, omega, standoff, interior_points, epsilon, epsilon_s, device, "
-              "budgets, strategy, output)");
+              "unknown key (allowed: name, seed, world, omega, standoff, interior_points, epsilon, epsilon_s, manifold, "
+              "device, budgets, strategy, output)");
   ExpectError(Replace(kGood, "center:", "centre:"), ":4:16", "omega.ball.centre", "unknown key (allowed: center, radius)");
   ExpectError(Replace(kGood, "    expr:", "    exp:"), ":3:5", "world.shape.exp", "unknown key");
   ExpectError(Replace(kGood, "{name: ball,", "{name: ball, pos: 1,"), ":5:32", "interior_points[0].pos",
@@ -249,6 +252,7 @@ TEST(Scenario, WrongTypesAreRejected) {
               "expected a number");
   ExpectError(WithLine7("seed: 1.5"), ":7:7", "seed", "expected an integer");
   ExpectError(WithLine7("budgets: {max_samples: ten}"), ":7:24", "budgets.max_samples", "expected an integer");
+  ExpectError(WithLine7("manifold: sometimes"), ":7:11", "manifold", "expected true or false");
   ExpectError(Replace(kGood, "interior_points: [{name: ball, point: [0, 0, 0]}]", "interior_points: {name: ball}"),
               ":5:18", "interior_points", "expected a sequence");
   ExpectError(Replace(kGood, "{ball: {center: [0, 0, 0], radius: 2}}", "[ball]"), ":4:8", "omega", "expected a map");
