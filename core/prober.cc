@@ -3134,8 +3134,8 @@ struct Prober::Impl {
   // ProbeOptions::manifold: queues the surface Delaunay ball of every facet of `mesh` (probed: each one's
   // probed side) that keeps it from being a closed 2-manifold, if wider than epsilon / 100, as one round (at
   // most kManifoldRounds). Returns whether it queued any: the refinement then goes on. Each is the centre of
-  // an empty ball on S, like any insertion of Section 3.2, so the guarantees of the certified regime are kept
-  // (where Del^v is a closed manifold anyway, Theorem 3.3, and no round runs).
+  // an empty ball on S, like any insertion of Section 3.2, so every guarantee of the output is kept (and in the
+  // certified regime Del^v is homeomorphic to S, Section 3.2: no round runs; the reference tests check that).
   bool QueueDefects(const TriMesh& mesh, const std::vector<std::pair<int, int>>& probed) {
     if (costs.manifold_rounds >= kManifoldRounds) return false;
     bool queued = false;
