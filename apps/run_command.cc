@@ -1,8 +1,10 @@
 // `shapeprobe run SCENARIO [--out DIR] [--set key.path=value]...`: probes the scenario's world, writes the run
 // directory (sim/run_writer.h) and prints a summary. Progress goes to stderr, the rest to stdout.
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <csignal>
@@ -22,6 +24,7 @@
 #include "apps/recording_device.h"
 #include "core/mesh.h"
 #include "core/prober.h"
+#include "core/prober_state.h"
 #include "sim/huge_pages.h"
 #include "sim/run_writer.h"
 
@@ -32,10 +35,24 @@ namespace {
 constexpr double kCertifiedRatio = 0.091;
 
 volatile std::sig_atomic_t g_interrupted = 0;
+std::atomic<int64_t> g_first_signal_ms{0};  // lock-free: safe in a handler
+static_assert(std::atomic<int64_t>::is_always_lock_free);
 
+// A second Ctrl-C (or SIGTERM) ends the process at once, but not the same stop delivered twice: timeout(1)
+// signals its command and then the command's process group, so the run got both within microseconds and,
+// half the time, died of the second before writing anything (`timeout -s INT 2 shapeprobe run ...`).
 extern "C" void OnSigint(int sig) {
-  g_interrupted = sig;
-  std::signal(sig, SIG_DFL);  // a second Ctrl-C (or SIGTERM) ends the process at once
+  timespec now{};
+  clock_gettime(CLOCK_MONOTONIC, &now);  // async-signal-safe
+  const int64_t ms = static_cast<int64_t>(now.tv_sec) * 1000 + now.tv_nsec / 1000000;
+  if (g_interrupted == 0) {
+    g_interrupted = sig;
+    g_first_signal_ms = ms;
+    return;
+  }
+  if (ms - g_first_signal_ms < 500) return;
+  std::signal(sig, SIG_DFL);
+  std::raise(sig);
 }
 
 /// Thrown from the progress callback to unwind the core after Ctrl-C.
@@ -83,6 +100,8 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
     std::printf("  certified      %s (epsilon %s %s 0.091 epsilon_s = %s)\n", r.certified ? "yes" : "no",
                 Short(s.probe.epsilon).c_str(), s.probe.epsilon < kCertifiedRatio * s.probe.epsilon_s ? "<" : ">=",
                 Short(kCertifiedRatio * s.probe.epsilon_s).c_str());
+  else if (extras.snapshot)
+    std::printf("  certified      no (the run did not finish; the samples and mesh are those so far)\n");
   else
     std::printf("  certified      no (the run did not finish; samples and mesh are not available)\n");
   std::printf("  samples        %lld\n", static_cast<long long>(c.samples));
@@ -128,7 +147,7 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
     }
     std::printf("  components     %d/%zu meshed (%s)\n", meshed, r.components.size(), list.c_str());
   }
-  if (extras.error.empty() && !r.mesh.triangles.empty()) {
+  if ((extras.error.empty() || extras.snapshot) && !r.mesh.triangles.empty()) {
     // The output's topology, as measured for metrics.json: a converged run beyond Section 3.2's bound may still
     // join objects at a vertex (two spheres 0.2 apart at epsilon 0.25).
     if (t.closed_manifold())
@@ -189,8 +208,12 @@ int Run(const RunArgs& args) {
   g_interrupted = 0;
   std::signal(SIGINT, OnSigint);
   std::signal(SIGTERM, OnSigint);  // e.g. `timeout`: the partial outputs are written as for Ctrl-C
+  // The prober outlives an interruption: its state between two steps (where the progress callback throws) is
+  // whole, so the partial outputs hold the samples and Del^v so far, not only the device's log.
+  std::unique_ptr<Prober> prober;
   try {
-    result = Probe(recorder, options);
+    prober = std::make_unique<Prober>(recorder, options);
+    result = prober->Run();
   } catch (const std::invalid_argument& e) {
     std::signal(SIGINT, SIG_DFL);
     std::signal(SIGTERM, SIG_DFL);
@@ -212,10 +235,24 @@ int Run(const RunArgs& args) {
   if (!extras.error.empty()) {
     std::fprintf(stderr, "shapeprobe: %s: %s; writing partial outputs\n",
                  extras.interrupted ? "stopped" : "internal error", extras.error.c_str());
-    result = ProbeResult{};
-    result.trajectory = recorder.events();
-    result.costs = recorder.RecordedCosts();
+    extras.snapshot = false;
+    if (extras.interrupted && prober) {
+      try {
+        result = prober->Snapshot();
+        extras.snapshot = true;
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "shapeprobe: the state so far could not be read (%s); writing the device's log\n",
+                     e.what());
+      }
+    }
+    // After an internal error the prober's state may be half-changed: only what the device did is certain.
+    if (!extras.snapshot) {
+      result = ProbeResult{};
+      result.trajectory = recorder.events();
+      result.costs = recorder.RecordedCosts();
+    }
   }
+  prober.reset();
   extras.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   extras.device_report = recorder.Report();
 

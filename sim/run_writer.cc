@@ -93,6 +93,9 @@ Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunE
   j["status"] = RunStatusName(result, extras);
   j["message"] = extras.error.empty() ? result.message : extras.error;
   j["partial"] = IsPartialRun(result, extras);
+  // Cut short by an exception: "prober", the samples, mesh and costs so far (an interruption, between two
+  // steps); "device_log", only the moves and casts the device made (an internal error).
+  if (!extras.error.empty()) j["partial_outputs"] = extras.snapshot ? "prober" : "device_log";
   j["certified"] = result.certified;
   j["seed"] = scenario.probe.seed;
   j["epsilon"] = scenario.probe.epsilon;

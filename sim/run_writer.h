@@ -9,7 +9,8 @@
 //                        Every probe with its answer is there, so a replay device can re-answer the run's rays.
 //   metrics.json         the costs under the metric names of DESIGN.md, status, certification, the
 //                        per-component reports, the resolved scenario, the seed and the versions
-//                        (shapeprobe, CGAL, MuJoCo); "partial": true when the run did not converge.
+//                        (shapeprobe, CGAL, MuJoCo); "partial": true when the run did not converge, and
+//                        "partial_outputs" ("prober" or "device_log") when an exception cut it short.
 // Doubles are printed with %.17g, so reading the files back gives the same bits.
 #pragma once
 
@@ -37,6 +38,9 @@ struct RunExtras {
   /// "status": "internal_error" and "partial": true, whatever result.status holds.
   std::string error;
   bool interrupted = false;    ///< with `error`: stopped by the user (Ctrl-C); "status": "interrupted"
+  /// With `error`: the result is the prober's state when it stopped (samples, mesh and costs so far), not only
+  /// the device's log of moves and casts.
+  bool snapshot = false;
   double wall_time_s = 0.0;    ///< the whole run, setup included [s]
   /// ProbeDevice::Report() at the end of the run: metrics.json "device_report" (non-finite values as null).
   std::vector<std::pair<std::string, double>> device_report;

@@ -4,14 +4,16 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <csignal>
+#include <algorithm>
 #include <array>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace {
 
@@ -300,8 +302,9 @@ TEST(Cli, DeviceFaultExitsFourWithPartialOutputs) {
   EXPECT_FALSE(m["message"].get<std::string>().empty());
 }
 
-TEST(Cli, CtrlCWritesPartialOutputsAndExits130) {
-  const fs::path out = TestDir() / "interrupted";
+// `signals`: sent back to back once the run probes (timeout(1) sends its signal to the command and then to the
+// command's process group: twice at once).
+void InterruptAndCheckPartialOutputs(const fs::path& out, const std::vector<int>& signals, const char* message) {
   const std::string scenario = (kScenarios / "torus.yaml").string();
   int fds[2];
   ASSERT_EQ(pipe(fds), 0);
@@ -327,7 +330,7 @@ TEST(Cli, CtrlCWritesPartialOutputsAndExits130) {
     output += line;
     // The first progress line comes from inside the core, after the SIGINT handler is installed.
     if (!signalled && Contains(line, "bad balls")) {
-      kill(pid, SIGINT);
+      for (int sig : signals) kill(pid, sig);
       signalled = true;
     }
   }
@@ -338,12 +341,31 @@ TEST(Cli, CtrlCWritesPartialOutputsAndExits130) {
   ASSERT_TRUE(WIFEXITED(status)) << output;
   EXPECT_EQ(WEXITSTATUS(status), 130) << output;
   EXPECT_TRUE(Contains(output, "interrupted (partial)")) << output;
+  EXPECT_TRUE(Contains(output, message)) << output;
   const auto m = Metrics(out);
   EXPECT_EQ(m["status"], "interrupted");
   EXPECT_EQ(m["partial"], true);
   EXPECT_GT(m["probes"].get<int>(), 0);
   EXPECT_GT(m["displacement"]["total"].get<double>(), 0.0);
   EXPECT_TRUE(Contains(ReadAll(out / "trajectory.jsonl"), "{\"kind\":\"probe\""));
+  // Stopped between two steps: the samples and Del^v so far are written, not only the device's log.
+  EXPECT_EQ(m["partial_outputs"], "prober");
+  const int64_t samples = m["samples"].get<int64_t>();
+  EXPECT_GT(samples, 10);
+  const std::string xyz = ReadAll(out / "samples.xyz");
+  EXPECT_EQ(static_cast<int64_t>(std::count(xyz.begin(), xyz.end(), '\n')), samples);
+  EXPECT_GT(m["facets"].get<int64_t>(), 0);
+  EXPECT_TRUE(Contains(output, "the samples and mesh are those so far")) << output;
+  EXPECT_TRUE(Contains(ReadAll(out / "trajectory.jsonl"), "{\"kind\":\"sample\""));
+}
+
+TEST(Cli, CtrlCWritesPartialOutputsAndExits130) {
+  InterruptAndCheckPartialOutputs(TestDir() / "interrupted", {SIGINT}, "interrupted by Ctrl-C (SIGINT)");
+}
+
+// timeout(1)'s way: the run died of the second signal before writing anything in about half the tries.
+TEST(Cli, AStopSignalledTwiceAtOnceStillWritesThePartialOutputs) {
+  InterruptAndCheckPartialOutputs(TestDir() / "twice", {SIGTERM, SIGTERM}, "terminated (SIGTERM)");
 }
 
 }  // namespace
