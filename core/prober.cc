@@ -312,6 +312,7 @@ struct Prober::Impl {
   uint64_t ball_seq = 0;
   Costs costs;
   std::vector<TrajectoryEvent> trajectory;
+  int64_t trajectory_events = 0;  // recorded, kept or sent to opt.trajectory_sink
   RunStatus status = RunStatus::kConverged;
   std::string message;
   bool finished = false;
@@ -337,6 +338,7 @@ struct Prober::Impl {
   static constexpr int kComponentAttempts = 4;
   Clock::time_point start_time = Clock::now();
   double device_seconds = 0.0;
+  double sink_seconds = 0.0;  // in opt.trajectory_sink: neither the core's time nor the device's
   Clock::time_point last_progress = Clock::now();
   double max_range = 0.0;
   Vertex last_vertex;
@@ -567,7 +569,7 @@ struct Prober::Impl {
       e.kind = TrajectoryEvent::Kind::kMove;
       e.motion = motion;
       e.path = std::move(clean);
-      trajectory.push_back(std::move(e));
+      Emit(std::move(e));
     }
     if (!report.ok && !(guarded && report.blocked))
       throw RunStopped{RunStatus::kDeviceFault, "move failed: " + report.message};
@@ -587,7 +589,7 @@ struct Prober::Impl {
       e.origin = device.position();
       e.dir = dir;
       e.result = hit;
-      trajectory.push_back(std::move(e));
+      Emit(std::move(e));
     }
     if (hit.hit && !(hit.distance > 0.0)) {
       std::ostringstream msg;
@@ -2607,13 +2609,25 @@ struct Prober::Impl {
     return v;
   }
 
+  // The trajectory's next event: to ProbeOptions::trajectory_sink when there is one, else kept.
+  void Emit(TrajectoryEvent&& e) {
+    ++trajectory_events;
+    if (!opt.trajectory_sink) {
+      trajectory.push_back(std::move(e));
+      return;
+    }
+    const auto t0 = Clock::now();
+    opt.trajectory_sink(e);
+    sink_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
+  }
+
   void RecordSample(const Vec3& p, double radius) {
     if (!opt.record_trajectory) return;
     TrajectoryEvent e;
     e.kind = TrajectoryEvent::Kind::kSample;
     e.origin = p;
     e.radius = radius;
-    trajectory.push_back(std::move(e));
+    Emit(std::move(e));
   }
 
   // Three samples make the triangulation 2-dimensional: no tetrahedra to hang data on. Probe the facet's
@@ -3025,8 +3039,9 @@ struct Prober::Impl {
     out.costs.roadmap_nodes = static_cast<int64_t>(nodes.size());
     CountFinalEdges(&out.costs.final_edges, &out.costs.unanswered_edges);
     out.costs.time_device_s = device_seconds;
-    out.costs.time_core_s = std::max(0.0, Elapsed() - device_seconds);
+    out.costs.time_core_s = std::max(0.0, Elapsed() - device_seconds - sink_seconds);
     out.trajectory = trajectory;
+    out.trajectory_events = trajectory_events;
     out.runs = component_run + 1;
     return out;
   }

@@ -132,6 +132,10 @@ struct ProbeOptions {
   /// ball wider than epsilon / 100 ends it. Runs that end closed are unchanged. Costs::manifold_samples.
   bool manifold = true;
   bool record_trajectory = true;
+  /// With record_trajectory: when set, each event goes here as it happens (never from another thread) and is
+  /// not kept in ProbeResult::trajectory (a long run's trajectory is most of its memory: `shapeprobe run`
+  /// writes it to disk as it goes). Its time counts in neither Costs::time_core_s nor time_device_s.
+  std::function<void(const struct TrajectoryEvent&)> trajectory_sink;
   bool check_invariants = false;  ///< expensive O(n) checks after every insertion and nearest-first search (tests)
   /// Called now and then with the state of the run (never from another thread).
   std::function<void(const struct ProbeProgress&)> progress;
@@ -225,7 +229,8 @@ struct ProbeResult {
   TriMesh mesh;              ///< Del^v_|S(E), outward; vertices are the referenced samples
   std::vector<int> mesh_sample_index;  ///< mesh vertex -> index in samples
   Costs costs;
-  std::vector<TrajectoryEvent> trajectory;
+  std::vector<TrajectoryEvent> trajectory;  ///< empty when ProbeOptions::trajectory_sink took the events
+  int64_t trajectory_events = 0;            ///< events recorded (kept here or sent to the sink)
   std::vector<ComponentReport> components;
   int runs = 0;              ///< runs of the algorithm (Section 6): one per component, more when one is sought again
 };
