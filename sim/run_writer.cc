@@ -94,8 +94,8 @@ Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunE
   j["message"] = extras.error.empty() ? result.message : extras.error;
   j["partial"] = IsPartialRun(result, extras);
   // Cut short by an exception: "prober", the samples, mesh and costs so far (an interruption, between two
-  // steps); "device_log", only the moves and casts the device made (an internal error).
-  if (!extras.error.empty()) j["partial_outputs"] = extras.snapshot ? "prober" : "device_log";
+  // steps); "trajectory", only the trajectory so far and the device's count of rays and motion (an internal error).
+  if (!extras.error.empty()) j["partial_outputs"] = extras.snapshot ? "prober" : "trajectory";
   j["certified"] = result.certified;
   j["seed"] = scenario.probe.seed;
   j["epsilon"] = scenario.probe.epsilon;
@@ -154,7 +154,8 @@ Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunE
                               {"facets", r.facets},
                               {"genus", r.genus}});
   j["components"] = components;
-  j["trajectory_events"] = result.trajectory.size();
+  j["trajectory_events"] =
+      result.trajectory.empty() ? result.trajectory_events : static_cast<int64_t>(result.trajectory.size());
   Json report = Json::object();
   for (const auto& [name, value] : extras.device_report) {
     if (std::isfinite(value)) report[name] = value;
@@ -298,6 +299,45 @@ void WriteTrajectory(const std::string& path, const std::vector<TrajectoryEvent>
   out.Close();
 }
 
+bool PrepareRunDirectory(const std::string& dir) {
+  std::error_code ec;
+  const bool created = fs::create_directories(dir, ec);
+  if (ec) throw std::runtime_error(dir + ": cannot create the run directory (" + ec.message() + ")");
+  for (const char* name : {kMetricsFile, kMeshPlyFile, kMeshOffFile, kSamplesFile, kTrajectoryFile}) {
+    const fs::path f = fs::path(dir) / name;
+    fs::remove(f, ec);
+    if (ec) throw std::runtime_error(f.string() + ": cannot remove an earlier run's file (" + ec.message() + ")");
+  }
+  return created;
+}
+
+TrajectoryWriter::TrajectoryWriter(std::string path) : path_(std::move(path)), f_(std::fopen(path_.c_str(), "wb")) {
+  if (f_ == nullptr) throw std::runtime_error(path_ + ": cannot write (" + std::strerror(errno) + ")");
+}
+
+TrajectoryWriter::~TrajectoryWriter() {
+  if (f_ != nullptr) std::fclose(f_);
+}
+
+void TrajectoryWriter::Add(const TrajectoryEvent& event) {
+  chunk_ += TrajectoryEventJson(event);
+  chunk_ += '\n';
+  ++events_;
+  if (chunk_.size() <= (1 << 20)) return;
+  if (f_ == nullptr || std::fwrite(chunk_.data(), 1, chunk_.size(), f_) != chunk_.size())
+    throw std::runtime_error(path_ + ": write error (" + std::strerror(errno) + ")");
+  chunk_.clear();
+}
+
+void TrajectoryWriter::Close() {
+  if (f_ == nullptr) throw std::runtime_error(path_ + ": already closed");
+  const bool wrote = std::fwrite(chunk_.data(), 1, chunk_.size(), f_) == chunk_.size();
+  const int rc = std::fclose(f_);
+  f_ = nullptr;
+  chunk_.clear();
+  if (!wrote || rc != 0) throw std::runtime_error(path_ + ": write error (" + std::strerror(errno) + ")");
+}
+
 std::vector<TrajectoryEvent> ReadTrajectory(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(path + ": cannot open the trajectory (" + std::strerror(errno) + ")");
@@ -342,7 +382,7 @@ MeshTopology WriteRunDirectory(const std::string& dir, const Scenario& scenario,
     out.Close();
   }
 
-  WriteTrajectory((d / kTrajectoryFile).string(), result.trajectory);
+  if (!extras.trajectory_written) WriteTrajectory((d / kTrajectoryFile).string(), result.trajectory);
 
   const MeshTopology topo = AnalyzeTopology(result.mesh);
   OutFile out((d / kMetricsFile).string());

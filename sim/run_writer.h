@@ -10,10 +10,12 @@
 //   metrics.json         the costs under the metric names of DESIGN.md, status, certification, the
 //                        per-component reports, the resolved scenario, the seed and the versions
 //                        (shapeprobe, CGAL, MuJoCo); "partial": true when the run did not converge, and
-//                        "partial_outputs" ("prober" or "device_log") when an exception cut it short.
+//                        "partial_outputs" ("prober" or "trajectory") when an exception cut it short.
 // Doubles are printed with %.17g, so reading the files back gives the same bits.
 #pragma once
 
+#include <cstdint>
+#include <cstdio>
 #include <string>
 #include <utility>
 #include <vector>
@@ -39,8 +41,10 @@ struct RunExtras {
   std::string error;
   bool interrupted = false;    ///< with `error`: stopped by the user (Ctrl-C); "status": "interrupted"
   /// With `error`: the result is the prober's state when it stopped (samples, mesh and costs so far), not only
-  /// the device's log of moves and casts.
+  /// the trajectory written so far and the device's count of rays and motion.
   bool snapshot = false;
+  /// trajectory.jsonl was written as the run went (TrajectoryWriter): WriteRunDirectory leaves it as it is.
+  bool trajectory_written = false;
   double wall_time_s = 0.0;    ///< the whole run, setup included [s]
   /// ProbeDevice::Report() at the end of the run: metrics.json "device_report" (non-finite values as null).
   std::vector<std::pair<std::string, double>> device_report;
@@ -58,6 +62,34 @@ std::string RunStatusName(const ProbeResult& result, const RunExtras& extras);
 /// @throws std::runtime_error naming the file that cannot be written.
 MeshTopology WriteRunDirectory(const std::string& dir, const Scenario& scenario, const ProbeResult& result,
                                const RunExtras& extras = {});
+
+/// Creates `dir` (and parents) for a run and removes the five files an earlier run left there, so that a run
+/// that dies without a word (SIGKILL) leaves no stale metrics.json beside its own trajectory.
+/// @returns whether it created `dir`. @throws std::runtime_error naming what cannot be created or removed.
+bool PrepareRunDirectory(const std::string& dir);
+
+/// trajectory.jsonl written as the run goes (ProbeOptions::trajectory_sink), a megabyte at a time: the same
+/// bytes as WriteTrajectory, without holding the events (most of a long run's memory).
+class TrajectoryWriter {
+ public:
+  /// @throws std::runtime_error naming the file.
+  explicit TrajectoryWriter(std::string path);
+  ~TrajectoryWriter();
+  TrajectoryWriter(const TrajectoryWriter&) = delete;
+  TrajectoryWriter& operator=(const TrajectoryWriter&) = delete;
+  /// @throws std::runtime_error naming the file on a write error.
+  void Add(const TrajectoryEvent& event);
+  /// Writes what is buffered and closes the file. @throws std::runtime_error naming the file.
+  void Close();
+  int64_t events() const { return events_; }
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+  std::FILE* f_ = nullptr;
+  std::string chunk_;
+  int64_t events_ = 0;
+};
 
 /// One trajectory.jsonl line (without the newline).
 std::string TrajectoryEventJson(const TrajectoryEvent& event);

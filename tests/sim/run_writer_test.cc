@@ -149,6 +149,39 @@ TEST(RunWriter, TrajectoryRoundTripsBitwise) {
   EXPECT_EQ(text.rfind("{\"kind\":\"move\",\"motion\":\"initialization\",\"path\":[[2,0,0],", 0), 0u) << text;
 }
 
+// `shapeprobe run` streams the trajectory: the same bytes as writing it at the end.
+TEST(RunWriter, TrajectoryWriterWritesWhatWriteTrajectoryWrites) {
+  const std::string whole = (TestDir() / "whole.jsonl").string(), streamed = (TestDir() / "streamed.jsonl").string();
+  std::vector<TrajectoryEvent> events;
+  for (int k = 0; k < 5000; ++k)  // past the 1 MB chunk
+    for (const TrajectoryEvent& e : SampleEvents()) events.push_back(e);
+  WriteTrajectory(whole, events);
+  TrajectoryWriter writer(streamed);
+  for (const TrajectoryEvent& e : events) writer.Add(e);
+  EXPECT_EQ(writer.events(), static_cast<int64_t>(events.size()));
+  writer.Close();
+  EXPECT_GT(ReadAll(streamed).size(), size_t{1} << 20);
+  EXPECT_EQ(ReadAll(whole), ReadAll(streamed));
+  EXPECT_THROW(writer.Close(), std::runtime_error);
+  try {
+    TrajectoryWriter bad((TestDir() / "no" / "such" / "t.jsonl").string());
+    ADD_FAILURE() << "no error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("t.jsonl"), std::string::npos) << e.what();
+  }
+}
+
+TEST(RunWriter, PrepareRunDirectoryRemovesOnlyAnEarlierRunsFiles) {
+  const fs::path dir = TestDir() / "prepared";
+  EXPECT_TRUE(PrepareRunDirectory(dir.string()));
+  WriteRunDirectory(dir.string(), SampleScenario(), SampleResult());
+  std::ofstream(dir / "notes.txt") << "mine";
+  EXPECT_FALSE(PrepareRunDirectory(dir.string()));
+  for (const char* f : {kMetricsFile, kMeshPlyFile, kMeshOffFile, kSamplesFile, kTrajectoryFile})
+    EXPECT_FALSE(fs::exists(dir / f)) << f;
+  EXPECT_TRUE(fs::is_regular_file(dir / "notes.txt"));
+}
+
 TEST(RunWriter, ReadTrajectoryNamesFileAndLineOfCorruption) {
   const fs::path dir = TestDir();
   const std::string good = TrajectoryEventJson(SampleEvents()[1]);
