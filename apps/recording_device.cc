@@ -20,46 +20,37 @@ double SegmentDistance(const Vec3& p, const Vec3& a, const Vec3& b) {
 MoveReport RecordingDevice::DoMove(const Polyline& path, Vec3* reached) {
   const MoveReport report = inner_.Move(path);
   *reached = inner_.position();
-  TrajectoryEvent e;
-  e.kind = TrajectoryEvent::Kind::kMove;
-  e.motion = TrajectoryEvent::Motion::kPositioning;
+  ++moves_;
   if (report.ok) {
-    e.path = path;
-  } else {
-    // Keep the vertices before the segment nearest to the stop point, then the stop point.
-    size_t best = 0;
-    double best_distance = std::numeric_limits<double>::infinity();
-    for (size_t i = 0; i + 1 < path.size(); ++i) {
-      const double d = SegmentDistance(*reached, path[i], path[i + 1]);
-      if (d < best_distance) {
-        best_distance = d;
-        best = i;
-      }
-    }
-    e.path.assign(path.begin(), path.begin() + static_cast<std::ptrdiff_t>(best + 1));
-    e.path.push_back(*reached);
+    displacement_ += PathLength(path);
+    return report;
   }
-  events_.push_back(std::move(e));
+  // The vertices before the segment nearest to the stop point, then the stop point.
+  size_t best = 0;
+  double best_distance = std::numeric_limits<double>::infinity();
+  for (size_t i = 0; i + 1 < path.size(); ++i) {
+    const double d = SegmentDistance(*reached, path[i], path[i + 1]);
+    if (d < best_distance) {
+      best_distance = d;
+      best = i;
+    }
+  }
+  Polyline executed(path.begin(), path.begin() + static_cast<std::ptrdiff_t>(best + 1));
+  executed.push_back(*reached);
+  displacement_ += PathLength(executed);
   return report;
 }
 
 RayHit RecordingDevice::DoCast(const Vec3& origin, const Vec3& dir) {
-  const RayHit hit = inner_.Cast(dir);
-  TrajectoryEvent e;
-  e.kind = TrajectoryEvent::Kind::kProbe;
-  e.origin = origin;
-  e.dir = dir;
-  e.result = hit;
-  events_.push_back(e);
-  return hit;
+  (void)origin;
+  ++casts_;
+  return inner_.Cast(dir);
 }
 
 Costs RecordingDevice::RecordedCosts() const {
   Costs c;
-  for (const TrajectoryEvent& e : events_) {
-    if (e.kind == TrajectoryEvent::Kind::kProbe) ++c.probes;
-    if (e.kind == TrajectoryEvent::Kind::kMove) c.displacement_total += PathLength(e.path);
-  }
+  c.probes = casts_;
+  c.displacement_total = displacement_;
   return c;
 }
 

@@ -1,8 +1,12 @@
-// A ProbeDevice that forwards to another one and records every executed move and cast. The core records its
-// own trajectory in ProbeResult; this copy is what the command still has when the core throws mid-run, so
-// the run directory of an interrupted run holds every motion and ray up to the failure.
+// A ProbeDevice that forwards to another one and counts what it executed: the rays cast and the length of
+// the paths moved, up to where a stopped move stopped. The core's own costs die with it when it throws
+// mid-run (an internal error); these are what the command still knows then. The trajectory itself is on disk
+// already (ProbeOptions::trajectory_sink).
 #pragma once
 
+#include <cstdint>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "core/prober.h"
@@ -14,9 +18,8 @@ class RecordingDevice : public ProbeDevice {
   /// @pre `inner` outlives this device.
   explicit RecordingDevice(ProbeDevice& inner) : inner_(inner) {}
 
-  /// Executed moves (motion kPositioning: the device cannot tell detection from positioning) and casts, in
-  /// order. A move that stopped early is recorded up to where the device stopped.
-  const std::vector<TrajectoryEvent>& events() const { return events_; }
+  /// Moves and casts executed so far.
+  int64_t actions() const { return moves_ + casts_; }
   /// Rays cast (`probes`) and executed path length (`displacement_total`) so far; the rest stays 0.
   Costs RecordedCosts() const;
 
@@ -30,7 +33,9 @@ class RecordingDevice : public ProbeDevice {
 
  private:
   ProbeDevice& inner_;
-  std::vector<TrajectoryEvent> events_;
+  int64_t moves_ = 0;
+  int64_t casts_ = 0;
+  double displacement_ = 0.0;  // [m]
 };
 
 }  // namespace shapeprobe::apps

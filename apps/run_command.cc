@@ -10,6 +10,7 @@
 #include <csignal>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -30,6 +31,8 @@
 
 namespace shapeprobe::apps {
 namespace {
+
+namespace fs = std::filesystem;
 
 /// Certification threshold of Section 3.2: the theorems need epsilon < kCertifiedRatio * epsilon_s.
 constexpr double kCertifiedRatio = 0.091;
@@ -194,6 +197,18 @@ int Run(const RunArgs& args) {
     return kExitInvalidInput;
   }
 
+  // The run directory first: the trajectory goes to disk as the run makes it (a long run's trajectory was
+  // most of its memory, held three times over at the end).
+  std::unique_ptr<sim::TrajectoryWriter> writer;
+  bool created_dir = false;
+  try {
+    created_dir = sim::PrepareRunDirectory(s.output_dir);
+    writer = std::make_unique<sim::TrajectoryWriter>((fs::path(s.output_dir) / sim::kTrajectoryFile).string());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "shapeprobe: cannot write the run directory: %s\n", e.what());
+    return kExitInternalError;
+  }
+
   RecordingDevice recorder(*device);
   ProgressReporter progress(stderr, isatty(STDERR_FILENO) != 0, s.probe.epsilon, s.probe.budgets);
   ProbeOptions options = s.probe;
@@ -201,6 +216,7 @@ int Run(const RunArgs& args) {
     if (g_interrupted) throw Interrupted();
     progress.Update(p);
   };
+  options.trajectory_sink = [w = writer.get()](const TrajectoryEvent& e) { w->Add(e); };
 
   sim::RunExtras extras;
   extras.mujoco_version = MujocoVersionFor(s);
@@ -209,7 +225,7 @@ int Run(const RunArgs& args) {
   std::signal(SIGINT, OnSigint);
   std::signal(SIGTERM, OnSigint);  // e.g. `timeout`: the partial outputs are written as for Ctrl-C
   // The prober outlives an interruption: its state between two steps (where the progress callback throws) is
-  // whole, so the partial outputs hold the samples and Del^v so far, not only the device's log.
+  // whole, so the partial outputs hold the samples and Del^v so far, not only the trajectory.
   std::unique_ptr<Prober> prober;
   try {
     prober = std::make_unique<Prober>(recorder, options);
@@ -218,7 +234,12 @@ int Run(const RunArgs& args) {
     std::signal(SIGINT, SIG_DFL);
     std::signal(SIGTERM, SIG_DFL);
     progress.Finish();
-    if (recorder.events().empty()) {  // rejected before any probing: nothing to write
+    if (recorder.actions() == 0) {  // rejected before any probing: nothing to write, nothing left behind
+      const std::string path = writer->path();
+      writer.reset();
+      std::error_code ec;
+      fs::remove(path, ec);
+      if (created_dir) fs::remove(s.output_dir, ec);
       std::fprintf(stderr, "shapeprobe: invalid input: %s\n", e.what());
       return kExitInvalidInput;
     }
@@ -241,18 +262,26 @@ int Run(const RunArgs& args) {
         result = prober->Snapshot();
         extras.snapshot = true;
       } catch (const std::exception& e) {
-        std::fprintf(stderr, "shapeprobe: the state so far could not be read (%s); writing the device's log\n",
+        std::fprintf(stderr, "shapeprobe: the state so far could not be read (%s); writing the trajectory only\n",
                      e.what());
       }
     }
-    // After an internal error the prober's state may be half-changed: only what the device did is certain.
+    // After an internal error the prober's state may be half-changed: only the trajectory written so far and
+    // what the device counted are certain.
     if (!extras.snapshot) {
       result = ProbeResult{};
-      result.trajectory = recorder.events();
       result.costs = recorder.RecordedCosts();
     }
   }
+  result.trajectory_events = writer->events();
   prober.reset();
+  try {
+    writer->Close();
+    extras.trajectory_written = true;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "shapeprobe: cannot write the run directory: %s\n", e.what());
+    return kExitInternalError;
+  }
   extras.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   extras.device_report = recorder.Report();
 

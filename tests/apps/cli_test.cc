@@ -182,11 +182,35 @@ TEST(Cli, SmallRunConvergesAndWritesTheRunDirectory) {
   EXPECT_EQ(m["topology"]["closed_manifold"], true);
   EXPECT_TRUE(Contains(o.output, "mesh           closed 2-manifold, oriented, 1 component\n")) << o.output;
   EXPECT_TRUE(Contains(ReadAll(out / "mesh.ply"), "element face " + std::to_string(m["facets"].get<int>())));
-  EXPECT_TRUE(Contains(ReadAll(out / "trajectory.jsonl"), "{\"kind\":\"probe\""));
+  const std::string trajectory = ReadAll(out / "trajectory.jsonl");
+  EXPECT_TRUE(Contains(trajectory, "{\"kind\":\"probe\""));
+  // Written as the run went: every event, one line each.
+  EXPECT_EQ(m["trajectory_events"].get<int64_t>(), std::count(trajectory.begin(), trajectory.end(), '\n'));
 }
 
-// A converged run whose mesh is not a closed manifold says so (two spheres 0.2 apart at epsilon 0.25, far
-// beyond Section 3.2's bound, joined at a vertex; seed 24, the paper's strategy).
+// A run the prober rejects before any move or ray (the device's range is shorter than the standoff shell's
+// diameter) writes nothing and leaves no run directory behind.
+TEST(Cli, ARunRejectedBeforeProbingLeavesNothing) {
+  const fs::path out = TestDir() / "rejected";
+  const Outcome o =
+      Shapeprobe("run " + Scenario("sphere.yaml") + " --set device.max_range=0.5 --out " + Quote(out.string()));
+  EXPECT_EQ(o.code, 2) << o.output;
+  EXPECT_TRUE(Contains(o.output, "invalid input: device max_range")) << o.output;
+  EXPECT_FALSE(fs::exists(out)) << o.output;
+}
+
+// An earlier run's files go before a new run starts (its trajectory is written as it goes), so a run killed
+// outright leaves no stale metrics.json beside its own trajectory.
+TEST(Cli, ARunReplacesAnEarlierRunsFilesFromTheStart) {
+  const fs::path out = TestDir() / "again";
+  ASSERT_EQ(Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.5 --out " + Quote(out.string())).code, 0);
+  std::ofstream(out / "notes.txt") << "mine";
+  const Outcome o = Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.4 --out " + Quote(out.string()));
+  ASSERT_EQ(o.code, 0) << o.output;
+  EXPECT_EQ(Metrics(out)["epsilon"], 0.4);
+  EXPECT_EQ(ReadAll(out / "notes.txt"), "mine");  // only the run's own five files are replaced
+}
+
 // Two spheres 0.2 apart at epsilon 0.25, seed 24: without the manifold rounds the paper's strategy joins them at
 // a vertex, and the summary says so; with them (the default) the summary counts the samples they added.
 TEST(Cli, AnOpenOrPinchedMeshIsNamedInTheSummary) {
@@ -348,7 +372,7 @@ void InterruptAndCheckPartialOutputs(const fs::path& out, const std::vector<int>
   EXPECT_GT(m["probes"].get<int>(), 0);
   EXPECT_GT(m["displacement"]["total"].get<double>(), 0.0);
   EXPECT_TRUE(Contains(ReadAll(out / "trajectory.jsonl"), "{\"kind\":\"probe\""));
-  // Stopped between two steps: the samples and Del^v so far are written, not only the device's log.
+  // Stopped between two steps: the samples and Del^v so far are written, not only the trajectory.
   EXPECT_EQ(m["partial_outputs"], "prober");
   const int64_t samples = m["samples"].get<int64_t>();
   EXPECT_GT(samples, 10);
