@@ -1,6 +1,7 @@
 #include "sim/run_writer.h"
 
 #include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -39,9 +40,11 @@ void AppendDouble(std::string* out, double v) {
     *out += "-0.0";  // "-0" would read back as the integer 0 and lose the sign
     return;
   }
+  // The shortest text that reads back as the same double (std::to_chars' guarantee), several times faster than
+  // "%.17g" (the chair at 0.05 writes 1.1 GB of trajectory).
   char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.17g", v);
-  *out += buffer;
+  const std::to_chars_result r = std::to_chars(buffer, buffer + sizeof buffer, v);
+  out->append(buffer, r.ptr);
 }
 
 void AppendVec(std::string* out, const Vec3& v) {

@@ -11,7 +11,8 @@
 //                        per-component reports, the resolved scenario, the seed and the versions
 //                        (shapeprobe, CGAL, MuJoCo); "partial": true when the run did not converge, and
 //                        "partial_outputs" ("prober" or "trajectory") when an exception cut it short.
-// Doubles are printed with %.17g, so reading the files back gives the same bits.
+// Doubles are printed with %.17g (trajectory.jsonl: the shortest text that reads back the same, std::to_chars), so
+// reading the files back gives the same bits.
 #pragma once
 
 #include <cstdint>
