@@ -172,9 +172,9 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
   if (c.shortcuts > 0)
     std::printf("  shortcuts      %lld straight guarded moves instead of the planned way (planner: shortest_known_free)\n",
                 static_cast<long long>(c.shortcuts));
-  std::printf("  time           %s s (core %s s, device %s s; heap on %s pages)\n",
+  std::printf("  time           %s s (core %s s, device %s s, writing the trajectory %s s; heap on %s pages)\n",
               Short(extras.wall_time_s).c_str(), Short(c.time_core_s).c_str(), Short(c.time_device_s).c_str(),
-              sim::HeapUsesHugePages() ? "huge" : "4 KB");
+              Short(extras.trajectory_s).c_str(), sim::HeapUsesHugePages() ? "huge" : "4 KB");
   std::printf("  output         %s\n", s.output_dir.c_str());
 }
 
@@ -278,6 +278,7 @@ int Run(const RunArgs& args) {
   try {
     writer->Close();
     extras.trajectory_written = true;
+    extras.trajectory_s = writer->seconds();
   } catch (const std::exception& e) {
     std::fprintf(stderr, "shapeprobe: cannot write the run directory: %s\n", e.what());
     return kExitInternalError;

@@ -2,6 +2,7 @@
 
 #include <cerrno>
 #include <charconv>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -126,7 +127,10 @@ Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunE
   j["far_cache_answers"] = c.far_cache_answers;
   j["final_edges"] = c.final_edges;
   j["unanswered_edges"] = c.unanswered_edges;
-  j["time"] = Json{{"core_s", c.time_core_s}, {"device_s", c.time_device_s}, {"wall_s", extras.wall_time_s}};
+  j["time"] = Json{{"core_s", c.time_core_s},
+                   {"device_s", c.time_device_s},
+                   {"trajectory_s", extras.trajectory_s},
+                   {"wall_s", extras.wall_time_s}};
   Json normalized;
   normalized["probes_per_sample"] = c.samples > 0 ? Json(double(c.probes) / double(c.samples)) : Json(nullptr);
   normalized["final_edges_per_sample"] =
@@ -323,10 +327,15 @@ TrajectoryWriter::~TrajectoryWriter() {
 }
 
 void TrajectoryWriter::Add(const TrajectoryEvent& event) {
+  const auto t0 = std::chrono::steady_clock::now();
   chunk_ += TrajectoryEventJson(event);
   chunk_ += '\n';
   ++events_;
-  if (chunk_.size() <= (1 << 20)) return;
+  if (chunk_.size() > (1 << 20)) Flush();
+  seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void TrajectoryWriter::Flush() {
   if (f_ == nullptr || std::fwrite(chunk_.data(), 1, chunk_.size(), f_) != chunk_.size())
     throw std::runtime_error(path_ + ": write error (" + std::strerror(errno) + ")");
   chunk_.clear();
@@ -334,11 +343,12 @@ void TrajectoryWriter::Add(const TrajectoryEvent& event) {
 
 void TrajectoryWriter::Close() {
   if (f_ == nullptr) throw std::runtime_error(path_ + ": already closed");
-  const bool wrote = std::fwrite(chunk_.data(), 1, chunk_.size(), f_) == chunk_.size();
+  const auto t0 = std::chrono::steady_clock::now();
+  Flush();
   const int rc = std::fclose(f_);
   f_ = nullptr;
-  chunk_.clear();
-  if (!wrote || rc != 0) throw std::runtime_error(path_ + ": write error (" + std::strerror(errno) + ")");
+  seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (rc != 0) throw std::runtime_error(path_ + ": write error (" + std::strerror(errno) + ")");
 }
 
 std::vector<TrajectoryEvent> ReadTrajectory(const std::string& path) {

@@ -46,6 +46,7 @@ struct RunExtras {
   bool snapshot = false;
   /// trajectory.jsonl was written as the run went (TrajectoryWriter): WriteRunDirectory leaves it as it is.
   bool trajectory_written = false;
+  double trajectory_s = 0.0;  ///< [s] spent writing it during the run (metrics.json "time.trajectory_s")
   double wall_time_s = 0.0;    ///< the whole run, setup included [s]
   /// ProbeDevice::Report() at the end of the run: metrics.json "device_report" (non-finite values as null).
   std::vector<std::pair<std::string, double>> device_report;
@@ -84,12 +85,16 @@ class TrajectoryWriter {
   void Close();
   int64_t events() const { return events_; }
   const std::string& path() const { return path_; }
+  /// Time spent in Add and Close [s].
+  double seconds() const { return seconds_; }
 
  private:
+  void Flush();
   std::string path_;
   std::FILE* f_ = nullptr;
   std::string chunk_;
   int64_t events_ = 0;
+  double seconds_ = 0.0;
 };
 
 /// One trajectory.jsonl line (without the newline).
