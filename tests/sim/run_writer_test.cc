@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -180,6 +181,51 @@ TEST(RunWriter, PrepareRunDirectoryRemovesOnlyAnEarlierRunsFiles) {
   for (const char* f : {kMetricsFile, kMeshPlyFile, kMeshOffFile, kSamplesFile, kTrajectoryFile})
     EXPECT_FALSE(fs::exists(dir / f)) << f;
   EXPECT_TRUE(fs::is_regular_file(dir / "notes.txt"));
+}
+
+// The written lines take a fast path (no JSON tree); it must read what the general parser reads, bit for bit,
+// and leave every other line to it: other spacing is still read, a number outside JSON's grammar still rejected.
+TEST(RunWriter, TrajectoryLinesReadTheSameByEitherParser) {
+  std::mt19937_64 gen(5);
+  std::vector<TrajectoryEvent> events = SampleEvents();
+  const auto any = [&gen] {  // doubles of every exponent and sign, some integers, some subnormals
+    const uint64_t bits = gen();
+    double v;
+    std::memcpy(&v, &bits, sizeof v);
+    if (!std::isfinite(v)) v = static_cast<double>(static_cast<int64_t>(bits >> 40));
+    return v;
+  };
+  for (int k = 0; k < 3000; ++k) {
+    TrajectoryEvent e;
+    e.kind = static_cast<TrajectoryEvent::Kind>(k % 3);
+    e.motion = static_cast<TrajectoryEvent::Motion>(k % 3);
+    for (int i = 0; i <= k % 4; ++i) e.path.emplace_back(any(), any(), any());
+    e.origin = Vec3(any(), any(), any());
+    e.dir = Vec3(any(), any(), any());
+    e.result.hit = k % 2 == 0;
+    e.result.distance = any();
+    e.result.point = Vec3(any(), any(), any());
+    e.radius = any();
+    events.push_back(e);
+  }
+  const std::string path = (TestDir() / "fast.jsonl").string();
+  WriteTrajectory(path, events);
+  ExpectSameEvents(events, ReadTrajectory(path));
+  // The general parser's reading of the same lines, spaced out so that the fast path declines each.
+  std::string spaced;
+  for (const TrajectoryEvent& e : events) {
+    std::string line = TrajectoryEventJson(e);
+    for (size_t at = 0; (at = line.find(',', at)) != std::string::npos; at += 2) line.insert(at + 1, " ");
+    spaced += line + "\n";
+  }
+  const std::string spaced_path = (TestDir() / "spaced.jsonl").string();
+  std::ofstream(spaced_path) << spaced;
+  ExpectSameEvents(events, ReadTrajectory(spaced_path));
+  for (const char* number : {"01", "1.", ".5", "+1", "1e", "0x1p3", "inf", "nan", "1e999"}) {
+    const std::string bad = (TestDir() / "bad.jsonl").string();
+    std::ofstream(bad) << "{\"kind\":\"sample\",\"point\":[0,0,0],\"radius\":" << number << "}\n";
+    EXPECT_THROW(ReadTrajectory(bad), std::runtime_error) << number;
+  }
 }
 
 TEST(RunWriter, ReadTrajectoryNamesFileAndLineOfCorruption) {
