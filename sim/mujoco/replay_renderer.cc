@@ -285,6 +285,10 @@ void ReplayRenderer::CreateGl(int offscreen_width, int offscreen_height) {
   m->vis.global.offwidth = std::max(offscreen_width, 1);
   m->vis.global.offheight = std::max(offscreen_height, 1);
   m->vis.quality.offsamples = 4;
+  // The samples are small spheres (kSampleRadius of the scene): MuJoCo's default 28 x 16 facets each made a
+  // still of the chair at 0.05 (67 000 samples) take seconds of software rendering; 12 x 8 look the same.
+  m->vis.quality.numslices = 12;
+  m->vis.quality.numstacks = 8;
   impl_->con.reset(new mjrContext);
   mjr_defaultContext(impl_->con.get());
   mjr_makeContext(m, impl_->con.get(), mjFONTSCALE_100);
