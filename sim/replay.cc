@@ -76,7 +76,10 @@ using PointKey = std::array<double, 3>;
 PointKey KeyOf(const Vec3& p) { return {p.x(), p.y(), p.z()}; }
 
 // Writes the resolved scenario (JSON is YAML) to a temporary file and loads it with the scenario loader.
-Scenario LoadResolvedScenario(const Json& scenario, const std::string& metrics_file) {
+Scenario LoadResolvedScenario(Json scenario, const std::string& metrics_file) {
+  // Runs written before the manifold rounds (stop 27) ended as the paper's algorithm ends: re-running them with
+  // the rounds would ask for rays beyond the log.
+  if (scenario.is_object() && !scenario.contains("manifold")) scenario["manifold"] = false;
   static std::atomic<int> counter{0};
   const fs::path tmp = fs::temp_directory_path() / ("shapeprobe_replay_scenario_" + std::to_string(::getpid()) +
                                                     "_" + std::to_string(counter++) + ".yaml");

@@ -15,6 +15,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "core/prober_state.h"
 #include "sim/analytic_device.h"
 #include "sim/implicit_shape.h"
@@ -95,6 +97,36 @@ class ReplayHistoryTest : public ::testing::Test {
 };
 fs::path* ReplayHistoryTest::dir_ = nullptr;
 Scenario* ReplayHistoryTest::scenario_ = nullptr;
+
+// A run directory written before the manifold rounds has no `manifold` key: it is re-run as it ran, without
+// them. Two spheres 0.2 apart at epsilon 0.25, seed 24, end pinched at a vertex; with the rounds the re-run
+// would go on past the end of the log (which the history takes for a run stopped inside its last step).
+TEST(ReplayHistoryOldRuns, ARunWithoutTheManifoldKeyIsReRunWithoutTheRounds) {
+  const fs::path dir = fs::temp_directory_path() / ("shapeprobe_replay_old_run_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  Scenario s = LoadScenario(std::string(SHAPEPROBE_SOURCE_DIR) + "/scenarios/narrow_gap.yaml",
+                            {"epsilon=0.25", "seed=24", "manifold=false"});
+  AnalyticDevice device = MakeDevice(s);
+  const ProbeResult result = Probe(device, s.probe);
+  ASSERT_EQ(result.status, RunStatus::kConverged);
+  ASSERT_EQ(result.costs.manifold_rounds, 0);
+  WriteRunDirectory(dir.string(), s, result);
+  const fs::path metrics = dir / kMetricsFile;
+  nlohmann::ordered_json m = nlohmann::ordered_json::parse(std::ifstream(metrics));
+  ASSERT_TRUE(m["scenario"].contains("manifold"));
+  m["scenario"].erase("manifold");
+  std::ofstream(metrics) << m.dump(2) << "\n";
+
+  RunData run = LoadRunDirectory(dir.string());
+  ASSERT_TRUE(run.scenario.has_value()) << run.scenario_problem;
+  EXPECT_FALSE(run.scenario->probe.manifold);
+  Replay replay(std::move(run));
+  const int64_t end = static_cast<int64_t>(replay.run().events.size());
+  const ReplayState state = replay.StateAt(end);
+  EXPECT_TRUE(state.core_exact) << replay.core_note();
+  EXPECT_EQ(state.samples, static_cast<int64_t>(result.samples.size()));
+  fs::remove_all(dir);
+}
 
 TEST_F(ReplayHistoryTest, DelVAndVoronoiGraphAtIntermediateEventsEqualADirectProberRun) {
   Replay replay(LoadRunDirectory(dir_->string()));
