@@ -405,6 +405,7 @@ TrajectoryWriter::~TrajectoryWriter() {
 }
 
 void TrajectoryWriter::Add(const TrajectoryEvent& event) {
+  if (!failed_.empty()) throw std::runtime_error(failed_);
   const auto t0 = std::chrono::steady_clock::now();
   chunk_ += TrajectoryEventJson(event);
   chunk_ += '\n';
@@ -413,20 +414,34 @@ void TrajectoryWriter::Add(const TrajectoryEvent& event) {
   seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// After a failed write nothing more is written (a retry would repeat the bytes that did go out): the error
+// stands, and Add and Close throw it again.
 void TrajectoryWriter::Flush() {
-  if (f_ == nullptr || std::fwrite(chunk_.data(), 1, chunk_.size(), f_) != chunk_.size())
-    throw std::runtime_error(path_ + ": write error (" + std::strerror(errno) + ")");
+  if (!failed_.empty()) throw std::runtime_error(failed_);
+  if (f_ == nullptr || std::fwrite(chunk_.data(), 1, chunk_.size(), f_) != chunk_.size()) {
+    failed_ = path_ + ": write error (" + std::strerror(errno) + ")";
+    chunk_.clear();
+    throw std::runtime_error(failed_);
+  }
   chunk_.clear();
 }
 
 void TrajectoryWriter::Close() {
   if (f_ == nullptr) throw std::runtime_error(path_ + ": already closed");
   const auto t0 = std::chrono::steady_clock::now();
-  Flush();
-  const int rc = std::fclose(f_);
-  f_ = nullptr;
-  seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (rc != 0) throw std::runtime_error(path_ + ": write error (" + std::strerror(errno) + ")");
+  const auto close = [&] {
+    const int rc = std::fclose(f_);
+    f_ = nullptr;
+    seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return rc;
+  };
+  try {
+    Flush();
+  } catch (...) {
+    close();
+    throw;
+  }
+  if (close() != 0) throw std::runtime_error(path_ + ": write error (" + std::strerror(errno) + ")");
 }
 
 std::vector<TrajectoryEvent> ReadTrajectory(const std::string& path) {

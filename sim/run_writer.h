@@ -79,9 +79,10 @@ class TrajectoryWriter {
   ~TrajectoryWriter();
   TrajectoryWriter(const TrajectoryWriter&) = delete;
   TrajectoryWriter& operator=(const TrajectoryWriter&) = delete;
-  /// @throws std::runtime_error naming the file on a write error.
+  /// @throws std::runtime_error naming the file on a write error (then and ever after: nothing more is written).
   void Add(const TrajectoryEvent& event);
-  /// Writes what is buffered and closes the file. @throws std::runtime_error naming the file.
+  /// Writes what is buffered and closes the file (also after a write error, which it throws again).
+  /// @throws std::runtime_error naming the file.
   void Close();
   int64_t events() const { return events_; }
   const std::string& path() const { return path_; }
@@ -95,6 +96,7 @@ class TrajectoryWriter {
   std::string chunk_;
   int64_t events_ = 0;
   double seconds_ = 0.0;
+  std::string failed_;  // the first write error; nothing is written after it
 };
 
 /// One trajectory.jsonl line (without the newline).

@@ -172,6 +172,25 @@ TEST(RunWriter, TrajectoryWriterWritesWhatWriteTrajectoryWrites) {
   }
 }
 
+// A full disk: the first failed write is the error from then on, and nothing is written twice.
+TEST(RunWriter, TrajectoryWriterStopsAtTheFirstWriteError) {
+  if (!fs::exists("/dev/full")) GTEST_SKIP() << "no /dev/full here";
+  TrajectoryWriter writer("/dev/full");
+  bool threw = false;
+  int64_t added = 0;
+  try {
+    for (; added < 100000; ++added) writer.Add(SampleEvents()[0]);  // ~8 MB: past the first 1 MB chunk
+  } catch (const std::runtime_error& e) {
+    threw = true;
+    EXPECT_NE(std::string(e.what()).find("/dev/full: write error"), std::string::npos) << e.what();
+  }
+  ASSERT_TRUE(threw);
+  EXPECT_LT(added, 100000);
+  EXPECT_THROW(writer.Add(SampleEvents()[1]), std::runtime_error);
+  EXPECT_THROW(writer.Close(), std::runtime_error);
+  EXPECT_THROW(writer.Close(), std::runtime_error);  // closed now: "already closed"
+}
+
 TEST(RunWriter, PrepareRunDirectoryRemovesOnlyAnEarlierRunsFiles) {
   const fs::path dir = TestDir() / "prepared";
   EXPECT_TRUE(PrepareRunDirectory(dir.string()));
