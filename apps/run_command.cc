@@ -41,21 +41,32 @@ volatile std::sig_atomic_t g_interrupted = 0;
 std::atomic<int64_t> g_first_signal_ms{0};  // lock-free: safe in a handler
 static_assert(std::atomic<int64_t>::is_always_lock_free);
 
-// A second Ctrl-C (or SIGTERM) ends the process at once, but not the same stop delivered twice: timeout(1)
-// signals its command and then the command's process group, so the run got both within microseconds and,
+// A second Ctrl-C (or SIGTERM) ends the process at once, but not the same signal again within 500 ms: timeout(1)
+// signals its command and then the command's process group, so the run got it twice within microseconds and,
 // half the time, died of the second before writing anything (`timeout -s INT 2 shapeprobe run ...`).
+// Installed by InstallStopHandlers with both signals masked while it runs, so the two never interleave.
 extern "C" void OnSigint(int sig) {
   timespec now{};
   clock_gettime(CLOCK_MONOTONIC, &now);  // async-signal-safe
   const int64_t ms = static_cast<int64_t>(now.tv_sec) * 1000 + now.tv_nsec / 1000000;
   if (g_interrupted == 0) {
-    g_interrupted = sig;
     g_first_signal_ms = ms;
+    g_interrupted = sig;
     return;
   }
-  if (ms - g_first_signal_ms < 500) return;
+  if (sig == g_interrupted && ms - g_first_signal_ms < 500) return;
   std::signal(sig, SIG_DFL);
   std::raise(sig);
+}
+
+void InstallStopHandlers() {
+  struct sigaction action {};
+  action.sa_handler = OnSigint;
+  sigemptyset(&action.sa_mask);
+  sigaddset(&action.sa_mask, SIGINT);
+  sigaddset(&action.sa_mask, SIGTERM);
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
 }
 
 /// Thrown from the progress callback to unwind the core after Ctrl-C.
@@ -161,7 +172,9 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
       std::printf("  mesh           NOT a closed 2-manifold: %d boundary edges, %d non-manifold edges, %d non-manifold "
                   "vertices, %d degenerate faces%s\n",
                   t.boundary_edges, t.nonmanifold_edges, t.nonmanifold_vertices, t.degenerate_faces,
-                  r.certified ? "" : " (uncertified epsilon: a smaller one may close it)");
+                  !extras.error.empty() ? " (the run did not finish)"
+                  : r.certified         ? ""
+                                        : " (uncertified epsilon: a smaller one may close it)");
   }
   PrintDeviceReport(extras.device_report);
   if (c.clearance_samples > 0 || c.guarded_stops > 0 || c.line_answers > 0)
@@ -197,9 +210,31 @@ int Run(const RunArgs& args) {
     return kExitInvalidInput;
   }
 
-  // The run directory first: the trajectory goes to disk as the run makes it (a long run's trajectory was
-  // most of its memory, held three times over at the end).
+  RecordingDevice recorder(*device);
+  ProgressReporter progress(stderr, isatty(STDERR_FILENO) != 0, s.probe.epsilon, s.probe.budgets);
+  ProbeOptions options = s.probe;
+  options.progress = [&progress](const ProbeProgress& p) {
+    if (g_interrupted) throw Interrupted();
+    progress.Update(p);
+  };
+  // The trajectory goes to disk as the run makes it (a long run's trajectory was most of its memory, held three
+  // times over at the end); the samples are kept beside it for the partial outputs of an internal error.
   std::unique_ptr<sim::TrajectoryWriter> writer;
+  std::vector<Vec3> logged_samples;
+  options.trajectory_sink = [&writer, &logged_samples](const TrajectoryEvent& e) {
+    if (e.kind == TrajectoryEvent::Kind::kSample) logged_samples.push_back(e.origin);
+    writer->Add(e);
+  };
+
+  // The prober checks its options first, before the run directory is touched: a rejected run leaves an
+  // earlier run's files where they are.
+  std::unique_ptr<Prober> prober;
+  try {
+    prober = std::make_unique<Prober>(recorder, options);
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "shapeprobe: invalid input: %s\n", e.what());
+    return kExitInvalidInput;
+  }
   bool created_dir = false;
   try {
     created_dir = sim::PrepareRunDirectory(s.output_dir);
@@ -209,30 +244,16 @@ int Run(const RunArgs& args) {
     return kExitInternalError;
   }
 
-  RecordingDevice recorder(*device);
-  ProgressReporter progress(stderr, isatty(STDERR_FILENO) != 0, s.probe.epsilon, s.probe.budgets);
-  ProbeOptions options = s.probe;
-  options.progress = [&progress](const ProbeProgress& p) {
-    if (g_interrupted) throw Interrupted();
-    progress.Update(p);
-  };
-  options.trajectory_sink = [w = writer.get()](const TrajectoryEvent& e) { w->Add(e); };
-
   sim::RunExtras extras;
   extras.mujoco_version = MujocoVersionFor(s);
   ProbeResult result;
   g_interrupted = 0;
-  std::signal(SIGINT, OnSigint);
-  std::signal(SIGTERM, OnSigint);  // e.g. `timeout`: the partial outputs are written as for Ctrl-C
+  InstallStopHandlers();  // SIGTERM too (e.g. `timeout`): the partial outputs are written as for Ctrl-C
   // The prober outlives an interruption: its state between two steps (where the progress callback throws) is
   // whole, so the partial outputs hold the samples and Del^v so far, not only the trajectory.
-  std::unique_ptr<Prober> prober;
   try {
-    prober = std::make_unique<Prober>(recorder, options);
     result = prober->Run();
   } catch (const std::invalid_argument& e) {
-    std::signal(SIGINT, SIG_DFL);
-    std::signal(SIGTERM, SIG_DFL);
     progress.Finish();
     if (recorder.actions() == 0) {  // rejected before any probing: nothing to write, nothing left behind
       const std::string path = writer->path();
@@ -250,39 +271,46 @@ int Run(const RunArgs& args) {
   } catch (const std::exception& e) {
     extras.error = e.what();
   }
-  std::signal(SIGINT, SIG_DFL);
-  std::signal(SIGTERM, SIG_DFL);
+  // The handlers stay while the outputs are written: the same signal again within 500 ms is ignored (timeout(1)
+  // sends it twice), a later one ends the process at once.
   progress.Finish();
   if (!extras.error.empty()) {
     std::fprintf(stderr, "shapeprobe: %s: %s; writing partial outputs\n",
                  extras.interrupted ? "stopped" : "internal error", extras.error.c_str());
     extras.snapshot = false;
-    if (extras.interrupted && prober) {
+    if (extras.interrupted) {
       try {
         result = prober->Snapshot();
+        result.certified = false;  // no theorem speaks of a run stopped halfway
         extras.snapshot = true;
       } catch (const std::exception& e) {
         std::fprintf(stderr, "shapeprobe: the state so far could not be read (%s); writing the trajectory only\n",
                      e.what());
       }
     }
-    // After an internal error the prober's state may be half-changed: only the trajectory written so far and
-    // what the device counted are certain.
+    // After an internal error the prober's state may be half-changed: only the trajectory written so far, its
+    // samples and what the device counted are certain.
     if (!extras.snapshot) {
       result = ProbeResult{};
+      result.samples = logged_samples;
       result.costs = recorder.RecordedCosts();
+      result.costs.samples = static_cast<int64_t>(logged_samples.size());
     }
   }
   result.trajectory_events = writer->events();
   prober.reset();
+  // A write error of the trajectory (a full disk) still leaves the other files and the exit code of a failure.
   try {
     writer->Close();
-    extras.trajectory_written = true;
-    extras.trajectory_s = writer->seconds();
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "shapeprobe: cannot write the run directory: %s\n", e.what());
-    return kExitInternalError;
+    std::fprintf(stderr, "shapeprobe: %s\n", e.what());
+    if (extras.error.empty()) {
+      extras.error = e.what();
+      extras.snapshot = true;  // the result itself is whole
+    }
   }
+  extras.trajectory_written = true;
+  extras.trajectory_s = writer->seconds();
   extras.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   extras.device_report = recorder.Report();
 

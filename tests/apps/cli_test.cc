@@ -12,7 +12,9 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace {
@@ -189,26 +191,20 @@ TEST(Cli, SmallRunConvergesAndWritesTheRunDirectory) {
 }
 
 // A run the prober rejects before any move or ray (the device's range is shorter than the standoff shell's
-// diameter) writes nothing and leaves no run directory behind.
+// diameter) writes nothing: no run directory appears, and an earlier run's files in one stay as they were.
 TEST(Cli, ARunRejectedBeforeProbingLeavesNothing) {
   const fs::path out = TestDir() / "rejected";
-  const Outcome o =
-      Shapeprobe("run " + Scenario("sphere.yaml") + " --set device.max_range=0.5 --out " + Quote(out.string()));
+  const std::string rejected = "run " + Scenario("sphere.yaml") + " --set device.max_range=0.5 --out " + Quote(out.string());
+  const Outcome o = Shapeprobe(rejected);
   EXPECT_EQ(o.code, 2) << o.output;
   EXPECT_TRUE(Contains(o.output, "invalid input: device max_range")) << o.output;
   EXPECT_FALSE(fs::exists(out)) << o.output;
-}
 
-// An earlier run's files go before a new run starts (its trajectory is written as it goes), so a run killed
-// outright leaves no stale metrics.json beside its own trajectory.
-TEST(Cli, ARunReplacesAnEarlierRunsFilesFromTheStart) {
-  const fs::path out = TestDir() / "again";
   ASSERT_EQ(Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.5 --out " + Quote(out.string())).code, 0);
-  std::ofstream(out / "notes.txt") << "mine";
-  const Outcome o = Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.4 --out " + Quote(out.string()));
-  ASSERT_EQ(o.code, 0) << o.output;
-  EXPECT_EQ(Metrics(out)["epsilon"], 0.4);
-  EXPECT_EQ(ReadAll(out / "notes.txt"), "mine");  // only the run's own five files are replaced
+  const std::string metrics = ReadAll(out / "metrics.json"), samples = ReadAll(out / "samples.xyz");
+  EXPECT_EQ(Shapeprobe(rejected).code, 2);
+  EXPECT_EQ(ReadAll(out / "metrics.json"), metrics);
+  EXPECT_EQ(ReadAll(out / "samples.xyz"), samples);
 }
 
 // Two spheres 0.2 apart at epsilon 0.25, seed 24: without the manifold rounds the paper's strategy joins them at
@@ -326,14 +322,14 @@ TEST(Cli, DeviceFaultExitsFourWithPartialOutputs) {
   EXPECT_FALSE(m["message"].get<std::string>().empty());
 }
 
-// `signals`: sent back to back once the run probes (timeout(1) sends its signal to the command and then to the
-// command's process group: twice at once).
-void InterruptAndCheckPartialOutputs(const fs::path& out, const std::vector<int>& signals, const char* message) {
+// Starts `run` on the torus at epsilon 0.02 (minutes), sends `signals` 20 ms apart once it probes, and
+// returns its output and wait status.
+std::pair<std::string, int> RunAndSignal(const fs::path& out, const std::vector<int>& signals) {
   const std::string scenario = (kScenarios / "torus.yaml").string();
   int fds[2];
-  ASSERT_EQ(pipe(fds), 0);
+  if (pipe(fds) != 0) throw std::runtime_error("pipe failed");
   const pid_t pid = fork();
-  ASSERT_GE(pid, 0);
+  if (pid < 0) throw std::runtime_error("fork failed");
   if (pid == 0) {
     dup2(fds[1], STDOUT_FILENO);
     dup2(fds[1], STDERR_FILENO);
@@ -346,7 +342,7 @@ void InterruptAndCheckPartialOutputs(const fs::path& out, const std::vector<int>
   }
   close(fds[1]);
   FILE* child = fdopen(fds[0], "r");
-  ASSERT_NE(child, nullptr);
+  if (child == nullptr) throw std::runtime_error("fdopen failed");
   std::string output;
   char line[4096];
   bool signalled = false;
@@ -354,14 +350,24 @@ void InterruptAndCheckPartialOutputs(const fs::path& out, const std::vector<int>
     output += line;
     // The first progress line comes from inside the core, after the SIGINT handler is installed.
     if (!signalled && Contains(line, "bad balls")) {
-      for (int sig : signals) kill(pid, sig);
+      for (size_t k = 0; k < signals.size(); ++k) {
+        if (k > 0) usleep(20000);  // two deliveries, not one signal pending twice
+        kill(pid, signals[k]);
+      }
       signalled = true;
     }
   }
   std::fclose(child);
   int status = 0;
-  ASSERT_EQ(waitpid(pid, &status, 0), pid);
-  ASSERT_TRUE(signalled) << output;
+  EXPECT_EQ(waitpid(pid, &status, 0), pid);
+  EXPECT_TRUE(signalled) << output;
+  return {output, status};
+}
+
+// `signals`: see RunAndSignal (timeout(1) sends its signal to the command and then to the command's process
+// group: twice at once).
+void InterruptAndCheckPartialOutputs(const fs::path& out, const std::vector<int>& signals, const char* message) {
+  const auto [output, status] = RunAndSignal(out, signals);
   ASSERT_TRUE(WIFEXITED(status)) << output;
   EXPECT_EQ(WEXITSTATUS(status), 130) << output;
   EXPECT_TRUE(Contains(output, "interrupted (partial)")) << output;
@@ -381,6 +387,20 @@ void InterruptAndCheckPartialOutputs(const fs::path& out, const std::vector<int>
   EXPECT_GT(m["facets"].get<int64_t>(), 0);
   EXPECT_TRUE(Contains(output, "the samples and mesh are those so far")) << output;
   EXPECT_TRUE(Contains(ReadAll(out / "trajectory.jsonl"), "{\"kind\":\"sample\""));
+}
+
+// A new run removes an earlier run's files before it starts (its trajectory is written as it goes), so one
+// killed outright leaves no stale metrics.json beside its own trajectory, and the folder's other files alone.
+TEST(Cli, ARunKilledOutrightLeavesNoEarlierRunsMetrics) {
+  const fs::path out = TestDir() / "killed";
+  ASSERT_EQ(Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.5 --out " + Quote(out.string())).code, 0);
+  std::ofstream(out / "notes.txt") << "mine";
+  const auto [output, status] = RunAndSignal(out, {SIGKILL});
+  ASSERT_TRUE(WIFSIGNALED(status)) << output;
+  EXPECT_FALSE(fs::exists(out / "metrics.json")) << output;
+  EXPECT_FALSE(fs::exists(out / "samples.xyz")) << output;
+  EXPECT_TRUE(Contains(ReadAll(out / "trajectory.jsonl"), "{\"kind\":\"probe\"")) << output;
+  EXPECT_EQ(ReadAll(out / "notes.txt"), "mine");
 }
 
 TEST(Cli, CtrlCWritesPartialOutputsAndExits130) {
