@@ -109,11 +109,10 @@ TEST(MeshTopology, ProceduralTorusHasGenusOne) {
   EXPECT_NEAR(SignedVolume(m), exact, kInscribedVolumeRelTol * exact);
 }
 
-TEST(MeshTopology, TwoTetrahedraSharingAVertexAreTwoComponentsAndAPinch) {
-  // Components are counted through shared edges, so a common vertex does not join them.
+// Tetrahedron() and a second one, {0, 4, 5, 6}: the first reflected through the origin (which reverses the
+// orientation, so the faces are reversed to stay outward). Vertex 0 is common to both; faces 4-7 are the second's.
+TriMesh TwoTetrahedraSharingAVertex() {
   TriMesh m = Tetrahedron();
-  // Second tetrahedron {0, 4, 5, 6}: the first one reflected through the origin (which reverses the
-  // orientation, so the faces are reversed to stay outward). Vertex 0 is common to both.
   m.vertices.push_back(Vec3(-1, 0, 0));
   m.vertices.push_back(Vec3(0, -1, 0));
   m.vertices.push_back(Vec3(0, 0, -1));
@@ -121,6 +120,12 @@ TEST(MeshTopology, TwoTetrahedraSharingAVertexAreTwoComponentsAndAPinch) {
   m.triangles.push_back({0, 6, 4});
   m.triangles.push_back({0, 5, 6});
   m.triangles.push_back({4, 6, 5});
+  return m;
+}
+
+TEST(MeshTopology, TwoTetrahedraSharingAVertexAreTwoComponentsAndAPinch) {
+  // Components are counted through shared edges, so a common vertex does not join them.
+  const TriMesh m = TwoTetrahedraSharingAVertex();
   const MeshTopology t = AnalyzeTopology(m);
   EXPECT_EQ(t.vertices, 7);
   EXPECT_EQ(t.edges, 12);
@@ -220,15 +225,8 @@ TEST(MeshDefects, ANonManifoldEdgeNamesEveryFaceOnIt) {
 }
 
 TEST(MeshDefects, APinchedVertexNamesEveryFaceAtIt) {
-  TriMesh m = Tetrahedron();
-  m.vertices.push_back(Vec3(-1, 0, 0));
-  m.vertices.push_back(Vec3(0, -1, 0));
-  m.vertices.push_back(Vec3(0, 0, -1));
-  m.triangles.push_back({0, 4, 5});
-  m.triangles.push_back({0, 6, 4});
-  m.triangles.push_back({0, 5, 6});
-  m.triangles.push_back({4, 6, 5});
-  EXPECT_EQ(DefectFaces(m), (std::vector<int>{0, 1, 2, 4, 5, 6}));  // not {1,2,3} nor {4,6,5}
+  // Not {1, 2, 3} nor {4, 6, 5}, the faces away from the shared vertex.
+  EXPECT_EQ(DefectFaces(TwoTetrahedraSharingAVertex()), (std::vector<int>{0, 1, 2, 4, 5, 6}));
 }
 
 TEST(MeshDefects, ADegenerateFaceIsNamed) {

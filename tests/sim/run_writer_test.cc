@@ -174,7 +174,7 @@ TEST(RunWriter, TrajectoryWriterWritesWhatWriteTrajectoryWrites) {
 
 // A full disk: the first failed write is the error from then on, and nothing is written twice.
 TEST(RunWriter, TrajectoryWriterStopsAtTheFirstWriteError) {
-  if (!fs::exists("/dev/full")) GTEST_SKIP() << "no /dev/full here";
+  ASSERT_TRUE(fs::exists("/dev/full"));  // Linux's always-full device
   TrajectoryWriter writer("/dev/full");
   bool threw = false;
   int64_t added = 0;
