@@ -1,12 +1,14 @@
 // `shapeprobe render RUN_DIR --out DIR [--events 0,100,last] [--size 640x480] [--sheet N]`: the replay of a run
 // directory drawn offscreen with no display (EGL surfaceless, else OSMesa): PNG stills at the chosen events,
 // a contact sheet of the run, the cost plot as SVG, and RUN_DIR/scene.xml for mujoco-simulate (issue 7).
+#include <chrono>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
 #include <fstream>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "apps/command_registry.h"
 #include "apps/exit_codes.h"
@@ -59,9 +61,17 @@ int Render(const RenderArgs& args) {
     std::fprintf(stderr, "shapeprobe render: --sheet %d: allowed 1 .. 64 frames\n", args.sheet);
     return kExitInvalidInput;
   }
+  // Progress, a plain line per stage and frame on stderr: a long run's trajectory takes seconds to read, and the
+  // core's re-run to a frame (sim/replay_history.h) up to minutes.
+  const auto start = std::chrono::steady_clock::now();
+  const auto progress = [&start](const std::string& what) {
+    std::fprintf(stderr, "shapeprobe render: %6.1f s  %s\n",
+                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), what.c_str());
+  };
   std::unique_ptr<sim::Replay> replay;
   std::vector<int64_t> positions;
   try {
+    progress("reading " + args.run_dir);
     replay = std::make_unique<sim::Replay>(sim::LoadRunDirectory(args.run_dir));
     positions = replay->ParsePositions(args.events);
   } catch (const sim::RunDirectoryError& e) {
@@ -100,7 +110,21 @@ int Render(const RenderArgs& args) {
     sim::ReplayRenderer renderer(*replay);
     if (!renderer.notes().empty()) std::fprintf(stderr, "shapeprobe render: note: %s\n", renderer.notes().c_str());
     renderer.CreateGl(w, h);
+    // The core's re-run first, as far as the run goes, with progress: the frames are then drawings only.
+    if (sim::ReplayHistory* history = replay->history()) {
+      progress("re-running the core over the run's probe log (" + std::to_string(replay->size()) + " events)");
+      history->ComputeAll([&](int64_t position) {
+        progress("  re-run at event " + std::to_string(position) + " of " + std::to_string(replay->size()));
+      });
+    }
+    const size_t frames_total = positions.size() + static_cast<size_t>(args.sheet);
+    size_t frame = 0;
+    const auto next_frame = [&](int64_t p) {
+      progress("frame " + std::to_string(++frame) + "/" + std::to_string(frames_total) + " at event " +
+               std::to_string(p) + " of " + std::to_string(replay->size()));
+    };
     for (int64_t p : positions) {
+      next_frame(p);
       const std::string path = (out / ("event_" + std::to_string(p) + ".png")).string();
       sim::WritePng(renderer.RenderImage(replay->StateAt(p), replay->layers(), w, h), path);
       written.push_back(path);
@@ -111,6 +135,7 @@ int Render(const RenderArgs& args) {
     const int64_t n = replay->size();
     for (int i = 0; i < args.sheet; ++i) {
       const int64_t p = args.sheet == 1 ? n : (n * (i + 1)) / args.sheet;
+      next_frame(p);
       const sim::ReplayState s = replay->StateAt(p);
       const std::string caption = "event " + std::to_string(p) + "/" + std::to_string(n) + "  N=" +
                                   std::to_string(s.samples) + "  probes " + std::to_string(s.probes);

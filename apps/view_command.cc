@@ -6,6 +6,7 @@
 #include <exception>
 #include <memory>
 #include <string>
+#include <utility>
 
 #include "apps/command_registry.h"
 #include "apps/exit_codes.h"
@@ -30,9 +31,12 @@ int View(const ViewArgs& args) {
     std::fprintf(stderr, "shapeprobe view: --frames must be >= 1 with --screenshot, and >= 0\n");
     return kExitInvalidInput;
   }
+  sim::RunData run;
   try {
-    // Check the run directory first: its errors are the user's to fix whether or not there is a display.
-    const sim::RunData run = sim::LoadRunDirectory(run_dir);
+    // Check the run directory first: its errors are the user's to fix whether or not there is a display. Read
+    // once (a long run's trajectory takes seconds).
+    std::fprintf(stderr, "shapeprobe view: reading %s\n", run_dir.c_str());
+    run = sim::LoadRunDirectory(run_dir);
     for (const std::string& note : run.notes) std::fprintf(stderr, "shapeprobe view: note: %s\n", note.c_str());
   } catch (const sim::RunDirectoryError& e) {
     std::fprintf(stderr, "shapeprobe view: %s\n", e.what());
@@ -48,7 +52,7 @@ int View(const ViewArgs& args) {
     sim::ViewerOptions options;
     options.frames = args.frames;
     options.screenshot = args.screenshot;
-    const sim::ViewerReport report = sim::RunReplayViewer(run_dir, options);
+    const sim::ViewerReport report = sim::RunReplayViewer(std::move(run), options);
     if (args.frames > 0) {
       std::printf("drew %lld frames at %d x %d px, ended at event %lld\n", static_cast<long long>(report.frames),
                   report.width, report.height, static_cast<long long>(report.final_position));

@@ -1,6 +1,7 @@
 #include "sim/replay_history.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
@@ -345,8 +346,14 @@ bool ReplayHistory::StateAt(int64_t position, std::vector<ShownFacet>* facets, s
   return true;
 }
 
-void ReplayHistory::ComputeAll() {
+void ReplayHistory::ComputeAll(const std::function<void(int64_t position)>& progress) {
+  auto last = std::chrono::steady_clock::now();
   while (Advance()) {
+    if (!progress || step_position_.empty()) continue;
+    const auto now = std::chrono::steady_clock::now();
+    if (now - last < std::chrono::seconds(2)) continue;
+    last = now;
+    progress(step_position_.back());
   }
 }
 

@@ -17,6 +17,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <unordered_map>
@@ -87,8 +88,9 @@ class ReplayHistory {
   int64_t steps() const { return static_cast<int64_t>(step_position_.size()); }
   const std::vector<int64_t>& step_positions() const { return step_position_; }
   size_t memory_bytes() const;
-  /// Re-runs the core to the end of the run (or until it stops reproducing it).
-  void ComputeAll();
+  /// Re-runs the core to the end of the run (or until it stops reproducing it). `progress` (optional) is called
+  /// now and then (every 2 s of wall time) with the position the re-run has reached.
+  void ComputeAll(const std::function<void(int64_t position)>& progress = nullptr);
 
  private:
   // One recorded edge (the dual of a finite Delaunay facet, inside Omega) in the pool.

@@ -174,16 +174,21 @@ void ViewerOptions::Validate() const {
 
 ViewerReport RunReplayViewer(const std::string& run_dir, const ViewerOptions& options) {
   options.Validate();
+  return RunReplayViewer(LoadRunDirectory(run_dir), options);
+}
+
+ViewerReport RunReplayViewer(RunData run, const ViewerOptions& options) {
+  options.Validate();
   const std::string unavailable = ViewerUnavailable();
   if (!unavailable.empty()) throw std::runtime_error(unavailable);
-  Replay replay(LoadRunDirectory(run_dir));
+  Replay replay(std::move(run));
   Glfw& glfw = TheGlfw();
   glfw.SetErrorCallback([](int, const char* what) { GlfwError() = what; });
   if (!glfw.Init()) throw std::runtime_error("cannot open a window: glfwInit failed (" + GlfwError() + ")");
   struct Terminate {
     ~Terminate() { TheGlfw().Terminate(); }
   } terminate;
-  GLFWwindow* window = glfw.CreateWindow(kWindowWidth, kWindowHeight, ("shapeprobe view " + run_dir).c_str(),
+  GLFWwindow* window = glfw.CreateWindow(kWindowWidth, kWindowHeight, ("shapeprobe view " + replay.run().dir).c_str(),
                                          nullptr, nullptr);
   if (window == nullptr) throw std::runtime_error("cannot open a window: " + GlfwError());
   struct Destroy {

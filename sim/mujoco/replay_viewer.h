@@ -16,6 +16,8 @@
 
 namespace shapeprobe::sim {
 
+struct RunData;  // sim/replay.h
+
 /// Why the window cannot open ("" when it can): no DISPLAY / WAYLAND_DISPLAY, no libglfw.so.3, glfwInit fails.
 std::string ViewerUnavailable();
 
@@ -40,5 +42,7 @@ struct ViewerReport {
 /// @throws std::runtime_error when the window cannot open (the message says why: no display, no GLFW);
 ///         RunDirectoryError / MujocoError from loading and drawing; std::invalid_argument for bad options.
 ViewerReport RunReplayViewer(const std::string& run_dir, const ViewerOptions& options = {});
+/// The same for a run directory already read (LoadRunDirectory): a long run's trajectory takes seconds to read.
+ViewerReport RunReplayViewer(RunData run, const ViewerOptions& options = {});
 
 }  // namespace shapeprobe::sim
