@@ -3087,16 +3087,22 @@ struct Prober::Impl {
     return paths;
   }
 
-  std::vector<VoronoiEdgeView> VoronoiEdges() const {
+  // shown_only: skips, before computing it, every edge with no active end whose dual facet is not in Del^v.
+  std::vector<VoronoiEdgeView> VoronoiEdges(bool shown_only = false) const {
     std::vector<VoronoiEdgeView> out;
     if (dt.dimension() < 3) return out;
     for (auto f = dt.finite_facets_begin(); f != dt.finite_facets_end(); ++f) {
       Dt::Facet side = *f;
       if (dt.is_infinite(side.first)) side = dt.mirror_facet(side);  // view from the finite cell
       const int id = side.first->info().node;
+      if (shown_only && nodes[id].prev < 0 && nodes[side.first->neighbor(side.second)->info().node].prev < 0 &&
+          !FacetInDelV(*f, nullptr, nullptr))
+        continue;
       const SideGeometry g = Side(id, side.second);
       VoronoiEdgeView e;
       e.facet = g.facet;
+      for (int j = 0, k = 0; j < 4; ++j)  // in Side's order of the facet's vertices
+        if (j != side.second) e.samples[k++] = side.first->vertex(j)->info().sample;
       e.meets_omega = g.meets_omega;
       e.a = g.origin;
       e.b = g.origin + g.length * g.dir;
@@ -3293,6 +3299,8 @@ RunStatus Prober::status() const { return impl_->status; }
 bool Prober::finished() const { return impl_->finished; }
 std::vector<Polyline> Prober::ActivePaths() const { return impl_->ActivePaths(); }
 std::vector<VoronoiEdgeView> Prober::VoronoiEdges() const { return impl_->VoronoiEdges(); }
+std::vector<VoronoiEdgeView> Prober::ShownVoronoiEdges() const { return impl_->VoronoiEdges(true); }
+const std::vector<Vec3>& Prober::samples() const { return impl_->samples; }
 void Prober::CheckInvariants() const { impl_->CheckInvariants(); }
 
 ProbeResult Probe(ProbeDevice& device, const ProbeOptions& options) {

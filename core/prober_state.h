@@ -17,6 +17,7 @@ struct VoronoiEdgeView {
   bool a_active = false, b_active = false;  ///< status of the two Voronoi vertices (outside Omega: active)
   bool in_del_v = false;                    ///< its dual facet is in Del^v_|S(E)
   std::array<Vec3, 3> facet{};              ///< the dual Delaunay facet's vertices
+  std::array<int, 3> samples{};             ///< the same vertices as indices into samples()
 };
 
 class Prober {
@@ -49,6 +50,11 @@ class Prober {
   std::vector<Polyline> ActivePaths() const;
   /// All current Voronoi edges with status (P2, Del^v vs Del_|S).
   std::vector<VoronoiEdgeView> VoronoiEdges() const;
+  /// Only those with an active end or whose dual facet is in Del^v (the rest, most of the diagram, are not
+  /// computed): what a replay shows.
+  std::vector<VoronoiEdgeView> ShownVoronoiEdges() const;
+  /// E so far, in insertion order.
+  const std::vector<Vec3>& samples() const;
   /// Internal consistency (triangulation validity, node bookkeeping). Aborts with context when broken.
   void CheckInvariants() const;
 

@@ -32,12 +32,6 @@ uint64_t CellKey(int64_t x, int64_t y, int64_t z) {
 
 }  // namespace
 
-size_t ReplayHistory::PointHash::operator()(const std::array<double, 3>& p) const {
-  uint64_t b[3];
-  std::memcpy(b, p.data(), sizeof b);
-  return CellKey(static_cast<int64_t>(b[0]), static_cast<int64_t>(b[1]), static_cast<int64_t>(b[2]));
-}
-
 ReplayHistory::ReplayHistory(const RunData& run, int64_t max_recorded_steps) : run_(run), epsilon_(run.epsilon) {
   if (max_recorded_steps < 1) {
     throw std::invalid_argument("ReplayHistory: max_recorded_steps must be >= 1 (got " +
@@ -63,9 +57,6 @@ ReplayHistory::ReplayHistory(const RunData& run, int64_t max_recorded_steps) : r
                                : 2.0 * options.omega.Inflated(options.standoff).CircumRadius();
   stride_ = std::max<int64_t>(1, (static_cast<int64_t>(run.samples.size()) + max_recorded_steps - 1) / max_recorded_steps);
   tolerance_ = kOriginTolerance * (options.omega.CircumRadius() + options.standoff);
-  for (size_t k = 0; k < run.samples.size(); ++k)
-    sample_index_.emplace(std::array<double, 3>{run.samples[k].x(), run.samples[k].y(), run.samples[k].z()},
-                          static_cast<int>(k));
   for (size_t i = 0; i < run.events.size(); ++i) {
     const TrajectoryEvent& e = run.events[i];
     if (e.kind != TrajectoryEvent::Kind::kProbe || !e.result.hit) continue;
@@ -183,35 +174,27 @@ void ReplayHistory::FindBall(Entry* e, const std::array<Vec3, 3>& facet) const {
 }
 
 void ReplayHistory::Record() {
-  const std::vector<VoronoiEdgeView> views = prober_->VoronoiEdges();
+  // Only the edges shown (an active end, or the dual facet in Del^v): computing the whole diagram at every
+  // recorded step was most of a re-run's time.
+  const std::vector<VoronoiEdgeView> views = prober_->ShownVoronoiEdges();
   if (views.empty()) {
     Fail("the re-run of the core has no Voronoi diagram after its step " + std::to_string(steps()));
     return;
   }
   ++generation_;
-  // Samples inserted so far: every sample is a Delaunay vertex, and the re-run inserts them in the run's order
-  // (checked below against the run's events), so count on while the next sample is a vertex.
-  const auto is_vertex = [&views](const Vec3& p) {
-    for (const VoronoiEdgeView& v : views)
-      if (v.facet[0] == p || v.facet[1] == p || v.facet[2] == p) return true;
-    return false;
-  };
-  while (samples_ < static_cast<int64_t>(run_.samples.size()) && is_vertex(run_.samples[samples_])) ++samples_;
+  // Samples inserted so far: the re-run's must be the run's, in the run's order (also checked below against
+  // the run's events).
+  const std::vector<Vec3>& inserted = prober_->samples();
+  for (; samples_ < static_cast<int64_t>(inserted.size()); ++samples_) {
+    if (samples_ >= static_cast<int64_t>(run_.samples.size()) || !(inserted[samples_] == run_.samples[samples_])) {
+      Fail("the re-run of the core inserted sample " + std::to_string(samples_) + " elsewhere than the run did");
+      return;
+    }
+  }
   const size_t first_change = changes_.size();
   for (const VoronoiEdgeView& v : views) {
     if (!v.meets_omega || !(v.a_active || v.b_active || v.in_del_v)) continue;
-    std::array<int, 3> s;
-    for (int k = 0; k < 3; ++k) {
-      auto it = sample_index_.find({v.facet[k].x(), v.facet[k].y(), v.facet[k].z()});
-      if (it == sample_index_.end() || it->second >= samples_) {
-        Fail("the re-run of the core inserted a point that is not among the run's first " + std::to_string(samples_) +
-             " samples (" + std::to_string(v.facet[k].x()) + ", " + std::to_string(v.facet[k].y()) + ", " +
-             std::to_string(v.facet[k].z()) + ")");
-        changes_.resize(first_change);
-        return;
-      }
-      s[k] = it->second;
-    }
+    std::array<int, 3> s = v.samples;  // the re-run's sample indices, which are the run's (checked above)
     std::sort(s.begin(), s.end());
     const uint64_t key = FacetKey(s);
     Entry e;
@@ -363,7 +346,7 @@ size_t ReplayHistory::memory_bytes() const {
   for (const auto& [key, list] : probes_at_) probes += kNode + list.capacity() * sizeof(int);
   return pool_.capacity() * sizeof(Entry) + changes_.capacity() * sizeof(Change) +
          (step_position_.capacity() + step_begin_.capacity()) * sizeof(int64_t) +
-         (latest_.size() + cursor_.size()) * kNode + sample_index_.size() * (kNode + 16) + probes;
+         (latest_.size() + cursor_.size()) * kNode + probes;
 }
 
 }  // namespace shapeprobe::sim

@@ -122,10 +122,6 @@ class ReplayHistory {
   std::unique_ptr<Prober> prober_;
   enum class Phase { kInitialize, kStep, kNextComponent, kDone } phase_ = Phase::kInitialize;
 
-  struct PointHash {
-    size_t operator()(const std::array<double, 3>& p) const;
-  };
-  std::unordered_map<std::array<double, 3>, int, PointHash> sample_index_;  // bitwise coordinates -> index in E
   int64_t samples_ = 0;          // samples inserted by the re-run so far
   int64_t stride_ = 1;           // record every stride_-th Step (large runs)
   int64_t unrecorded_ = 0;       // Steps since the last recorded one
