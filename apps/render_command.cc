@@ -111,7 +111,7 @@ int Render(const RenderArgs& args) {
     if (!renderer.notes().empty()) std::fprintf(stderr, "shapeprobe render: note: %s\n", renderer.notes().c_str());
     renderer.CreateGl(w, h);
     // The core's re-run first, as far as the run goes, with progress: the frames are then drawings only.
-    if (sim::ReplayHistory* history = replay->history()) {
+    if (sim::ReplayHistory* history = replay->history(); history != nullptr && history->available()) {
       progress("re-running the core over the run's probe log (" + std::to_string(replay->size()) + " events)");
       history->ComputeAll([&](int64_t position) {
         progress("  re-run at event " + std::to_string(position) + " of " + std::to_string(replay->size()));

@@ -3095,8 +3095,9 @@ struct Prober::Impl {
       Dt::Facet side = *f;
       if (dt.is_infinite(side.first)) side = dt.mirror_facet(side);  // view from the finite cell
       const int id = side.first->info().node;
-      if (shown_only && nodes[id].prev < 0 && nodes[side.first->neighbor(side.second)->info().node].prev < 0 &&
-          !FacetInDelV(*f, nullptr, nullptr))
+      const bool in_del_v = FacetInDelV(*f, nullptr, nullptr);
+      if (shown_only && !in_del_v && nodes[id].prev < 0 &&
+          nodes[side.first->neighbor(side.second)->info().node].prev < 0)
         continue;
       const SideGeometry g = Side(id, side.second);
       VoronoiEdgeView e;
@@ -3108,7 +3109,7 @@ struct Prober::Impl {
       e.b = g.origin + g.length * g.dir;
       e.a_active = nodes[id].prev >= 0;
       e.b_active = nodes[g.neighbor].prev >= 0;
-      e.in_del_v = FacetInDelV(*f, nullptr, nullptr);
+      e.in_del_v = in_del_v;
       out.push_back(e);
     }
     return out;

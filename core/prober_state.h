@@ -51,7 +51,7 @@ class Prober {
   /// All current Voronoi edges with status (P2, Del^v vs Del_|S).
   std::vector<VoronoiEdgeView> VoronoiEdges() const;
   /// Only those with an active end or whose dual facet is in Del^v (the rest, most of the diagram, are not
-  /// computed): what a replay shows.
+  /// computed), outside Omega too (meets_omega false): what a replay shows, once those are left out.
   std::vector<VoronoiEdgeView> ShownVoronoiEdges() const;
   /// E so far, in insertion order.
   const std::vector<Vec3>& samples() const;

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstring>
 #include <stdexcept>
 
 #include "core/prober_state.h"
@@ -186,6 +185,14 @@ void ReplayHistory::Record() {
   // the run's events).
   const std::vector<Vec3>& inserted = prober_->samples();
   for (; samples_ < static_cast<int64_t>(inserted.size()); ++samples_) {
+    // A sample past the run's last one, with the probe log used up: the run stopped inside this step (a partial
+    // run), whose events the steps before cover.
+    if (run_.partial && samples_ >= static_cast<int64_t>(run_.samples.size()) &&
+        device_->answered() == device_->log_size()) {
+      samples_ = static_cast<int64_t>(run_.samples.size());
+      phase_ = Phase::kDone;
+      return;
+    }
     if (samples_ >= static_cast<int64_t>(run_.samples.size()) || !(inserted[samples_] == run_.samples[samples_])) {
       Fail("the re-run of the core inserted sample " + std::to_string(samples_) + " elsewhere than the run did");
       return;
@@ -239,7 +246,7 @@ void ReplayHistory::Record() {
     }
   }
   // Where the run stands: every move and probe of the re-run is one event of the run, and so is every sample
-  // (all samples are Delaunay vertices, numbered in insertion order).
+  // (the re-run's, checked above to be the run's in its order).
   const int64_t samples = samples_;
   const int64_t position = device_->moved() + device_->answered() + samples;
   const int64_t n = static_cast<int64_t>(run_.events.size());

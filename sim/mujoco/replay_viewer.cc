@@ -174,6 +174,8 @@ void ViewerOptions::Validate() const {
 
 ViewerReport RunReplayViewer(const std::string& run_dir, const ViewerOptions& options) {
   options.Validate();
+  const std::string unavailable = ViewerUnavailable();  // before seconds of reading a long run
+  if (!unavailable.empty()) throw std::runtime_error(unavailable);
   return RunReplayViewer(LoadRunDirectory(run_dir), options);
 }
 

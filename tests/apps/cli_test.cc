@@ -404,7 +404,16 @@ TEST(Cli, ARunKilledOutrightLeavesNoEarlierRunsMetrics) {
 }
 
 TEST(Cli, CtrlCWritesPartialOutputsAndExits130) {
-  InterruptAndCheckPartialOutputs(TestDir() / "interrupted", {SIGINT}, "interrupted by Ctrl-C (SIGINT)");
+  const fs::path out = TestDir() / "interrupted";
+  InterruptAndCheckPartialOutputs(out, {SIGINT}, "interrupted by Ctrl-C (SIGINT)");
+  // The partial run replays: the core is re-run over its log to the end without diverging (no approximation
+  // note), and drawn.
+  const Outcome r = Shapeprobe("render " + Quote(out.string()) + " --out " + Quote((TestDir() / "frames").string()) +
+                               " --sheet 1");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_FALSE(Contains(r.output, "approximated")) << r.output;
+  EXPECT_TRUE(Contains(r.output, "re-running the core")) << r.output;
+  EXPECT_TRUE(fs::is_regular_file(TestDir() / "frames" / "contact_sheet.png")) << r.output;
 }
 
 // timeout(1)'s way: the run died of the second signal before writing anything in about half the tries.

@@ -225,7 +225,7 @@ TEST(MeshDefects, ANonManifoldEdgeNamesEveryFaceOnIt) {
 }
 
 TEST(MeshDefects, APinchedVertexNamesEveryFaceAtIt) {
-  // Not {1, 2, 3} nor {4, 6, 5}, the faces away from the shared vertex.
+  // Every face but 3 and 7 (vertices {1, 2, 3} and {4, 6, 5}), the two away from the shared vertex.
   EXPECT_EQ(DefectFaces(TwoTetrahedraSharingAVertex()), (std::vector<int>{0, 1, 2, 4, 5, 6}));
 }
 
