@@ -194,7 +194,8 @@ TEST(Cli, SmallRunConvergesAndWritesTheRunDirectory) {
 // diameter) writes nothing: no run directory appears, and an earlier run's files in one stay as they were.
 TEST(Cli, ARunRejectedBeforeProbingLeavesNothing) {
   const fs::path out = TestDir() / "rejected";
-  const std::string rejected = "run " + Scenario("sphere.yaml") + " --set device.max_range=0.5 --out " + Quote(out.string());
+  const std::string rejected =
+      "run " + Scenario("sphere.yaml") + " --set device.max_range=0.5 --out " + Quote(out.string());
   const Outcome o = Shapeprobe(rejected);
   EXPECT_EQ(o.code, 2) << o.output;
   EXPECT_TRUE(Contains(o.output, "invalid input: device max_range")) << o.output;

@@ -233,8 +233,8 @@ TEST(Scenario, RelativePathsResolveAgainstTheScenarioFolder) {
 
 TEST(Scenario, UnknownKeysAreRejectedWithTheAllowedKeys) {
   ExpectError(std::string(kGood) + "epsilo: 0.1\n", ":8:1", "epsilo",
-              "unknown key (allowed: name, seed, world, omega, standoff, interior_points, epsilon, epsilon_s, manifold, "
-              "device, budgets, strategy, output)");
+              "unknown key (allowed: name, seed, world, omega, standoff, interior_points, epsilon, epsilon_s, "
+              "manifold, device, budgets, strategy, output)");
   ExpectError(Replace(kGood, "center:", "centre:"), ":4:16", "omega.ball.centre", "unknown key (allowed: center, radius)");
   ExpectError(Replace(kGood, "    expr:", "    exp:"), ":3:5", "world.shape.exp", "unknown key");
   ExpectError(Replace(kGood, "{name: ball,", "{name: ball, pos: 1,"), ":5:32", "interior_points[0].pos",
