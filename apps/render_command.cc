@@ -113,9 +113,11 @@ int Render(const RenderArgs& args) {
     // The core's re-run first, as far as the run goes, with progress: the frames are then drawings only.
     if (sim::ReplayHistory* history = replay->history(); history != nullptr && history->available()) {
       progress("re-running the core over the run's probe log (" + std::to_string(replay->size()) + " events)");
-      history->ComputeAll([&](int64_t position) {
+      history->SetProgress([&](int64_t position) {
         progress("  re-run at event " + std::to_string(position) + " of " + std::to_string(replay->size()));
       });
+      history->ComputeAll();
+      history->SetProgress(nullptr);
     }
     const size_t frames_total = positions.size() + static_cast<size_t>(args.sheet);
     size_t frame = 0;

@@ -293,9 +293,11 @@ void ReplayHistory::MoveCursor(int64_t step) {
 
 bool ReplayHistory::StateAt(int64_t position, std::vector<ShownFacet>* facets, std::vector<ShownEdge>* edges,
                             int64_t* step_position) {
+  const auto start = std::chrono::steady_clock::now();
   while (!diverged_ && prober_ && phase_ != Phase::kDone &&
          (step_position_.empty() || step_position_.back() <= position)) {
     Advance();
+    ReportProgress(start);
   }
   if (!prober_) return false;
   const int64_t step =
@@ -336,15 +338,17 @@ bool ReplayHistory::StateAt(int64_t position, std::vector<ShownFacet>* facets, s
   return true;
 }
 
-void ReplayHistory::ComputeAll(const std::function<void(int64_t position)>& progress) {
-  auto last = std::chrono::steady_clock::now();
-  while (Advance()) {
-    if (!progress || step_position_.empty()) continue;
-    const auto now = std::chrono::steady_clock::now();
-    if (now - last < std::chrono::seconds(2)) continue;
-    last = now;
-    progress(step_position_.back());
-  }
+void ReplayHistory::ReportProgress(std::chrono::steady_clock::time_point call_start) {
+  if (!progress_ || step_position_.empty()) return;
+  const auto now = std::chrono::steady_clock::now();
+  if (now - std::max(call_start, last_progress_) < std::chrono::seconds(2)) return;
+  last_progress_ = now;
+  progress_(step_position_.back());
+}
+
+void ReplayHistory::ComputeAll() {
+  const auto start = std::chrono::steady_clock::now();
+  while (Advance()) ReportProgress(start);
 }
 
 size_t ReplayHistory::memory_bytes() const {

@@ -16,11 +16,13 @@
 #pragma once
 
 #include <array>
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <memory>
 #include <string>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "core/prober.h"
@@ -88,9 +90,11 @@ class ReplayHistory {
   int64_t steps() const { return static_cast<int64_t>(step_position_.size()); }
   const std::vector<int64_t>& step_positions() const { return step_position_; }
   size_t memory_bytes() const;
-  /// Re-runs the core to the end of the run (or until it stops reproducing it). `progress` (optional) is called
-  /// now and then (every 2 s of wall time) with the position the re-run has reached.
-  void ComputeAll(const std::function<void(int64_t position)>& progress = nullptr);
+  /// Re-runs the core to the end of the run (or until it stops reproducing it).
+  void ComputeAll();
+  /// Called every 2 s of wall time while one call of StateAt or ComputeAll re-runs the core (a long run's
+  /// re-run takes a minute), with the position the re-run has reached; none by default.
+  void SetProgress(std::function<void(int64_t position)> progress) { progress_ = std::move(progress); }
 
  private:
   // One recorded edge (the dual of a finite Delaunay facet, inside Omega) in the pool.
@@ -120,6 +124,9 @@ class ReplayHistory {
   double tolerance_ = 0.0;  // [m] matching probe origins to edge ends
   std::unique_ptr<ReplayDevice> device_;
   std::unique_ptr<Prober> prober_;
+  std::function<void(int64_t)> progress_;
+  std::chrono::steady_clock::time_point last_progress_{};
+  void ReportProgress(std::chrono::steady_clock::time_point call_start);
   enum class Phase { kInitialize, kStep, kNextComponent, kDone } phase_ = Phase::kInitialize;
 
   int64_t samples_ = 0;          // samples inserted by the re-run so far

@@ -184,6 +184,14 @@ ViewerReport RunReplayViewer(RunData run, const ViewerOptions& options) {
   const std::string unavailable = ViewerUnavailable();
   if (!unavailable.empty()) throw std::runtime_error(unavailable);
   Replay replay(std::move(run));
+  // A jump far ahead re-runs the core up to there, which can take a minute: say so on the terminal meanwhile.
+  if (ReplayHistory* history = replay.history()) {
+    const int64_t total = replay.size();
+    history->SetProgress([total](int64_t position) {
+      std::fprintf(stderr, "shapeprobe view: re-running the core: event %lld of %lld\n",
+                   static_cast<long long>(position), static_cast<long long>(total));
+    });
+  }
   Glfw& glfw = TheGlfw();
   glfw.SetErrorCallback([](int, const char* what) { GlfwError() = what; });
   if (!glfw.Init()) throw std::runtime_error("cannot open a window: glfwInit failed (" + GlfwError() + ")");
