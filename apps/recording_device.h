@@ -1,7 +1,6 @@
-// A ProbeDevice that forwards to another one and counts what it executed: the rays cast and the length of
-// the paths moved, up to where a stopped move stopped. The core's own costs die with it when it throws
-// mid-run (an internal error); these are what the command still knows then. The trajectory itself is on disk
-// already (ProbeOptions::trajectory_sink).
+// A ProbeDevice that forwards to another one and counts the moves and casts it executed: whether a run that
+// throws had started probing (the trajectory itself goes to disk as it happens, ProbeOptions::trajectory_sink,
+// and the partial outputs of an internal error take their costs from it).
 #pragma once
 
 #include <cstdint>
@@ -19,23 +18,28 @@ class RecordingDevice : public ProbeDevice {
   explicit RecordingDevice(ProbeDevice& inner) : inner_(inner) {}
 
   /// Moves and casts executed so far.
-  int64_t actions() const { return moves_ + casts_; }
-  /// Rays cast (`probes`) and executed path length (`displacement_total`) so far; the rest stays 0.
-  Costs RecordedCosts() const;
+  int64_t actions() const { return actions_; }
 
  protected:
   void DoReset(const Vec3& start) override { inner_.Reset(start); }
-  MoveReport DoMove(const Polyline& path, Vec3* reached) override;
-  RayHit DoCast(const Vec3& origin, const Vec3& dir) override;
+  MoveReport DoMove(const Polyline& path, Vec3* reached) override {
+    const MoveReport report = inner_.Move(path);
+    *reached = inner_.position();
+    ++actions_;
+    return report;
+  }
+  RayHit DoCast(const Vec3& origin, const Vec3& dir) override {
+    (void)origin;
+    ++actions_;
+    return inner_.Cast(dir);
+  }
   double DoMaxRange() const override { return inner_.max_range(); }
   double DoHeadRadius() const override { return inner_.head_radius(); }
   std::vector<std::pair<std::string, double>> DoReport() const override { return inner_.Report(); }
 
  private:
   ProbeDevice& inner_;
-  int64_t moves_ = 0;
-  int64_t casts_ = 0;
-  double displacement_ = 0.0;  // [m]
+  int64_t actions_ = 0;
 };
 
 }  // namespace shapeprobe::apps

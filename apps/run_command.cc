@@ -9,6 +9,7 @@
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <filesystem>
 #include <memory>
@@ -220,10 +221,26 @@ int Run(const RunArgs& args) {
   // The trajectory goes to disk as the run makes it (a long run's trajectory was most of its memory, held three
   // times over at the end); the samples are kept beside it for the partial outputs of an internal error.
   std::unique_ptr<sim::TrajectoryWriter> writer;
+  // What the trajectory written so far holds (the partial outputs of an internal error, which must agree with
+  // it for `view` to load them): its samples, rays and motion.
   std::vector<Vec3> logged_samples;
-  options.trajectory_sink = [&writer, &logged_samples](const TrajectoryEvent& e) {
-    if (e.kind == TrajectoryEvent::Kind::kSample) logged_samples.push_back(e.origin);
+  Costs logged;
+  // Test hook: SHAPEPROBE_FAIL_AFTER_EVENTS=N throws an internal error from inside the core at the N-th
+  // trajectory event, the only way to reach the partial outputs of an internal error from outside (Cli tests).
+  const char* fail_after = std::getenv("SHAPEPROBE_FAIL_AFTER_EVENTS");
+  const int64_t fail_at = fail_after != nullptr ? std::atoll(fail_after) : 0;
+  options.trajectory_sink = [&writer, &logged_samples, &logged, fail_at](const TrajectoryEvent& e) {
+    if (fail_at > 0 && writer->events() + 1 == fail_at)
+      throw std::runtime_error("fault injected at trajectory event " + std::to_string(fail_at) +
+                               " (SHAPEPROBE_FAIL_AFTER_EVENTS)");
     writer->Add(e);
+    if (e.kind == TrajectoryEvent::Kind::kSample) logged_samples.push_back(e.origin);
+    if (e.kind == TrajectoryEvent::Kind::kProbe) ++logged.probes;
+    if (e.kind != TrajectoryEvent::Kind::kMove) return;
+    const double length = PathLength(e.path);
+    logged.displacement_total += length;
+    if (e.motion == TrajectoryEvent::Motion::kDetection) logged.displacement_detection += length;
+    else logged.displacement_positioning += length;
   };
 
   // The prober checks its options first, before the run directory is touched: a rejected run leaves an
@@ -288,12 +305,12 @@ int Run(const RunArgs& args) {
                      e.what());
       }
     }
-    // After an internal error the prober's state may be half-changed: only the trajectory written so far, its
-    // samples and what the device counted are certain.
+    // After an internal error the prober's state may be half-changed: only the trajectory written so far is
+    // certain, and the samples, rays and motion it holds.
     if (!extras.snapshot) {
       result = ProbeResult{};
       result.samples = logged_samples;
-      result.costs = recorder.RecordedCosts();
+      result.costs = logged;
       result.costs.samples = static_cast<int64_t>(logged_samples.size());
     }
   }

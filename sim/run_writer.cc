@@ -99,7 +99,8 @@ Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunE
   j["message"] = extras.error.empty() ? result.message : extras.error;
   j["partial"] = IsPartialRun(result, extras);
   // Cut short by an exception: "prober", the samples, mesh and costs so far (an interruption, between two
-  // steps); "trajectory", only the trajectory so far and the device's count of rays and motion (an internal error).
+  // steps); "trajectory", only the trajectory so far and the samples, rays and motion it holds (an internal
+  // error).
   if (!extras.error.empty()) j["partial_outputs"] = extras.snapshot ? "prober" : "trajectory";
   j["certified"] = result.certified;
   j["seed"] = scenario.probe.seed;

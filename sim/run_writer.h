@@ -42,7 +42,7 @@ struct RunExtras {
   std::string error;
   bool interrupted = false;    ///< with `error`: stopped by the user (Ctrl-C); "status": "interrupted"
   /// With `error`: the result is the prober's state when it stopped (samples, mesh and costs so far), not only
-  /// the trajectory written so far and the device's count of rays and motion.
+  /// the trajectory written so far and the samples, rays and motion it holds.
   bool snapshot = false;
   /// trajectory.jsonl was written as the run went (TrajectoryWriter): WriteRunDirectory leaves it as it is.
   bool trajectory_written = false;

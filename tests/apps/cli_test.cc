@@ -323,6 +323,30 @@ TEST(Cli, DeviceFaultExitsFourWithPartialOutputs) {
   EXPECT_FALSE(m["message"].get<std::string>().empty());
 }
 
+// An internal error inside the core (injected: SHAPEPROBE_FAIL_AFTER_EVENTS) writes the trajectory so far, its
+// samples, rays and motion, marked partial, exit 1; the directory still replays (view and render load it).
+TEST(Cli, AnInternalErrorWritesTheTrajectorySoFarAndItReplays) {
+  const fs::path out = TestDir() / "fault";
+  const Outcome o = Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.2 --out " + Quote(out.string()),
+                               "SHAPEPROBE_FAIL_AFTER_EVENTS=1500");
+  EXPECT_EQ(o.code, 1) << o.output;
+  EXPECT_TRUE(Contains(o.output, "internal error: fault injected at trajectory event 1500")) << o.output;
+  const auto m = Metrics(out);
+  EXPECT_EQ(m["status"], "internal_error");
+  EXPECT_EQ(m["partial"], true);
+  EXPECT_EQ(m["partial_outputs"], "trajectory");
+  EXPECT_EQ(m["trajectory_events"], 1499);
+  const std::string trajectory = ReadAll(out / "trajectory.jsonl"), xyz = ReadAll(out / "samples.xyz");
+  EXPECT_EQ(std::count(trajectory.begin(), trajectory.end(), '\n'), 1499);
+  const int64_t samples = m["samples"].get<int64_t>();
+  EXPECT_GT(samples, 3);
+  EXPECT_EQ(static_cast<int64_t>(std::count(xyz.begin(), xyz.end(), '\n')), samples);
+  EXPECT_GT(m["probes"].get<int64_t>(), 0);
+  const Outcome r = Shapeprobe("render " + Quote(out.string()) + " --out " + Quote((TestDir() / "fault_frames").string()) +
+                               " --sheet 1");
+  EXPECT_EQ(r.code, 0) << r.output;
+}
+
 // Starts `run` on the torus at epsilon 0.02 (minutes), sends `signals` 20 ms apart once it probes, and
 // returns its output and wait status.
 std::pair<std::string, int> RunAndSignal(const fs::path& out, const std::vector<int>& signals) {
