@@ -2900,8 +2900,9 @@ struct Prober::Impl {
     if (probed) {
       std::sort(tagged.begin(), tagged.end());  // triangles are distinct: the order of tris alone
       for (const auto& t : tagged) tris.push_back(t.first), probed->push_back(t.second);
+    } else {
+      std::sort(tris.begin(), tris.end());
     }
-    std::sort(tris.begin(), tris.end());
     std::vector<int> map(samples.size(), -1);
     for (const auto& t : tris)
       for (int s : t) map[s] = 0;

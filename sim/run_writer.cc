@@ -371,17 +371,8 @@ std::string TrajectoryEventJson(const TrajectoryEvent& e) {
 }
 
 void WriteTrajectory(const std::string& path, const std::vector<TrajectoryEvent>& events) {
-  OutFile out(path);
-  std::string chunk;
-  for (const TrajectoryEvent& e : events) {
-    chunk += TrajectoryEventJson(e);
-    chunk += '\n';
-    if (chunk.size() > (1 << 20)) {
-      out.Write(chunk);
-      chunk.clear();
-    }
-  }
-  out.Write(chunk);
+  TrajectoryWriter out(path);
+  for (const TrajectoryEvent& e : events) out.Add(e);
   out.Close();
 }
 

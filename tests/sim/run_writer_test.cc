@@ -150,19 +150,21 @@ TEST(RunWriter, TrajectoryRoundTripsBitwise) {
   EXPECT_EQ(text.rfind("{\"kind\":\"move\",\"motion\":\"initialization\",\"path\":[[2,0,0],", 0), 0u) << text;
 }
 
-// `shapeprobe run` streams the trajectory: the same bytes as writing it at the end.
-TEST(RunWriter, TrajectoryWriterWritesWhatWriteTrajectoryWrites) {
-  const std::string whole = (TestDir() / "whole.jsonl").string(), streamed = (TestDir() / "streamed.jsonl").string();
+// `shapeprobe run` streams the trajectory (WriteTrajectory writes through it too): one line per event, in
+// order, across the 1 MB chunks.
+TEST(RunWriter, TrajectoryWriterWritesOneLinePerEventAcrossChunks) {
+  const std::string streamed = (TestDir() / "streamed.jsonl").string();
   std::vector<TrajectoryEvent> events;
   for (int k = 0; k < 5000; ++k)  // past the 1 MB chunk
     for (const TrajectoryEvent& e : SampleEvents()) events.push_back(e);
-  WriteTrajectory(whole, events);
+  std::string expected;
+  for (const TrajectoryEvent& e : events) expected += TrajectoryEventJson(e) + "\n";
   TrajectoryWriter writer(streamed);
   for (const TrajectoryEvent& e : events) writer.Add(e);
   EXPECT_EQ(writer.events(), static_cast<int64_t>(events.size()));
   writer.Close();
-  EXPECT_GT(ReadAll(streamed).size(), size_t{1} << 20);
-  EXPECT_EQ(ReadAll(whole), ReadAll(streamed));
+  EXPECT_GT(expected.size(), size_t{1} << 20);
+  EXPECT_EQ(ReadAll(streamed), expected);
   EXPECT_THROW(writer.Close(), std::runtime_error);
   try {
     TrajectoryWriter bad((TestDir() / "no" / "such" / "t.jsonl").string());
