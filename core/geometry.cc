@@ -148,7 +148,7 @@ Polyline ShellPath(const Omega& omega, double standoff, const Vec3& a, const Vec
   return path;
 }
 
-double PathLength(const Polyline& path) {
+double PathLength(std::span<const Vec3> path) {
   double length = 0.0;
   for (size_t k = 1; k < path.size(); ++k) length += (path[k] - path[k - 1]).norm();
   return length;

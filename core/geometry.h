@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -47,7 +48,7 @@ struct Omega {
 Polyline ShellPath(const Omega& omega, double standoff, const Vec3& a, const Vec3& b, double max_step);
 
 /// Length of a polyline [m].
-double PathLength(const Polyline& path);
+double PathLength(std::span<const Vec3> path);
 
 /// The part of `path` executed by a move that stopped at `reached`: the vertices before the segment nearest
 /// to `reached`, then `reached`. @pre path.size() >= 2.

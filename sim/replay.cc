@@ -155,7 +155,7 @@ RunData LoadRunDirectory(const std::string& dir) {
     const int64_t event_count = static_cast<int64_t>(NumberKey(metrics, "trajectory_events", metrics_file));
 
     try {
-      run.events = ReadTrajectory((d / kTrajectoryFile).string());
+      run.events = ReadEventLog((d / kTrajectoryFile).string());
     } catch (const std::runtime_error& e) {
       Bad(e.what());
     }
@@ -170,7 +170,7 @@ RunData LoadRunDirectory(const std::string& dir) {
     }
     int64_t k = 0, probe_events = 0;
     for (size_t i = 0; i < run.events.size(); ++i) {
-      const TrajectoryEvent& e = run.events[i];
+      const EventView e = run.events[i];
       if (e.kind == TrajectoryEvent::Kind::kProbe) ++probe_events;
       if (e.kind != TrajectoryEvent::Kind::kSample) continue;
       if (k >= sample_count || !(e.origin == run.samples[k])) {
@@ -263,7 +263,7 @@ Replay::Replay(RunData run, const ReplayOptions& options) : run_(std::move(run))
   last_locate_before_.assign(n + 1, -1);
   std::vector<int64_t> sample_appears;  // position at which sample k appears
   for (int64_t i = 0; i < n; ++i) {
-    const TrajectoryEvent& e = run_.events[i];
+    const EventView e = run_.events[i];
     samples_before_[i + 1] = samples_before_[i];
     probes_before_[i + 1] = probes_before_[i];
     moves_before_[i + 1] = moves_before_[i];
@@ -348,7 +348,7 @@ void Replay::Seek(int64_t position) { position_ = std::clamp<int64_t>(position, 
 
 int64_t Replay::NextSamplePosition() const {
   for (int64_t p = position_ + 1; p <= size(); ++p) {
-    if (run_.events[p - 1].kind == TrajectoryEvent::Kind::kSample) return p;
+    if (run_.events.kind(p - 1) == TrajectoryEvent::Kind::kSample) return p;
   }
   return size();
 }
@@ -367,13 +367,13 @@ ReplayState Replay::StateAt(int64_t position) const {
   s.displacement = displacement_before_[position];
   const int64_t locate = last_locate_before_[position];
   if (locate >= 0) {
-    const TrajectoryEvent& e = run_.events[locate];
+    const EventView e = run_.events[locate];
     s.has_device = true;
     s.device = e.kind == TrajectoryEvent::Kind::kMove ? e.path.back() : e.origin;
   }
   const int64_t probe = last_probe_before_[position];
   if (probe >= 0) {
-    const TrajectoryEvent& e = run_.events[probe];
+    const EventView e = run_.events[probe];
     Beam b;
     b.origin = e.origin;
     b.hit = e.result.hit;
@@ -391,8 +391,8 @@ ReplayState Replay::StateAt(int64_t position) const {
     b.event = probe;
     s.beam = b;
   }
-  if (position > 0 && run_.events[position - 1].kind == TrajectoryEvent::Kind::kMove) {
-    s.current_path = run_.events[position - 1].path;
+  if (position > 0 && run_.events.kind(position - 1) == TrajectoryEvent::Kind::kMove) {
+    s.current_path.assign(run_.events.path(position - 1).begin(), run_.events.path(position - 1).end());
   }
   if (history_ && history_->StateAt(position, &s.facets, &s.voronoi, &s.core_position)) {
     s.core_exact = true;
@@ -415,7 +415,7 @@ ReplayState Replay::StateAt(int64_t position) const {
 std::vector<CostPoint> Replay::CostCurve() const {
   std::vector<CostPoint> curve;
   for (int64_t p = 1; p <= size(); ++p) {
-    if (run_.events[p - 1].kind != TrajectoryEvent::Kind::kSample) continue;
+    if (run_.events.kind(p - 1) != TrajectoryEvent::Kind::kSample) continue;
     curve.push_back({p, samples_before_[p], probes_before_[p], displacement_before_[p]});
   }
   return curve;

@@ -28,6 +28,7 @@
 
 #include "core/mesh.h"
 #include "core/prober.h"
+#include "sim/event_log.h"
 #include "sim/replay_history.h"
 #include "sim/scenario.h"
 
@@ -50,7 +51,7 @@ struct RunData {
   double epsilon = 0.0;             ///< [m], > 0
   int64_t probes_total = 0;         ///< metrics.json "probes" (checked against the trajectory)
   double displacement_total = 0.0;  ///< metrics.json "displacement.total" [m]
-  std::vector<TrajectoryEvent> events;  ///< trajectory.jsonl, in execution order
+  EventLog events;                  ///< trajectory.jsonl, in execution order
   std::vector<Vec3> samples;        ///< samples.xyz: E in insertion order (= the sample events, in order)
   TriMesh mesh;                     ///< mesh.off: the final Del^v_|S(E); every vertex is a sample
   /// The resolved scenario of metrics.json, loaded again (for the object and Omega); empty when it no longer

@@ -5,19 +5,30 @@
 
 namespace shapeprobe::sim {
 
-std::vector<LoggedProbe> ProbeLog(const std::vector<TrajectoryEvent>& trajectory) {
+namespace {
+
+template <typename Events>
+std::vector<LoggedProbe> ProbesOf(const Events& trajectory) {
   std::vector<LoggedProbe> log;
-  for (const TrajectoryEvent& e : trajectory)
+  for (const auto& e : trajectory)
     if (e.kind == TrajectoryEvent::Kind::kProbe) log.push_back({e.origin, e.dir, e.result});
   return log;
 }
 
-std::vector<Vec3> MoveEnds(const std::vector<TrajectoryEvent>& trajectory) {
+template <typename Events>
+std::vector<Vec3> MoveEndsOf(const Events& trajectory) {
   std::vector<Vec3> ends;
-  for (const TrajectoryEvent& e : trajectory)
+  for (const auto& e : trajectory)
     if (e.kind == TrajectoryEvent::Kind::kMove && !e.path.empty()) ends.push_back(e.path.back());
   return ends;
 }
+
+}  // namespace
+
+std::vector<LoggedProbe> ProbeLog(const std::vector<TrajectoryEvent>& trajectory) { return ProbesOf(trajectory); }
+std::vector<LoggedProbe> ProbeLog(const EventLog& trajectory) { return ProbesOf(trajectory); }
+std::vector<Vec3> MoveEnds(const std::vector<TrajectoryEvent>& trajectory) { return MoveEndsOf(trajectory); }
+std::vector<Vec3> MoveEnds(const EventLog& trajectory) { return MoveEndsOf(trajectory); }
 
 ReplayDevice::ReplayDevice(std::vector<LoggedProbe> log, double max_range, double head_radius)
     : log_(std::move(log)), max_range_(max_range), head_radius_(head_radius) {}

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "core/prober.h"
+#include "sim/event_log.h"
 
 namespace shapeprobe::sim {
 
@@ -20,9 +21,11 @@ struct LoggedProbe {
 
 /// The probe events of a trajectory, in order.
 std::vector<LoggedProbe> ProbeLog(const std::vector<TrajectoryEvent>& trajectory);
+std::vector<LoggedProbe> ProbeLog(const EventLog& trajectory);
 
 /// Where each move of a trajectory ended, in order (a move the head's guard stopped ends short of its path).
 std::vector<Vec3> MoveEnds(const std::vector<TrajectoryEvent>& trajectory);
+std::vector<Vec3> MoveEnds(const EventLog& trajectory);
 
 class ReplayDevice : public ProbeDevice {
  public:

@@ -57,7 +57,7 @@ ReplayHistory::ReplayHistory(const RunData& run, int64_t max_recorded_steps) : r
   stride_ = std::max<int64_t>(1, (static_cast<int64_t>(run.samples.size()) + max_recorded_steps - 1) / max_recorded_steps);
   tolerance_ = kOriginTolerance * (options.omega.CircumRadius() + options.standoff);
   for (size_t i = 0; i < run.events.size(); ++i) {
-    const TrajectoryEvent& e = run.events[i];
+    const EventView e = run.events[i];
     if (e.kind != TrajectoryEvent::Kind::kProbe || !e.result.hit) continue;
     const Vec3 q = e.origin / tolerance_;
     probes_at_[CellKey(static_cast<int64_t>(std::floor(q.x())), static_cast<int64_t>(std::floor(q.y())),
@@ -152,7 +152,7 @@ void ReplayHistory::FindBall(Entry* e, const std::array<Vec3, 3>& facet) const {
           auto it = probes_at_.find(CellKey(x, y, z));
           if (it == probes_at_.end()) continue;
           for (int i : it->second) {
-            const TrajectoryEvent& p = run_.events[i];
+            const EventView p = run_.events[i];
             if ((p.origin - from).norm() > tolerance_ || p.dir.dot(dir) < 1.0 - kParallel) continue;
             if (p.result.distance > length + tolerance_) continue;
             const Vec3& c = p.result.point;
@@ -251,7 +251,7 @@ void ReplayHistory::Record() {
   const int64_t position = device_->moved() + device_->answered() + samples;
   const int64_t n = static_cast<int64_t>(run_.events.size());
   while (scanned_ < position && scanned_ < n) {
-    switch (run_.events[scanned_].kind) {
+    switch (run_.events.kind(scanned_)) {
       case TrajectoryEvent::Kind::kMove: ++scanned_moves_; break;
       case TrajectoryEvent::Kind::kProbe: ++scanned_probes_; break;
       case TrajectoryEvent::Kind::kSample: ++scanned_samples_; break;

@@ -436,17 +436,26 @@ void TrajectoryWriter::Close() {
   if (close() != 0) throw std::runtime_error(path_ + ": write error (" + std::strerror(errno) + ")");
 }
 
-std::vector<TrajectoryEvent> ReadTrajectory(const std::string& path) {
+namespace {
+
+// Reads trajectory.jsonl line by line into add(TrajectoryEvent&&).
+template <typename Add>
+void ReadTrajectoryLines(const std::string& path, Add add) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(path + ": cannot open the trajectory (" + std::strerror(errno) + ")");
-  std::vector<TrajectoryEvent> events;
   std::string line;
   int64_t number = 0;
+  TrajectoryEvent fast;  // reused: its path keeps its capacity from line to line
   while (std::getline(in, line)) {
     ++number;
-    TrajectoryEvent fast;
+    fast.path.clear();
+    fast.kind = TrajectoryEvent::Kind::kMove;
+    fast.motion = TrajectoryEvent::Motion::kPositioning;
+    fast.origin = fast.dir = Vec3::Zero();
+    fast.result = RayHit{};
+    fast.radius = 0.0;
     if (CanonicalLine(line).Parse(&fast)) {
-      events.push_back(std::move(fast));
+      add(fast);
       continue;
     }
     const std::string where = path + ":" + std::to_string(number);
@@ -457,10 +466,24 @@ std::vector<TrajectoryEvent> ReadTrajectory(const std::string& path) {
     } catch (const nlohmann::json::exception& e) {  // parse_error, and out_of_range for a number like 1e999
       Bad(where, std::string("not valid JSON (truncated or corrupt?): ") + e.what());
     }
-    events.push_back(ParseEvent(j, where));
+    add(ParseEvent(j, where));
   }
   if (in.bad()) throw std::runtime_error(path + ": read error");
+}
+
+}  // namespace
+
+std::vector<TrajectoryEvent> ReadTrajectory(const std::string& path) {
+  std::vector<TrajectoryEvent> events;
+  ReadTrajectoryLines(path, [&](const TrajectoryEvent& e) { events.push_back(e); });
   return events;
+}
+
+EventLog ReadEventLog(const std::string& path) {
+  EventLog log;
+  ReadTrajectoryLines(path, [&](const TrajectoryEvent& e) { log.push_back(e); });
+  log.ShrinkToFit();
+  return log;
 }
 
 MeshTopology WriteRunDirectory(const std::string& dir, const Scenario& scenario, const ProbeResult& result,

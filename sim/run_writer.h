@@ -23,6 +23,7 @@
 
 #include "core/mesh.h"
 #include "core/prober.h"
+#include "sim/event_log.h"
 #include "sim/scenario.h"
 
 namespace shapeprobe::sim {
@@ -108,5 +109,7 @@ void WriteTrajectory(const std::string& path, const std::vector<TrajectoryEvent>
 /// Reads a trajectory.jsonl back (the events compare equal, bit for bit, to the written ones).
 /// @throws std::runtime_error "FILE:LINE: what is wrong" for a missing, truncated or corrupt file.
 std::vector<TrajectoryEvent> ReadTrajectory(const std::string& path);
+/// The same, held compactly (a replay's copy of a long run). @throws as ReadTrajectory.
+EventLog ReadEventLog(const std::string& path);
 
 }  // namespace shapeprobe::sim

@@ -191,7 +191,7 @@ ReplayRenderer::ReplayRenderer(const Replay& replay) : replay_(replay), impl_(st
       hi = hi.cwiseMax(p);
     };
     for (const Vec3& p : run.samples) extend(p);
-    for (const TrajectoryEvent& e : run.events) {
+    for (const EventView e : run.events) {
       for (const Vec3& p : e.path) extend(p);
       if (e.kind == TrajectoryEvent::Kind::kProbe) extend(e.origin);
     }
@@ -265,7 +265,8 @@ ReplayRenderer::ReplayRenderer(const Replay& replay) : replay_(replay), impl_(st
   mjv_defaultFreeCamera(m, &impl_->cam);
   const int64_t move_segments = [&] {
     int64_t n = 0;
-    for (const TrajectoryEvent& e : run.events) n += std::max<int64_t>(0, static_cast<int64_t>(e.path.size()) - 1);
+    for (size_t i = 0; i < run.events.size(); ++i)
+      n += std::max<int64_t>(0, static_cast<int64_t>(run.events.path(i).size()) - 1);
     return n;
   }();
   const int64_t extra = static_cast<int64_t>(run.samples.size()) + std::min<int64_t>(move_segments, kMaxPathSegments) +
@@ -306,7 +307,7 @@ void ReplayRenderer::OverlayText(const Replay& replay, const ReplayState& s, std
   *names = "run\nevent\nsamples\nprobes\ndisplacement\nfacets shown\nvoronoi edges\nlast event";
   std::string last = "-";
   if (s.position > 0) {
-    const TrajectoryEvent& e = run.events[s.position - 1];
+    const EventView e = run.events[s.position - 1];
     last = e.kind == TrajectoryEvent::Kind::kSample ? "sample"
            : e.kind == TrajectoryEvent::Kind::kProbe ? (e.result.hit ? "probe (hit)" : "probe (miss)")
            : e.motion == TrajectoryEvent::Motion::kDetection ? "move (detection)"
@@ -420,13 +421,13 @@ void ReplayRenderer::Draw(const ReplayState& s, const Layers& layers, int x, int
   if (layers.on(Layer::kPaths)) {
     int64_t segments = 0;
     for (int64_t i = 0; i < s.position; ++i) {
-      segments += std::max<int64_t>(0, static_cast<int64_t>(run.events[i].path.size()) - 1);
+      segments += std::max<int64_t>(0, static_cast<int64_t>(run.events.path(i).size()) - 1);
     }
     const int64_t stride = std::max<int64_t>(1, (segments + kMaxPathSegments - 1) / kMaxPathSegments);
     // Paths since the last sample insertion are drawn bright, older ones faint.
     int64_t recent = 0;
     for (int64_t i = s.position - 1; i >= 0; --i) {
-      if (run.events[i].kind == TrajectoryEvent::Kind::kSample) {
+      if (run.events.kind(i) == TrajectoryEvent::Kind::kSample) {
         recent = i + 1;
         break;
       }
@@ -435,8 +436,9 @@ void ReplayRenderer::Draw(const ReplayState& s, const Layers& layers, int x, int
     static constexpr float kDetection[2][4] = {{0.85f, 0.3f, 0.9f, 0.08f}, {0.85f, 0.3f, 0.9f, 0.95f}};
     static constexpr float kInitialization[2][4] = {{1.0f, 1.0f, 1.0f, 0.2f}, {1.0f, 1.0f, 1.0f, 0.95f}};
     for (int64_t i = 0; i < s.position; ++i) {
-      const TrajectoryEvent& e = run.events[i];
-      if (e.kind != TrajectoryEvent::Kind::kMove || e.path.size() < 2) continue;
+      if (run.events.kind(i) != TrajectoryEvent::Kind::kMove) continue;
+      const EventView e = run.events[i];
+      if (e.path.size() < 2) continue;
       const int bright = i >= recent ? 1 : 0;
       const float* rgba = e.motion == TrajectoryEvent::Motion::kDetection        ? kDetection[bright]
                           : e.motion == TrajectoryEvent::Motion::kInitialization ? kInitialization[bright]

@@ -114,7 +114,7 @@ void OnKey(GLFWwindow* window, int key, int, int action, int mods) {
       if (shift) {
         // Back to the previous sample insertion.
         int64_t p = r.position() - 1;
-        while (p > 0 && r.run().events[p - 1].kind != TrajectoryEvent::Kind::kSample) --p;
+        while (p > 0 && r.run().events.kind(p - 1) != TrajectoryEvent::Kind::kSample) --p;
         r.Seek(p);
       } else {
         r.StepBack();

@@ -154,7 +154,7 @@ TEST_F(RenderTest, BeamIsDrawnAlongItsProjectedSegment) {
   // The first position whose last event is a probe that hit.
   int64_t position = -1;
   for (int64_t p = 1; p <= replay_->size(); ++p) {
-    const TrajectoryEvent& e = replay_->run().events[p - 1];
+    const EventView e = replay_->run().events[p - 1];
     if (e.kind == TrajectoryEvent::Kind::kProbe && e.result.hit && e.result.distance > 0.3) {
       position = p;
       break;

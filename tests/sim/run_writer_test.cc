@@ -206,17 +206,18 @@ TEST(RunWriter, PrepareRunDirectoryRemovesOnlyAnEarlierRunsFiles) {
 
 // The written lines take a fast path (no JSON tree); it must read what the general parser reads, bit for bit,
 // and leave every other line to it: other spacing is still read, a number outside JSON's grammar still rejected.
-TEST(RunWriter, TrajectoryLinesReadTheSameByEitherParser) {
-  std::mt19937_64 gen(5);
-  std::vector<TrajectoryEvent> events = SampleEvents();
-  const auto any = [&gen] {  // doubles of every exponent and sign, some integers, some subnormals
+// `n` events of every kind holding doubles of every exponent and sign, some integers, some subnormals.
+std::vector<TrajectoryEvent> RandomEvents(int n, uint64_t seed) {
+  std::mt19937_64 gen(seed);
+  std::vector<TrajectoryEvent> events;
+  const auto any = [&gen] {
     const uint64_t bits = gen();
     double v;
     std::memcpy(&v, &bits, sizeof v);
     if (!std::isfinite(v)) v = static_cast<double>(static_cast<int64_t>(bits >> 40));
     return v;
   };
-  for (int k = 0; k < 3000; ++k) {
+  for (int k = 0; k < n; ++k) {
     TrajectoryEvent e;
     e.kind = static_cast<TrajectoryEvent::Kind>(k % 3);
     e.motion = static_cast<TrajectoryEvent::Motion>(k % 3);
@@ -229,6 +230,14 @@ TEST(RunWriter, TrajectoryLinesReadTheSameByEitherParser) {
     e.radius = any();
     events.push_back(e);
   }
+  return events;
+}
+
+// The written lines take a fast path (no JSON tree); it must read what the general parser reads, bit for bit,
+// and leave every other line to it: other spacing is still read, a number outside JSON's grammar still rejected.
+TEST(RunWriter, TrajectoryLinesReadTheSameByEitherParser) {
+  std::vector<TrajectoryEvent> events = SampleEvents();
+  for (TrajectoryEvent& e : RandomEvents(3000, 5)) events.push_back(std::move(e));
   const std::string path = (TestDir() / "fast.jsonl").string();
   WriteTrajectory(path, events);
   ExpectSameEvents(events, ReadTrajectory(path));
@@ -247,6 +256,43 @@ TEST(RunWriter, TrajectoryLinesReadTheSameByEitherParser) {
     std::ofstream(bad) << "{\"kind\":\"sample\",\"point\":[0,0,0],\"radius\":" << number << "}\n";
     EXPECT_THROW(ReadTrajectory(bad), std::runtime_error) << number;
   }
+}
+
+// A replay holds the trajectory as an EventLog (flat arrays): every event reads back bit for bit, through
+// operator[], kind() and path(), also around a path longer than one of its point blocks (2^20 points).
+TEST(RunWriter, EventLogHoldsEveryEventBitwise) {
+  std::vector<TrajectoryEvent> events = SampleEvents();
+  for (TrajectoryEvent& e : RandomEvents(2000, 11)) events.push_back(std::move(e));
+  TrajectoryEvent long_move;
+  long_move.motion = TrajectoryEvent::Motion::kDetection;
+  for (int k = 0; k < (1 << 20) + 3; ++k) long_move.path.emplace_back(k, -0.5 * k, 1.0 / (k + 1));
+  events.insert(events.begin() + 1000, long_move);
+  for (TrajectoryEvent& e : RandomEvents(500, 12)) events.push_back(std::move(e));
+  EventLog log;
+  for (const TrajectoryEvent& e : events) log.push_back(e);
+  ASSERT_EQ(log.size(), events.size());
+  std::vector<TrajectoryEvent> back;
+  size_t iterated = 0;
+  for (const EventView v : log) {
+    back.push_back(v.ToEvent());
+    ++iterated;
+  }
+  EXPECT_EQ(iterated, events.size());
+  ExpectSameEvents(events, back);
+  for (size_t i = 0; i < events.size(); ++i) {
+    ASSERT_EQ(log.kind(i), events[i].kind) << i;
+    const std::span<const Vec3> path = log.path(i);
+    ASSERT_EQ(path.size(), events[i].kind == TrajectoryEvent::Kind::kMove ? events[i].path.size() : 0u) << i;
+    for (size_t k = 0; k < path.size(); ++k) ASSERT_TRUE(SameBits(path[k], events[i].path[k])) << i << " " << k;
+  }
+  // Read from a file, the same events as ReadTrajectory reads.
+  const std::string file = (TestDir() / "log.jsonl").string();
+  WriteTrajectory(file, events);
+  const EventLog read = ReadEventLog(file);
+  back.clear();
+  for (size_t i = 0; i < read.size(); ++i) back.push_back(read[i].ToEvent());
+  ExpectSameEvents(ReadTrajectory(file), back);
+  EXPECT_LT(read.bytes(), 30 * events.size() + 24 * (long_move.path.size() + 3 * events.size()) + (1 << 25));
 }
 
 TEST(RunWriter, ReadTrajectoryNamesFileAndLineOfCorruption) {
