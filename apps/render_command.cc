@@ -3,6 +3,7 @@
 // a contact sheet of the run, the cost plot as SVG, and RUN_DIR/scene.xml for mujoco-simulate (issue 7).
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <filesystem>
 #include <fstream>
@@ -106,6 +107,10 @@ int Render(const RenderArgs& args) {
       written.push_back(svg_path);
     }
 #if SHAPEPROBE_HAS_MUJOCO
+    // Mesa's software rasterizer (llvmpipe, the usual offscreen GL here) with worker threads grew by 75-300 MB a
+    // frame over a contact sheet of a large run (the chair at 0.05: 1.2 -> 3.6 GB over 14 frames); drawing on
+    // this thread only kept it flat for ~20 % more time a frame. A value the caller set is kept.
+    setenv("LP_NUM_THREADS", "0", 0);
     sim::OffscreenGlContext gl(w, h);
     sim::ReplayRenderer renderer(*replay);
     if (!renderer.notes().empty()) std::fprintf(stderr, "shapeprobe render: note: %s\n", renderer.notes().c_str());

@@ -34,6 +34,7 @@ constexpr float kVoronoiWidth = 1.5f;         // [px]
 constexpr float kVoronoiEmission = 0.0f;      // [-] the scene lights lines about twice over already
 constexpr const char* kGoodMesh = "replay_facets_good";
 constexpr const char* kBadMesh = "replay_facets_bad";
+constexpr const char* kSamplesMesh = "replay_samples";
 
 // `tetrahedra` disjoint unit tetrahedra as an MJCF mesh: a placeholder of 4 t vertices and 4 t faces whose
 // data is overwritten after compilation (a closed mesh with positive volume, so the compiler accepts it).
@@ -52,27 +53,64 @@ std::string PlaceholderMesh(const char* name, int tetrahedra) {
   return std::string("    <mesh name=\"") + name + "\" vertex=\"" + v + "\" face=\"" + f + "\"/>\n";
 }
 
-std::string ReplayAssets(int facets) {
+// The unit icosahedron: 12 vertices, 20 faces oriented outward. A sample is drawn as one, with the vertices'
+// directions as normals (smooth shading), all of them in one mesh: 67 000 MuJoCo spheres (12 x 8 facets each,
+// one draw call each) made every still of the chair at 0.05 take ~6 s of software rendering and llvmpipe's
+// threads ~300 MB more each frame.
+struct Icosahedron {
+  std::array<Vec3, 12> vertex;
+  std::array<std::array<int, 3>, 20> face;
+  Icosahedron() {
+    const double phi = 0.5 * (1.0 + std::sqrt(5.0));
+    int n = 0;
+    for (int a : {-1, 1})
+      for (int b : {-1, 1}) {
+        vertex[n++] = Vec3(0, a, b * phi).normalized();
+        vertex[n++] = Vec3(a, b * phi, 0).normalized();
+        vertex[n++] = Vec3(b * phi, 0, a).normalized();
+      }
+    const double edge = (Vec3(0, -1, phi) - Vec3(0, 1, phi)).norm() / Vec3(0, 1, phi).norm();
+    const auto adjacent = [&](int i, int j) { return std::abs((vertex[i] - vertex[j]).norm() - edge) < 1e-9; };
+    int f = 0;
+    for (int i = 0; i < 12; ++i)
+      for (int j = i + 1; j < 12; ++j)
+        for (int k = j + 1; k < 12; ++k) {
+          if (!adjacent(i, j) || !adjacent(j, k) || !adjacent(i, k)) continue;
+          const Vec3 normal = (vertex[j] - vertex[i]).cross(vertex[k] - vertex[i]);
+          face[f++] = normal.dot(vertex[i] + vertex[j] + vertex[k]) > 0.0 ? std::array<int, 3>{i, j, k}
+                                                                           : std::array<int, 3>{i, k, j};
+        }
+    if (f != 20) throw std::logic_error("Icosahedron: " + std::to_string(f) + " faces");
+  }
+};
+const Icosahedron& UnitIcosahedron() {
+  static const Icosahedron ico;
+  return ico;
+}
+
+std::string ReplayAssets(int facets, int samples) {
   const int tetrahedra = std::max(1, (3 * facets + 3) / 4);
+  // 5 tetrahedra (20 vertices and faces) hold an icosahedron's 12 vertices and 20 faces.
   return "    <texture name=\"replay_sky\" type=\"skybox\" builtin=\"gradient\" rgb1=\"0.42 0.5 0.6\" "
          "rgb2=\"0.04 0.04 0.07\" width=\"64\" height=\"384\"/>\n" +
-         PlaceholderMesh(kGoodMesh, tetrahedra) + PlaceholderMesh(kBadMesh, tetrahedra);
+         PlaceholderMesh(kGoodMesh, tetrahedra) + PlaceholderMesh(kBadMesh, tetrahedra) +
+         PlaceholderMesh(kSamplesMesh, std::max(1, 5 * samples));
 }
 
 // A scene without the world: the placeholders only.
-std::string BareMjcf(int facets) {
+std::string BareMjcf(int facets, int samples) {
   return "<mujoco model=\"shapeprobe_replay\">\n  <visual><global offwidth=\"1920\" offheight=\"1080\"/></visual>\n"
          "  <asset>\n" +
-         ReplayAssets(facets) + "  </asset>\n  <worldbody/>\n</mujoco>\n";
+         ReplayAssets(facets, samples) + "  </asset>\n  <worldbody/>\n</mujoco>\n";
 }
 
 // Inserts the replay's assets into a generated gantry scene.
-std::string WithReplayAssets(std::string xml, int facets) {
+std::string WithReplayAssets(std::string xml, int facets, int samples) {
   const size_t at = xml.find("  </asset>\n");
-  if (at != std::string::npos) return xml.insert(at, ReplayAssets(facets));
+  if (at != std::string::npos) return xml.insert(at, ReplayAssets(facets, samples));
   const size_t world = xml.find("  <worldbody>");
   if (world == std::string::npos) throw MujocoError("replay: the generated scene has no <worldbody>");
-  return xml.insert(world, "  <asset>\n" + ReplayAssets(facets) + "  </asset>\n");
+  return xml.insert(world, "  <asset>\n" + ReplayAssets(facets, samples) + "  </asset>\n");
 }
 
 struct SceneDeleter {
@@ -113,8 +151,8 @@ struct ReplayRenderer::Impl {
   Vec3 gantry_center = Vec3::Zero();
   std::array<int, 5> qpos{-1, -1, -1, -1, -1};  // x, y, z, pan, tilt
   std::array<std::array<double, 2>, 5> range{};
-  int good_mesh = -1, bad_mesh = -1;
-  int64_t uploaded_position = -1;
+  int good_mesh = -1, bad_mesh = -1, samples_mesh = -1;
+  int64_t uploaded_position = -1, uploaded_samples = -1;
   int good_count = 0, bad_count = 0;
   mjvGLCamera last_camera{};
   double last_aspect = 1.0;
@@ -170,6 +208,27 @@ struct ReplayRenderer::Impl {
     mjr_uploadMesh(m, con.get(), mesh);
     return n;
   }
+
+  // Rewrites the samples' placeholder with an icosahedron of radius r around each of the first `count` samples.
+  void FillSamples(const std::vector<Vec3>& samples, int64_t count, double r) {
+    mjModel* m = scene.model();
+    const int mesh = samples_mesh;
+    const int vadr = m->mesh_vertadr[mesh], fadr = m->mesh_faceadr[mesh];
+    const Icosahedron& ico = UnitIcosahedron();
+    const int64_t n = std::min<int64_t>({count, static_cast<int64_t>(samples.size()), m->mesh_vertnum[mesh] / 12,
+                                         m->mesh_facenum[mesh] / 20});
+    for (int64_t k = 0; k < n; ++k) {
+      for (int j = 0; j < 12; ++j) {
+        SetVec(m->mesh_vert + 3 * (vadr + 12 * k + j), samples[k] + r * ico.vertex[j]);
+        SetVec(m->mesh_normal + 3 * (vadr + 12 * k + j), ico.vertex[j]);
+      }
+      for (int f = 0; f < 20; ++f)
+        for (int c = 0; c < 3; ++c) m->mesh_face[3 * (fadr + 20 * k + f) + c] = static_cast<int>(12 * k) + ico.face[f][c];
+    }
+    for (int64_t f = 20 * n; f < m->mesh_facenum[mesh]; ++f)
+      for (int c = 0; c < 3; ++c) m->mesh_face[3 * (fadr + f) + c] = 0;  // degenerate: draws nothing
+    mjr_uploadMesh(m, con.get(), mesh);
+  }
 };
 
 ReplayRenderer::ReplayRenderer(const Replay& replay) : replay_(replay), impl_(std::make_unique<Impl>()) {
@@ -179,6 +238,7 @@ ReplayRenderer::ReplayRenderer(const Replay& replay) : replay_(replay), impl_(st
   // (a closed surface has about 2 facets per sample).
   const int facets = static_cast<int>(
       std::max<size_t>(run.mesh.triangles.size(), replay.history() ? 2 * run.samples.size() + 64 : 0));
+  const int samples = static_cast<int>(run.samples.size());
 
   // Scale and centre: Omega when the scenario is known, else the extent of everything the run touched.
   if (run.scenario) {
@@ -218,7 +278,7 @@ ReplayRenderer::ReplayRenderer(const Replay& replay) : replay_(replay), impl_(st
       notes_ = std::string("object not shown: ") + e.what();
     }
     try {
-      xml = WithReplayAssets(GantryMjcf(spec), facets);
+      xml = WithReplayAssets(GantryMjcf(spec), facets, samples);
       files = spec.files;
       impl_->scene = MujocoModel::Load(xml, spec.name, files);
       impl_->has_gantry = true;
@@ -230,7 +290,8 @@ ReplayRenderer::ReplayRenderer(const Replay& replay) : replay_(replay), impl_(st
   } else {
     notes_ = run.scenario_problem;
   }
-  if (impl_->scene.model() == nullptr) impl_->scene = MujocoModel::Load(BareMjcf(facets), run.dir + " (replay)");
+  if (impl_->scene.model() == nullptr)
+    impl_->scene = MujocoModel::Load(BareMjcf(facets, samples), run.dir + " (replay)");
 
   mjModel* m = impl_->scene.model();
   m->vis.headlight.ambient[0] = m->vis.headlight.ambient[1] = m->vis.headlight.ambient[2] = 0.35f;
@@ -255,6 +316,11 @@ ReplayRenderer::ReplayRenderer(const Replay& replay) : replay_(replay), impl_(st
   }
   impl_->good_mesh = mj_name2id(m, mjOBJ_MESH, kGoodMesh);
   impl_->bad_mesh = mj_name2id(m, mjOBJ_MESH, kBadMesh);
+  impl_->samples_mesh = mj_name2id(m, mjOBJ_MESH, kSamplesMesh);
+  if (impl_->samples_mesh < 0 || m->mesh_vertnum[impl_->samples_mesh] < 12 * samples ||
+      m->mesh_facenum[impl_->samples_mesh] < 20 * samples) {
+    throw MujocoError("replay: placeholder mesh for " + std::to_string(samples) + " samples did not compile as expected");
+  }
   for (int mesh : {impl_->good_mesh, impl_->bad_mesh}) {
     if (mesh < 0 || m->mesh_facenum[mesh] < facets || m->mesh_vertnum[mesh] < 3 * facets) {
       throw MujocoError("replay: placeholder mesh of " + std::to_string(facets) + " facets did not compile as expected");
@@ -269,7 +335,7 @@ ReplayRenderer::ReplayRenderer(const Replay& replay) : replay_(replay), impl_(st
       n += std::max<int64_t>(0, static_cast<int64_t>(run.events.path(i).size()) - 1);
     return n;
   }();
-  const int64_t extra = static_cast<int64_t>(run.samples.size()) + std::min<int64_t>(move_segments, kMaxPathSegments) +
+  const int64_t extra = std::min<int64_t>(move_segments, kMaxPathSegments) +
                         kMaxPathSegments + kExtraGeoms + (replay.history() ? kMaxVoronoiSegments : 0);
   impl_->scn.reset(new mjvScene);
   mjv_defaultScene(impl_->scn.get());
@@ -286,8 +352,8 @@ void ReplayRenderer::CreateGl(int offscreen_width, int offscreen_height) {
   m->vis.global.offwidth = std::max(offscreen_width, 1);
   m->vis.global.offheight = std::max(offscreen_height, 1);
   m->vis.quality.offsamples = 4;
-  // The samples are small spheres (kSampleRadius of the scene): MuJoCo's default 28 x 16 facets each made a
-  // still of the chair at 0.05 (67 000 samples) take seconds of software rendering; 12 x 8 look the same.
+  // Spheres and capsules (the device marker, the beam, the head) with 12 x 8 facets instead of MuJoCo's 28 x 16:
+  // they look the same at these sizes (the samples were such spheres until they became one mesh).
   m->vis.quality.numslices = 12;
   m->vis.quality.numstacks = 8;
   impl_->con.reset(new mjrContext);
@@ -299,6 +365,7 @@ void ReplayRenderer::CreateGl(int offscreen_width, int offscreen_height) {
                       std::to_string(offscreen_width) + " x " + std::to_string(offscreen_height) + " px asked for");
   }
   impl_->uploaded_position = -1;
+  impl_->uploaded_samples = -1;
 }
 
 void ReplayRenderer::OverlayText(const Replay& replay, const ReplayState& s, std::string* names,
@@ -391,11 +458,17 @@ void ReplayRenderer::Draw(const ReplayState& s, const Layers& layers, int x, int
     }
   }
   // Beam, samples and marker before the paths: a full scene drops paths, never those.
-  if (layers.on(Layer::kSamples)) {
-    for (int64_t k = 0; k < s.samples; ++k) {
-      mjvGeom* g = I.NewGeom();
-      if (g == nullptr) break;
-      I.InitGeom(g, mjGEOM_SPHERE, kSampleRadius * scale_, run.samples[k], kSampleRgba);
+  if (layers.on(Layer::kSamples) && s.samples > 0) {
+    if (I.uploaded_samples != s.samples) {
+      I.FillSamples(run.samples, s.samples, kSampleRadius * scale_);
+      I.uploaded_samples = s.samples;
+    }
+    mjvGeom* g = I.NewGeom();
+    if (g != nullptr) {
+      const mjtNum identity[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+      I.InitGeom(g, mjGEOM_MESH, 1.0, Vec3::Zero(), kSampleRgba);
+      for (int k = 0; k < 9; ++k) g->mat[k] = static_cast<float>(identity[k]);
+      g->dataid = 2 * I.samples_mesh;
     }
   }
   if (layers.on(Layer::kBeam) && s.beam) {
