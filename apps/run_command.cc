@@ -186,7 +186,7 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
   if (c.shortcuts > 0)
     std::printf("  shortcuts      %lld straight guarded moves instead of the planned way (planner: shortest_known_free)\n",
                 static_cast<long long>(c.shortcuts));
-  std::printf("  time           %s s (core %s s, device %s s, writing the trajectory %s s; heap on %s pages)\n",
+  std::printf("  time           %s s (core %s s, device %s s, handing the trajectory to its writer %s s; heap on %s pages)\n",
               Short(extras.wall_time_s).c_str(), Short(c.time_core_s).c_str(), Short(c.time_device_s).c_str(),
               Short(extras.trajectory_s).c_str(), sim::HeapUsesHugePages() ? "huge" : "4 KB");
   std::printf("  output         %s\n", s.output_dir.c_str());

@@ -41,7 +41,7 @@ void EventLog::push_back(const TrajectoryEvent& e) {
   if (blocks_.empty() || blocks_.back().capacity() - blocks_.back().size() < n) {
     if (blocks_.size() >= std::numeric_limits<uint32_t>::max()) throw std::length_error("EventLog: too many points");
     blocks_.emplace_back();
-    blocks_.back().reserve(std::max(kBlockPoints, n));
+    blocks_.back().reserve(std::max(block_points_, n));
   }
   std::vector<Vec3>& block = blocks_.back();
   block_.push_back(static_cast<uint32_t>(blocks_.size() - 1));
@@ -80,6 +80,16 @@ EventView EventLog::operator[](size_t i) const {
       break;
   }
   return v;
+}
+
+void EventLog::clear() {
+  tag_.clear();
+  block_.clear();
+  first_.clear();
+  count_.clear();
+  value_.clear();
+  if (blocks_.size() > 1) blocks_.resize(1);
+  if (!blocks_.empty()) blocks_.front().clear();
 }
 
 void EventLog::ShrinkToFit() {

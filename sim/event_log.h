@@ -31,6 +31,8 @@ struct EventView {
 
 class EventLog {
  public:
+  /// `block_points`: the points a block holds (a larger path gets a block of its own).
+  explicit EventLog(size_t block_points = kBlockPoints) : block_points_(block_points) {}
   /// Appends `e` (bit for bit: ToEvent() of it compares equal field by field).
   void push_back(const TrajectoryEvent& e);
   size_t size() const { return tag_.size(); }
@@ -41,6 +43,8 @@ class EventLog {
   std::span<const Vec3> path(size_t i) const;
   /// Releases the spare capacity of the per-event arrays.
   void ShrinkToFit();
+  /// Empties the log, keeping its first block's and arrays' storage for reuse.
+  void clear();
   /// Bytes held (capacity), for the benchmarks' and tests' accounting.
   size_t bytes() const;
 
@@ -69,6 +73,7 @@ class EventLog {
   // A point block holds whole events' points (a path never straddles two blocks, so it is one span); blocks are
   // never reallocated once created (no copy of everything read so far as the log grows).
   static constexpr size_t kBlockPoints = size_t{1} << 20;
+  size_t block_points_ = kBlockPoints;
   // Per event: kind (2 bits), motion (2 bits), hit (1 bit); where its points start (block, index) and how many;
   // the probe's distance or the sample's radius.
   std::vector<uint8_t> tag_;

@@ -1,6 +1,9 @@
 #include "sim/run_writer.h"
 
+#include <pthread.h>
+
 #include <cerrno>
+#include <csignal>
 #include <charconv>
 #include <chrono>
 #include <cmath>
@@ -335,38 +338,48 @@ std::string RunStatusName(const ProbeResult& result, const RunExtras& extras) {
   return extras.interrupted ? "interrupted" : "internal_error";
 }
 
-std::string TrajectoryEventJson(const TrajectoryEvent& e) {
-  std::string s;
+namespace {
+
+// One trajectory.jsonl line appended to *s; E is a TrajectoryEvent or an EventView (the same fields).
+template <typename E>
+void AppendEventJson(std::string* s, const E& e) {
   switch (e.kind) {
     case TrajectoryEvent::Kind::kMove:
-      s = "{\"kind\":\"move\",\"motion\":\"";
-      s += MotionName(e.motion);
-      s += "\",\"path\":[";
+      *s += "{\"kind\":\"move\",\"motion\":\"";
+      *s += MotionName(e.motion);
+      *s += "\",\"path\":[";
       for (size_t i = 0; i < e.path.size(); ++i) {
-        if (i > 0) s += ',';
-        AppendVec(&s, e.path[i]);
+        if (i > 0) *s += ',';
+        AppendVec(s, e.path[i]);
       }
-      s += "]}";
+      *s += "]}";
       break;
     case TrajectoryEvent::Kind::kProbe:
-      s = "{\"kind\":\"probe\",\"origin\":";
-      AppendVec(&s, e.origin);
-      s += ",\"dir\":";
-      AppendVec(&s, e.dir);
-      s += e.result.hit ? ",\"hit\":true,\"distance\":" : ",\"hit\":false,\"distance\":";
-      AppendDouble(&s, e.result.distance);
-      s += ",\"point\":";
-      AppendVec(&s, e.result.point);
-      s += '}';
+      *s += "{\"kind\":\"probe\",\"origin\":";
+      AppendVec(s, e.origin);
+      *s += ",\"dir\":";
+      AppendVec(s, e.dir);
+      *s += e.result.hit ? ",\"hit\":true,\"distance\":" : ",\"hit\":false,\"distance\":";
+      AppendDouble(s, e.result.distance);
+      *s += ",\"point\":";
+      AppendVec(s, e.result.point);
+      *s += '}';
       break;
     case TrajectoryEvent::Kind::kSample:
-      s = "{\"kind\":\"sample\",\"point\":";
-      AppendVec(&s, e.origin);
-      s += ",\"radius\":";
-      AppendDouble(&s, e.radius);
-      s += '}';
+      *s += "{\"kind\":\"sample\",\"point\":";
+      AppendVec(s, e.origin);
+      *s += ",\"radius\":";
+      AppendDouble(s, e.radius);
+      *s += '}';
       break;
   }
+}
+
+}  // namespace
+
+std::string TrajectoryEventJson(const TrajectoryEvent& e) {
+  std::string s;
+  AppendEventJson(&s, e);
   return s;
 }
 
@@ -390,50 +403,121 @@ bool PrepareRunDirectory(const std::string& dir) {
 
 TrajectoryWriter::TrajectoryWriter(std::string path) : path_(std::move(path)), f_(std::fopen(path_.c_str(), "wb")) {
   if (f_ == nullptr) throw std::runtime_error(path_ + ": cannot write (" + std::strerror(errno) + ")");
+  // The writer thread takes no stop signal (SIGINT, SIGTERM): the run's thread handles them.
+  sigset_t stop, old;
+  sigemptyset(&stop);
+  sigaddset(&stop, SIGINT);
+  sigaddset(&stop, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &stop, &old);
+  try {
+    worker_ = std::thread([this] { Work(); });
+  } catch (...) {
+    pthread_sigmask(SIG_SETMASK, &old, nullptr);
+    std::fclose(f_);
+    throw;
+  }
+  pthread_sigmask(SIG_SETMASK, &old, nullptr);
 }
 
 TrajectoryWriter::~TrajectoryWriter() {
+  Stop();
   if (f_ != nullptr) std::fclose(f_);
 }
 
+void TrajectoryWriter::Stop() {
+  if (!worker_.joinable()) return;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    closing_ = true;
+  }
+  cv_.notify_all();
+  worker_.join();
+}
+
 void TrajectoryWriter::Add(const TrajectoryEvent& event) {
-  if (!failed_.empty()) throw std::runtime_error(failed_);
+  if (failed_flag_.load(std::memory_order_acquire)) ThrowFailed();
+  if (f_ == nullptr) throw std::runtime_error(path_ + ": already closed");
   const auto t0 = std::chrono::steady_clock::now();
-  chunk_ += TrajectoryEventJson(event);
-  chunk_ += '\n';
+  pending_.push_back(event);
   ++events_;
-  if (chunk_.size() > (1 << 20)) Flush();
+  if (pending_.size() >= kBatchEvents) Submit();
   seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-// After a failed write nothing more is written (a retry would repeat the bytes that did go out): the error
-// stands, and Add and Close throw it again.
-void TrajectoryWriter::Flush() {
+void TrajectoryWriter::ThrowFailed() {
+  std::lock_guard<std::mutex> lock(mu_);
+  throw std::runtime_error(failed_);
+}
+
+// Hands the pending batch to the writer thread, waiting while kMaxQueued batches are ahead of it (so that the
+// memory held stays bounded when the disk is slower than the run). Throws the writer's first error.
+void TrajectoryWriter::Submit() {
+  std::unique_lock<std::mutex> lock(mu_);
+  cv_.wait(lock, [this] { return queue_.size() < kMaxQueued || !failed_.empty(); });
   if (!failed_.empty()) throw std::runtime_error(failed_);
-  if (f_ == nullptr || std::fwrite(chunk_.data(), 1, chunk_.size(), f_) != chunk_.size()) {
-    failed_ = path_ + ": write error (" + std::strerror(errno) + ")";
-    chunk_.clear();
-    throw std::runtime_error(failed_);
+  queue_.push_back(std::move(pending_));
+  if (!free_.empty()) {
+    pending_ = std::move(free_.back());  // a written batch's storage, already touched
+    free_.pop_back();
+  } else {
+    pending_ = EventLog(kBatchPoints);
   }
-  chunk_.clear();
+  lock.unlock();
+  cv_.notify_all();
+}
+
+// The writer thread: formats each batch and writes it, in order. After a failed write nothing more is written
+// (a retry would repeat the bytes that did go out): the error stands, and Add, Submit and Close throw it.
+void TrajectoryWriter::Work() {
+  std::string chunk;
+  for (;;) {
+    EventLog batch;
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      cv_.wait(lock, [this] { return !queue_.empty() || closing_; });
+      if (queue_.empty()) return;
+      batch = std::move(queue_.front());
+      queue_.pop_front();
+    }
+    bool failed = failed_flag_.load(std::memory_order_acquire);
+    if (!failed) {
+      chunk.clear();
+      for (size_t i = 0; i < batch.size(); ++i) {
+        AppendEventJson(&chunk, batch[i]);
+        chunk += '\n';
+      }
+      if (std::fwrite(chunk.data(), 1, chunk.size(), f_) != chunk.size()) {
+        const std::string what = path_ + ": write error (" + std::strerror(errno) + ")";
+        std::lock_guard<std::mutex> lock(mu_);
+        failed_ = what;
+        failed_flag_.store(true, std::memory_order_release);
+      }
+    }
+    batch.clear();
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (free_.size() < kMaxQueued) free_.push_back(std::move(batch));
+    }
+    cv_.notify_all();
+  }
 }
 
 void TrajectoryWriter::Close() {
   if (f_ == nullptr) throw std::runtime_error(path_ + ": already closed");
   const auto t0 = std::chrono::steady_clock::now();
-  const auto close = [&] {
-    const int rc = std::fclose(f_);
-    f_ = nullptr;
-    seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    return rc;
-  };
+  std::string error;
   try {
-    Flush();
-  } catch (...) {
-    close();
-    throw;
+    if (!pending_.empty()) Submit();
+  } catch (const std::runtime_error& e) {
+    error = e.what();
   }
-  if (close() != 0) throw std::runtime_error(path_ + ": write error (" + std::strerror(errno) + ")");
+  Stop();
+  if (error.empty() && failed_flag_.load(std::memory_order_acquire)) error = failed_;
+  const int rc = std::fclose(f_);
+  f_ = nullptr;
+  seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!error.empty()) throw std::runtime_error(error);
+  if (rc != 0) throw std::runtime_error(path_ + ": write error (" + std::strerror(errno) + ")");
 }
 
 namespace {

@@ -15,9 +15,14 @@
 // reading the files back gives the same bits.
 #pragma once
 
+#include <atomic>
+#include <condition_variable>
 #include <cstdint>
 #include <cstdio>
+#include <deque>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -71,8 +76,9 @@ MeshTopology WriteRunDirectory(const std::string& dir, const Scenario& scenario,
 /// @returns whether it created `dir`. @throws std::runtime_error naming what cannot be created or removed.
 bool PrepareRunDirectory(const std::string& dir);
 
-/// trajectory.jsonl written as the run goes (ProbeOptions::trajectory_sink), a megabyte at a time: the same
-/// bytes as WriteTrajectory, without holding the events (most of a long run's memory).
+/// trajectory.jsonl written as the run goes (ProbeOptions::trajectory_sink): the same bytes as WriteTrajectory,
+/// without holding the events (most of a long run's memory). Add copies the event into a batch; a thread of the
+/// writer formats and writes the batches in order (formatting was ~15 % of a long analytic run's time).
 class TrajectoryWriter {
  public:
   /// @throws std::runtime_error naming the file.
@@ -80,24 +86,38 @@ class TrajectoryWriter {
   ~TrajectoryWriter();
   TrajectoryWriter(const TrajectoryWriter&) = delete;
   TrajectoryWriter& operator=(const TrajectoryWriter&) = delete;
-  /// @throws std::runtime_error naming the file on a write error (then and ever after: nothing more is written).
+  /// @throws std::runtime_error naming the file once a write failed (then and ever after: nothing more is
+  /// written); the failure shows at a later Add than the event whose batch failed, and at Close.
   void Add(const TrajectoryEvent& event);
-  /// Writes what is buffered and closes the file (also after a write error, which it throws again).
+  /// Writes everything added and closes the file (also after a write error, which it throws again).
   /// @throws std::runtime_error naming the file.
   void Close();
-  int64_t events() const { return events_; }
+  int64_t events() const { return events_; }  ///< events added
   const std::string& path() const { return path_; }
-  /// Time spent in Add and Close [s].
+  /// Time the caller spent in Add and Close [s] (the writer thread's own work not counted).
   double seconds() const { return seconds_; }
 
  private:
-  void Flush();
+  static constexpr size_t kBatchEvents = 8192;
+  static constexpr size_t kBatchPoints = size_t{1} << 16;
+  static constexpr size_t kMaxQueued = 4;  // batches waiting for the writer thread, at most
+  void Submit();
+  void Work();
+  void Stop();
+  [[noreturn]] void ThrowFailed();
   std::string path_;
   std::FILE* f_ = nullptr;
-  std::string chunk_;
   int64_t events_ = 0;
   double seconds_ = 0.0;
-  std::string failed_;  // the first write error; nothing is written after it
+  EventLog pending_{kBatchPoints};  // the caller's batch
+  std::mutex mu_;                   // guards queue_, free_, closing_, failed_
+  std::condition_variable cv_;
+  std::deque<EventLog> queue_;      // batches for the writer thread, in order
+  std::vector<EventLog> free_;      // written batches, cleared, for reuse
+  bool closing_ = false;
+  std::string failed_;              // the first write error; nothing is written after it
+  std::atomic<bool> failed_flag_{false};
+  std::thread worker_;
 };
 
 /// One trajectory.jsonl line (without the newline).
