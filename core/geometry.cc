@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <sstream>
 #include <stdexcept>
 
@@ -146,6 +147,17 @@ Polyline ShellPath(const Omega& omega, double standoff, const Vec3& a, const Vec
   }
   push(b);
   return path;
+}
+
+std::vector<Vec3> FibonacciDirections(int n) {
+  std::vector<Vec3> dirs;
+  const double golden = std::numbers::pi * (3.0 - std::sqrt(5.0));
+  for (int i = 0; i < n; ++i) {
+    const double z = n == 1 ? 1.0 : 1.0 - 2.0 * (i + 0.5) / n;
+    const double r = std::sqrt(std::max(0.0, 1.0 - z * z));
+    dirs.emplace_back(r * std::cos(golden * i), r * std::sin(golden * i), z);
+  }
+  return dirs;
 }
 
 double PathLength(std::span<const Vec3> path) {

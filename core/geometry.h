@@ -47,6 +47,9 @@ struct Omega {
 /// @pre standoff > 0, max_step > 0, a and b not in omega's interior.
 Polyline ShellPath(const Omega& omega, double standoff, const Vec3& a, const Vec3& b, double max_step);
 
+/// `n` >= 1 unit directions spread evenly over the sphere (a Fibonacci spiral), the same on every call.
+std::vector<Vec3> FibonacciDirections(int n);
+
 /// Length of a polyline [m].
 double PathLength(std::span<const Vec3> path);
 

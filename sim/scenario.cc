@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "sim/implicit_shape.h"
 #include "sim/yaml_checked.h"
 
 namespace shapeprobe::sim {
@@ -523,6 +524,38 @@ void EmitYaml(YAML::Emitter& out, const Json& j) {
   }
 }
 
+// Assumptions A1 and A2 for the object of world.shape, as far as sampling tells (a scenario that broke them
+// was accepted, and the tessellation of such an object never ended): f > 0 at 4000 points of Omega's boundary
+// (S strictly inside Omega), f < 0 at every interior point (Section 6: one inside each component). A shape
+// that does not compile is left to the world's construction, which names the formula's error.
+void CheckObjectInOmega(const Scenario& s, const YamlNode& omega_node, const std::vector<const YamlNode*>& points) {
+  std::shared_ptr<const ImplicitShape> shape;
+  try {
+    shape = ImplicitShape::Compile(s.world.shape);
+  } catch (const std::exception&) {
+    return;
+  }
+  const Omega& omega = s.probe.omega;
+  for (const Vec3& d : FibonacciDirections(4000)) {
+    const Vec3 q = omega.kind == Omega::Kind::kBall
+                       ? Vec3(omega.center + omega.radius * d)
+                       : Vec3(omega.center + (omega.half_extent.array() / d.array().abs()).minCoeff() * d);
+    const double f = shape->Value(q);
+    if (!(f > 0.0))
+      internal::Fail(omega_node, "omega",
+                     "the object (world.shape) reaches omega's boundary at [" + FormatDouble(q.x()) + ", " +
+                         FormatDouble(q.y()) + ", " + FormatDouble(q.z()) + "] (f = " + FormatDouble(f) + ")",
+                     "an omega that holds the object strictly inside it (assumption A2)");
+  }
+  for (size_t i = 0; i < s.probe.interior_points.size(); ++i) {
+    const double f = shape->Value(s.probe.interior_points[i].point);
+    if (!(f < 0.0))
+      internal::Fail(*points[i], IndexPath("interior_points", i) + ".point",
+                     "lies outside the object (world.shape: f = " + FormatDouble(f) + " >= 0)",
+                     "a point inside a component of the object, f < 0 (Section 6)");
+  }
+}
+
 Scenario Interpret(const YamlNode& root, const std::string& path) {
   const fs::path file(path);
   const fs::path folder = fs::absolute(file).parent_path();
@@ -541,12 +574,14 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
   if (const YamlNode* n = top.Find("seed")) s.probe.seed = internal::ReadUint64(*n, "seed");
 
   s.world = ReadWorld(top.Require("world", "a map with type, shape, reach, mujoco"), "world", folder);
-  s.probe.omega = ReadOmega(top.Require("omega", "ball: {center, radius} or box: {min, max}"), "omega");
+  const YamlNode& omega_node = top.Require("omega", "ball: {center, radius} or box: {min, max}");
+  s.probe.omega = ReadOmega(omega_node, "omega");
   const Omega& omega = s.probe.omega;
 
   s.probe.standoff = kDefaultStandoffFraction * CircumRadiusOf(omega);
   if (const YamlNode* n = top.Find("standoff")) s.probe.standoff = internal::ReadPositive(*n, "standoff");
 
+  std::vector<const YamlNode*> point_nodes;
   {
     const std::string allowed = "a sequence of at least one {name, point}, one per component, inside omega";
     const YamlNode& list = top.Require("interior_points", allowed);
@@ -568,8 +603,10 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
         internal::Fail(point, m.Child("point"), "lies outside omega (" + DescribeOmega(omega) + ")",
                        "a point in the interior of omega");
       s.probe.interior_points.push_back(std::move(p));
+      point_nodes.push_back(&point);
     }
   }
+  if (s.world.has_shape) CheckObjectInOmega(s, omega_node, point_nodes);
 
   s.probe.epsilon = internal::ReadPositive(top.Require("epsilon", "a number > 0 [m]"), "epsilon");
   const YamlNode& eps_s = top.Require("epsilon_s", "a number > 0 [m], at most world.reach when that is given");

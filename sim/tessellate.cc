@@ -68,17 +68,10 @@ std::string Str(const Vec3& p) {
   return out.str();
 }
 
-/// `n` unit directions spread over the sphere (Fibonacci spiral), deterministic.
-std::vector<Vec3> SphereDirections(int n) {
-  std::vector<Vec3> dirs;
-  const double golden = std::numbers::pi * (3.0 - std::sqrt(5.0));
-  for (int i = 0; i < n; ++i) {
-    const double z = n == 1 ? 1.0 : 1.0 - 2.0 * (i + 0.5) / n;
-    const double r = std::sqrt(std::max(0.0, 1.0 - z * z));
-    dirs.emplace_back(r * std::cos(golden * i), r * std::sin(golden * i), z);
-  }
-  return dirs;
-}
+// Points of the bounding sphere at which f must be > 0 (TessellateImplicit's check).
+constexpr int kBoundaryChecks = 4000;
+
+std::vector<Vec3> SphereDirections(int n) { return FibonacciDirections(n); }
 
 /// First point where f changes sign from <= 0 to > 0 along seed + t dir, t in (0, t_max], bisected to
 /// `tol` [m]; false when f stays <= 0 over the marched range.
@@ -205,6 +198,20 @@ TessellateResult TessellateImplicit(const ImplicitFunction& f, const std::vector
       std::ostringstream out;
       out << "TessellateImplicit: seed " << i << " " << Str(s) << " has f = " << value
           << " (must be <= 0: inside or on the surface)";
+      throw std::invalid_argument(out.str());
+    }
+  }
+
+  // CGAL's mesher cannot close a surface that its bounding sphere cuts (it refined without end): the object
+  // must lie strictly inside the sphere, f > 0 on it, as far as 4000 points of it tell.
+  for (const Vec3& d : SphereDirections(kBoundaryChecks)) {
+    const Vec3 q = options.bounding_center + options.bounding_radius * d;
+    const double value = f(q);
+    if (!(value > 0.0)) {
+      std::ostringstream out;
+      out << "TessellateImplicit: the surface reaches the bounding sphere (centre " << Str(options.bounding_center)
+          << ", radius " << options.bounding_radius << ") at " << Str(q) << ", f = " << value
+          << " (the object must lie strictly inside it)";
       throw std::invalid_argument(out.str());
     }
   }

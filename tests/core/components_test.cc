@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -25,9 +26,12 @@ struct Outcome {
   ProbeResult result;
 };
 
-Outcome Probe(const std::string& name, const std::vector<std::string>& overrides = {}) {
+// `edit` changes the loaded scenario's probe options (what a scenario file would be rejected for).
+Outcome Probe(const std::string& name, const std::vector<std::string>& overrides = {},
+              const std::function<void(ProbeOptions*)>& edit = nullptr) {
   Outcome r;
   r.scenario = sim::LoadScenario(std::string(SHAPEPROBE_SOURCE_DIR) + "/scenarios/" + name + ".yaml", overrides);
+  if (edit) edit(&r.scenario.probe);
   r.shape = sim::ImplicitShape::Compile(r.scenario.world.shape);
   sim::AnalyticDeviceOptions d;
   d.max_range = 2.5 * r.scenario.probe.omega.Inflated(r.scenario.probe.standoff).CircumRadius();
@@ -119,10 +123,10 @@ TEST(Components, MissingInteriorPointLeavesThatObjectUnreported) {
   EXPECT_TRUE(topo.closed_manifold()) << topo.Describe();
 }
 
+// (A scenario file with such a point is rejected when it loads, sim/scenario.cc; the core's own check.)
 TEST(Components, PointOutsideEveryObjectIsAClearError) {
-  const Outcome r = Probe("two_spheres", {"epsilon=0.2",
-                                      "interior_points=[{name: right, point: [0.8, 0, 0]}, "
-                                      "{name: nowhere, point: [0, 0.7, 0]}]"});
+  const Outcome r = Probe("two_spheres", {"epsilon=0.2", "interior_points=[{name: right, point: [0.8, 0, 0]}]"},
+                          [](ProbeOptions* o) { o->interior_points.push_back({"nowhere", Vec3(0, 0.7, 0)}); });
   EXPECT_EQ(r.result.status, RunStatus::kInvalidInput);
   EXPECT_NE(r.result.message.find("nowhere"), std::string::npos) << r.result.message;
   EXPECT_GT(r.result.mesh.triangles.size(), 0u) << "the meshed component is kept";

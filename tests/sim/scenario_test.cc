@@ -136,7 +136,7 @@ TEST(Scenario, FullSchemaIsRead) {
       "      k: 0.05\n"
       "      of:\n"
       "        - {expr: \"sqrt((x-a)^2+y^2+z^2)-r\", params: {a: 0.3, r: 0.5}}\n"
-      "        - union: [{expr: \"x^2+y^2+z^2-0.25\"}, {intersection: [{expr: \"x\"}, {expr: \"y\"}]}]\n"
+      "        - union: [{expr: \"x^2+y^2+z^2-0.25\"}, {intersection: [{expr: \"x^2+y^2+z^2-0.36\"}, {expr: \"y\"}]}]\n"
       "omega: {box: {min: [-2, -1, -1], max: [2, 1, 1]}}\n"
       "standoff: 0.2\n"
       "interior_points:\n"
@@ -191,6 +191,31 @@ TEST(Scenario, FullSchemaIsRead) {
   EXPECT_EQ(s.probe.ray_cost, 2.0);
   EXPECT_FALSE(s.probe.manifold);
   EXPECT_EQ(s.output_dir, (fs::absolute(TestDir()) / "out" / "here").lexically_normal().string());
+}
+
+// Assumptions A1 and A2 as far as sampling tells: an object that reaches omega's boundary, or an interior point
+// outside the object, is rejected when the scenario loads, naming the key (a MuJoCo world's tessellation of
+// such an object never ended; a run probed until its end to say invalid_input).
+TEST(Scenario, AnObjectReachingOmegaOrAPointOutsideItIsRejected) {
+  const std::string torus = std::string(SHAPEPROBE_SOURCE_DIR) + "/scenarios/torus.yaml";
+  EXPECT_NO_THROW(LoadScenario(torus));
+  try {
+    LoadScenario(torus, {"omega.ball.radius=1.2"});
+    ADD_FAILURE() << "accepted";
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(e.key_path(), "omega");
+    EXPECT_NE(std::string(e.what()).find("reaches omega's boundary"), std::string::npos) << e.what();
+  }
+  try {
+    LoadScenario(torus, {"interior_points=[{name: hole, point: [0, 0, 0]}]"});
+    ADD_FAILURE() << "accepted";
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(e.key_path(), "interior_points[0].point");
+    EXPECT_NE(std::string(e.what()).find("outside the object"), std::string::npos) << e.what();
+  }
+  const std::string mujoco = std::string(SHAPEPROBE_SOURCE_DIR) + "/scenarios/mujoco_torus.yaml";
+  EXPECT_NO_THROW(LoadScenario(mujoco, {"omega.ball.radius=0.145"}));
+  EXPECT_THROW(LoadScenario(mujoco, {"omega.ball.radius=0.12"}), ScenarioError);
 }
 
 TEST(Scenario, DefaultStandoffOfABoxIsFivePercentOfItsCircumradius) {

@@ -164,6 +164,13 @@ TEST(TessellateImplicit, BadInputThrows) {
   EXPECT_THROW(TessellateImplicit(Sphere, {Vec3(3, 0, 0)}, Options(0.1)), std::invalid_argument);   // outside ball
   EXPECT_THROW(TessellateImplicit(Sphere, {Vec3(1.5, 0, 0)}, Options(0.1)), std::invalid_argument); // f > 0
   EXPECT_THROW(TessellateImplicit(Sphere, {}, Options(0.1)), std::invalid_argument);
+  // A surface that its bounding sphere cuts: CGAL's mesher refined it without end; now an error naming a point.
+  try {
+    TessellateImplicit(Sphere, {Vec3::Zero()}, Options(0.1, 0.9));
+    ADD_FAILURE() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("reaches the bounding sphere"), std::string::npos) << e.what();
+  }
   TessellateOptions bad = Options(0.1);
   bad.radius_bound = 0.0;
   try {
