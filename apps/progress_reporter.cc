@@ -9,19 +9,26 @@ namespace shapeprobe::apps {
 ProgressReporter::ProgressReporter(std::FILE* out, bool live, double epsilon, const Budgets& budgets)
     : out_(out), live_(live), epsilon_(epsilon), budgets_(budgets), start_(std::chrono::steady_clock::now()) {}
 
+// The share of the run done, estimated: N epsilon^2 / A is 0.66-0.72 at the end on every reference shape
+// (bench/README.md), so N / N_final ~ N epsilon^2 / (0.68 A), A the area of Del^v so far; and refining at a
+// largest radius r covers S with about A / r^2 samples, so N / N_final ~ (epsilon / r)^2, r the largest ball
+// refined lately; the larger of the two, or the share of a budget used, if larger. Never 100 %
+// before the end (set-aside sides and the final closure may still hold work when no bad ball is known: the
+// old rule, 100 % whenever none was, showed ~100 % from the 284th of the mug's 3844 samples on), and never
+// lower than shown before.
 double ProgressReporter::Fraction(const ProbeProgress& p, double elapsed) {
   if (p.component_run != run_) {
     run_ = p.component_run;
-    r0_ = 0.0;
     fraction_ = 0.0;
   }
   double f = 0.0;
-  r0_ = std::max(r0_, p.largest_bad_radius);
-  if (p.bad_balls == 0 && p.samples > 0) {
-    f = 1.0;
-  } else if (r0_ > epsilon_ && p.largest_bad_radius > 0.0) {
-    f = std::log(r0_ / std::max(p.largest_bad_radius, epsilon_)) / std::log(r0_ / epsilon_);
+  if (p.largest_bad_radius > 0.0) {
+    const double q = epsilon_ / std::max(p.largest_bad_radius, epsilon_);
+    f = q * q;
   }
+  // Once Del^v has an area A: N / N_final with N_final ~ kFinalDensity A / epsilon^2 (the orders that refine
+  // locally first, line casts, keep refining a few large balls to the end: the radius alone said 20 % at 84 %).
+  if (p.area > 0.0) f = std::max(f, static_cast<double>(p.samples) * epsilon_ * epsilon_ / (kFinalDensity * p.area));
   auto use = [&](double used, double limit) {
     if (limit > 0.0) f = std::max(f, used / limit);
   };
@@ -29,7 +36,7 @@ double ProgressReporter::Fraction(const ProbeProgress& p, double elapsed) {
   use(static_cast<double>(p.probes), static_cast<double>(budgets_.max_probes));
   use(p.displacement, budgets_.max_displacement);
   use(elapsed, budgets_.max_wall_time_s);
-  fraction_ = std::clamp(std::max(fraction_, f), 0.0, 1.0);
+  fraction_ = std::clamp(std::max(fraction_, f), 0.0, kMaxFraction);
   return fraction_;
 }
 

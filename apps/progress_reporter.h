@@ -1,7 +1,7 @@
 // Progress of a run on stderr: a live one-line bar (redrawn with \r) on a terminal, plain lines every
-// kLinePeriod seconds otherwise (logs, CI). The bar's fraction is the larger of the refinement progress,
-// log(r0 / r) / log(r0 / epsilon) with r the largest bad ball radius and r0 the largest seen in the current
-// run of the algorithm, and the most used budget.
+// kLinePeriod seconds otherwise (logs, CI). The bar's fraction is the largest of N epsilon^2 / (0.68 A), A the
+// area of Del^v so far, (epsilon / r)^2 with r the largest ball refined lately (both about N / N_final), and
+// the most used budget; it never falls and stays below 100 % until the run ends.
 #pragma once
 
 #include <chrono>
@@ -33,8 +33,9 @@ class ProgressReporter {
   std::chrono::steady_clock::time_point start_;
   double last_print_ = -1e9;  // [s] since start_
   int run_ = -1;
-  double r0_ = 0.0;
   double fraction_ = 0.0;
+  static constexpr double kMaxFraction = 0.99;  // shown until the run ends
+  static constexpr double kFinalDensity = 0.68;  // N epsilon^2 / area at the end of a run (0.66-0.72)
   bool drawn_ = false;
 };
 

@@ -340,6 +340,9 @@ struct Prober::Impl {
   double device_seconds = 0.0;
   double sink_seconds = 0.0;  // in opt.trajectory_sink: neither the core's time nor the device's
   Clock::time_point last_progress = Clock::now();
+  double progress_radius = 0.0;  // the largest ball refined since the last progress report [m]
+  Clock::time_point last_progress_area = Clock::now();
+  double progress_area = 0.0;    // DelVArea() when last measured for the progress reports [m^2]
   double max_range = 0.0;
   Vertex last_vertex;
   // Planner::kShortestKnownFree: every segment between two roadmap nodes known to be free.
@@ -2829,9 +2832,18 @@ struct Prober::Impl {
 
   void Progress(double radius) {
     if (!opt.progress) return;
+    progress_radius = std::max(progress_radius, radius);
     const auto now = Clock::now();
     if (std::chrono::duration<double>(now - last_progress).count() < 0.2) return;
     last_progress = now;
+    radius = progress_radius;
+    progress_radius = 0.0;
+    // Set-aside sides hide facets (the area of a run that defers far edges grows with the work done, not
+    // towards S's): no area then.
+    if (opt.defer_beyond == 0.0 && std::chrono::duration<double>(now - last_progress_area).count() >= 2.0) {
+      last_progress_area = now;
+      progress_area = DelVArea();
+    }
     ProbeProgress p;
     p.samples = static_cast<int64_t>(samples.size());
     p.probes = costs.probes;
@@ -2839,6 +2851,7 @@ struct Prober::Impl {
     p.largest_bad_radius = radius;
     p.displacement = costs.displacement_total;
     p.component_run = component_run;
+    p.area = progress_area;
     opt.progress(p);
   }
 
@@ -2873,6 +2886,23 @@ struct Prober::Impl {
   // in memory, so vertices are numbered by sample index and triangles rotated and sorted, which makes the
   // mesh bitwise reproducible.
   // probed (optional): each triangle's probed side (node, side), in the mesh's order.
+  // The area of Del^v_|S(E) [m^2] (ExtractMesh's facets, summed).
+  double DelVArea() const {
+    if (dt.dimension() < 3) return 0.0;
+    double area = 0.0;
+    for (auto f = dt.finite_facets_begin(); f != dt.finite_facets_end(); ++f) {
+      Dt::Facet side;
+      SideGeometry g;
+      if (!FacetInDelV(*f, &side, &g)) continue;
+      std::array<Vec3, 3> v;
+      int k = 0;
+      for (int j = 0; j < 4; ++j)
+        if (j != side.second) v[k++] = samples[side.first->vertex(j)->info().sample];
+      area += 0.5 * (v[1] - v[0]).cross(v[2] - v[0]).norm();
+    }
+    return area;
+  }
+
   TriMesh ExtractMesh(std::vector<int>* sample_index, std::vector<std::pair<int, int>>* probed = nullptr) const {
     TriMesh mesh;
     sample_index->clear();

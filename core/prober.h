@@ -148,9 +148,13 @@ struct ProbeProgress {
   int64_t samples = 0;
   int64_t probes = 0;
   int64_t bad_balls = 0;
-  double largest_bad_radius = 0.0;  ///< [m]
+  double largest_bad_radius = 0.0;  ///< the largest bad ball refined since the last report [m]
   double displacement = 0.0;        ///< [m]
   int component_run = 0;            ///< Section 6: which run of the algorithm (0-based)
+  /// The area of Del^v_|S(E) [m^2], measured at most every 2 s of the run (the last measure in between; 0
+  /// before the first, and with defer_beyond, whose set-aside sides hide facets): the reporter's estimate of
+  /// the samples to come.
+  double area = 0.0;
 };
 
 /// The three costs of Section 5 under the stable names of shared/DESIGN.md.

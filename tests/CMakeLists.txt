@@ -28,6 +28,7 @@ endfunction()
 shapeprobe_test_area(core CGAL::CGAL)
 shapeprobe_test_area(sim yaml-cpp PkgConfig::MUPARSER)
 shapeprobe_test_area(apps nlohmann_json::nlohmann_json)
+target_sources(test_apps PRIVATE ${PROJECT_SOURCE_DIR}/apps/progress_reporter.cc)  # its unit test
 shapeprobe_test_area(controllers shapeprobe_controllers)
 shapeprobe_test_area(bench shapeprobe_benchsuite nlohmann_json::nlohmann_json)
 if(TARGET shapeprobe_mujoco)
