@@ -218,6 +218,7 @@ int Run(const RunArgs& args) {
     if (g_interrupted) throw Interrupted();
     progress.Update(p);
   };
+  options.progress_area_period_s = 2.0;  // the estimate of the samples to come (ProgressReporter)
   // The trajectory goes to disk as the run makes it (a long run's trajectory was most of its memory, held three
   // times over at the end); the samples are kept beside it for the partial outputs of an internal error.
   std::unique_ptr<sim::TrajectoryWriter> writer;

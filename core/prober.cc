@@ -2840,7 +2840,8 @@ struct Prober::Impl {
     progress_radius = 0.0;
     // Set-aside sides hide facets (the area of a run that defers far edges grows with the work done, not
     // towards S's): no area then.
-    if (opt.defer_beyond == 0.0 && std::chrono::duration<double>(now - last_progress_area).count() >= 2.0) {
+    if (opt.progress_area_period_s > 0.0 && opt.defer_beyond == 0.0 &&
+        std::chrono::duration<double>(now - last_progress_area).count() >= opt.progress_area_period_s) {
       last_progress_area = now;
       progress_area = DelVArea();
     }

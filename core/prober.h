@@ -139,6 +139,9 @@ struct ProbeOptions {
   bool check_invariants = false;  ///< expensive O(n) checks after every insertion and nearest-first search (tests)
   /// Called now and then with the state of the run (never from another thread).
   std::function<void(const struct ProbeProgress&)> progress;
+  /// > 0: ProbeProgress::area is measured at most this often [s] (a pass over the triangulation; 0: never, as
+  /// for the benchmarks, whose core times it would change).
+  double progress_area_period_s = 0.0;
 
   /// @throws std::invalid_argument naming the field and its allowed range.
   void Validate() const;
@@ -151,9 +154,9 @@ struct ProbeProgress {
   double largest_bad_radius = 0.0;  ///< the largest bad ball refined since the last report [m]
   double displacement = 0.0;        ///< [m]
   int component_run = 0;            ///< Section 6: which run of the algorithm (0-based)
-  /// The area of Del^v_|S(E) [m^2], measured at most every 2 s of the run (the last measure in between; 0
-  /// before the first, and with defer_beyond, whose set-aside sides hide facets): the reporter's estimate of
-  /// the samples to come.
+  /// The area of Del^v_|S(E) [m^2], measured at most every ProbeOptions::progress_area_period_s (the last
+  /// measure in between; 0 before the first, when the period is 0, and with defer_beyond, whose set-aside sides
+  /// hide facets): the reporter's estimate of the samples to come.
   double area = 0.0;
 };
 
