@@ -118,12 +118,20 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
   else if (extras.snapshot)
     std::printf("  certified      no (the run did not finish; the samples and mesh are those so far)\n");
   else
-    std::printf("  certified      no (the run did not finish; samples and mesh are not available)\n");
+    std::printf("  certified      no (the run did not finish; the samples, rays and motion are the trajectory's "
+                "so far, no mesh)\n");
+  // Without the prober's state (an internal error) only what the trajectory holds is known: no facets, no
+  // requests, no split of the time.
+  const bool from_trajectory = !extras.error.empty() && !extras.snapshot;
   std::printf("  samples        %lld\n", static_cast<long long>(c.samples));
-  std::printf("  facets         %lld\n", static_cast<long long>(c.facets));
-  std::printf("  probes         %lld (%s per sample; %lld requests)\n", static_cast<long long>(c.probes),
-              c.samples > 0 ? Short(double(c.probes) / double(c.samples)).c_str() : "-",
-              static_cast<long long>(c.probe_requests));
+  if (!from_trajectory) std::printf("  facets         %lld\n", static_cast<long long>(c.facets));
+  if (from_trajectory)
+    std::printf("  probes         %lld (%s per sample)\n", static_cast<long long>(c.probes),
+                c.samples > 0 ? Short(double(c.probes) / double(c.samples)).c_str() : "-");
+  else
+    std::printf("  probes         %lld (%s per sample; %lld requests)\n", static_cast<long long>(c.probes),
+                c.samples > 0 ? Short(double(c.probes) / double(c.samples)).c_str() : "-",
+                static_cast<long long>(c.probe_requests));
   if (c.reused_answers > 0)
     std::printf("  reused         %lld probes answered by earlier rays along the same line (strategy.reuse_lines)\n",
                 static_cast<long long>(c.reused_answers));
@@ -186,9 +194,14 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
   if (c.shortcuts > 0)
     std::printf("  shortcuts      %lld straight guarded moves instead of the planned way (planner: shortest_known_free)\n",
                 static_cast<long long>(c.shortcuts));
-  std::printf("  time           %s s (core %s s, device %s s, handing the trajectory to its writer %s s; heap on %s pages)\n",
-              Short(extras.wall_time_s).c_str(), Short(c.time_core_s).c_str(), Short(c.time_device_s).c_str(),
-              Short(extras.trajectory_s).c_str(), sim::HeapUsesHugePages() ? "huge" : "4 KB");
+  if (from_trajectory)
+    std::printf("  time           %s s (heap on %s pages)\n", Short(extras.wall_time_s).c_str(),
+                sim::HeapUsesHugePages() ? "huge" : "4 KB");
+  else
+    std::printf("  time           %s s (core %s s, device %s s, handing the trajectory to its writer %s s; heap on %s "
+                "pages)\n",
+                Short(extras.wall_time_s).c_str(), Short(c.time_core_s).c_str(), Short(c.time_device_s).c_str(),
+                Short(extras.trajectory_s).c_str(), sim::HeapUsesHugePages() ? "huge" : "4 KB");
   std::printf("  output         %s\n", s.output_dir.c_str());
 }
 

@@ -27,8 +27,10 @@ int Validate(const ValidateArgs& args) {
     std::fprintf(stderr, "shapeprobe: invalid scenario: %s\n", e.what());
     return kExitInvalidInput;
   }
+  // With --print stdout is the resolved scenario alone (a file that loads again); the verdict goes to stderr.
   if (args.print) std::fputs(s->resolved_yaml.c_str(), stdout);
-  std::printf("%s: valid (%s, %zu interior point%s, epsilon %s, epsilon_s %s)\n", s->path.c_str(), s->name.c_str(),
+  std::fprintf(args.print ? stderr : stdout, "%s: valid (%s, %zu interior point%s, epsilon %s, epsilon_s %s)\n",
+              s->path.c_str(), s->name.c_str(),
               s->probe.interior_points.size(), s->probe.interior_points.size() == 1 ? "" : "s",
               Short(s->probe.epsilon).c_str(), Short(s->probe.epsilon_s).c_str());
   return kExitConverged;

@@ -393,8 +393,15 @@ bool PrepareRunDirectory(const std::string& dir) {
   std::error_code ec;
   const bool created = fs::create_directories(dir, ec);
   if (ec) throw std::runtime_error(dir + ": cannot create the run directory (" + ec.message() + ")");
-  for (const char* name : {kMetricsFile, kMeshPlyFile, kMeshOffFile, kSamplesFile, kTrajectoryFile}) {
-    const fs::path f = fs::path(dir) / name;
+  std::vector<fs::path> earlier;
+  for (const char* name : {kMetricsFile, kMeshPlyFile, kMeshOffFile, kSamplesFile, kTrajectoryFile, "scene.xml"})
+    earlier.push_back(fs::path(dir) / name);
+  // `render`'s scene.xml and its meshes (sim/mujoco/run_scene.h) show the run they were drawn from.
+  for (const auto& entry : fs::directory_iterator(dir, ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name.starts_with("scene_") && name.ends_with(".stl")) earlier.push_back(entry.path());
+  }
+  for (const fs::path& f : earlier) {
     fs::remove(f, ec);
     if (ec) throw std::runtime_error(f.string() + ": cannot remove an earlier run's file (" + ec.message() + ")");
   }

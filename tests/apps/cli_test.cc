@@ -163,6 +163,17 @@ TEST(Cli, GoodOverridesAreApplied) {
   EXPECT_TRUE(Contains(o.output, "planner: \"shortest_known_free\"")) << o.output;
 }
 
+// `validate --print`'s stdout is the resolved scenario alone: it loads again (the verdict goes to stderr).
+TEST(Cli, ValidatePrintWritesAScenarioThatLoadsAgain) {
+  const Outcome print = Shapeprobe("validate --print " + Scenario("torus.yaml") +
+                                   " --set epsilon=0.2 > resolved.yaml 2> verdict.txt; echo");
+  EXPECT_TRUE(Contains(ReadAll(TestDir() / "verdict.txt"), "valid (torus")) << print.output;
+  EXPECT_FALSE(Contains(ReadAll(TestDir() / "resolved.yaml"), "valid (torus"));
+  const Outcome again = Shapeprobe("validate resolved.yaml");
+  EXPECT_EQ(again.code, 0) << again.output;
+  EXPECT_TRUE(Contains(again.output, "epsilon 0.2")) << again.output;
+}
+
 TEST(Cli, SmallRunConvergesAndWritesTheRunDirectory) {
   const fs::path out = TestDir() / "out";
   const Outcome o = Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.5 --set seed=7 --out " +
@@ -331,6 +342,10 @@ TEST(Cli, AnInternalErrorWritesTheTrajectorySoFarAndItReplays) {
                                "SHAPEPROBE_FAIL_AFTER_EVENTS=1500");
   EXPECT_EQ(o.code, 1) << o.output;
   EXPECT_TRUE(Contains(o.output, "internal error: fault injected at trajectory event 1500")) << o.output;
+  // The summary says what it has: the trajectory's samples, rays and motion, no facets, requests or time split.
+  EXPECT_TRUE(Contains(o.output, "the samples, rays and motion are the trajectory's so far, no mesh")) << o.output;
+  EXPECT_FALSE(Contains(o.output, "requests")) << o.output;
+  EXPECT_FALSE(Contains(o.output, "facets   ")) << o.output;
   const auto m = Metrics(out);
   EXPECT_EQ(m["status"], "internal_error");
   EXPECT_EQ(m["partial"], true);

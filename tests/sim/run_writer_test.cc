@@ -198,10 +198,15 @@ TEST(RunWriter, PrepareRunDirectoryRemovesOnlyAnEarlierRunsFiles) {
   EXPECT_TRUE(PrepareRunDirectory(dir.string()));
   WriteRunDirectory(dir.string(), SampleScenario(), SampleResult());
   std::ofstream(dir / "notes.txt") << "mine";
+  std::ofstream(dir / "scene_notes.txt") << "mine too";
+  for (const char* f : {"scene.xml", "scene_object0.stl", "scene_reconstruction.stl"})  // render's, of that run
+    std::ofstream(dir / f) << "earlier";
   EXPECT_FALSE(PrepareRunDirectory(dir.string()));
-  for (const char* f : {kMetricsFile, kMeshPlyFile, kMeshOffFile, kSamplesFile, kTrajectoryFile})
+  for (const char* f : {kMetricsFile, kMeshPlyFile, kMeshOffFile, kSamplesFile, kTrajectoryFile, "scene.xml",
+                        "scene_object0.stl", "scene_reconstruction.stl"})
     EXPECT_FALSE(fs::exists(dir / f)) << f;
   EXPECT_TRUE(fs::is_regular_file(dir / "notes.txt"));
+  EXPECT_TRUE(fs::is_regular_file(dir / "scene_notes.txt"));
 }
 
 // The written lines take a fast path (no JSON tree); it must read what the general parser reads, bit for bit,
