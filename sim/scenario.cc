@@ -176,6 +176,8 @@ ShapeSpec ReadShape(const YamlNode& node, const std::string& path, int depth = 0
     spec.op = ShapeSpec::Op::kExpr;
     spec.expr = internal::ReadString(*m.Find("expr"), m.Child("expr"),
                                      "a muparser formula in x, y, z and the params, f < 0 inside");
+    // A formula given by --set is blamed there, not on the file's shape node.
+    if (m.Find("expr")->where.rfind("--set ", 0) == 0) spec.where = m.Find("expr")->where;
     if (const YamlNode* params = m.Find("params")) {
       const std::string ppath = m.Child("params");
       if (params->kind != YamlNode::Kind::kMap && params->kind != YamlNode::Kind::kNull)

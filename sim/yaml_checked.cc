@@ -71,8 +71,8 @@ std::string Where(const std::string& file, const YAML::Mark& mark) {
 // Builds the YamlNode tree from parser events, expanding aliases by copy under the node budget.
 class TreeBuilder : public YAML::EventHandler {
  public:
-  TreeBuilder(std::string file, std::string fixed_where)
-      : file_(std::move(file)), fixed_where_(std::move(fixed_where)) {}
+  TreeBuilder(std::string file, std::string fixed_where, const std::string* text = nullptr)
+      : file_(std::move(file)), fixed_where_(std::move(fixed_where)), text_(text) {}
 
   void OnDocumentStart(const YAML::Mark& mark) override { ++documents_; document_mark_ = mark; }
   void OnDocumentEnd() override {}
@@ -104,7 +104,31 @@ class TreeBuilder : public YAML::EventHandler {
     YamlNode node = Make(YamlNode::Kind::kScalar, mark);
     node.scalar = value;
     node.quoted = tag == "!";
+    if (node.quoted) CheckClosed(mark);
     Complete(std::move(node), anchor, mark);
+  }
+
+  // yaml-cpp takes a quoted scalar that the text ends inside, followed by a newline, for a whole one (the rest of
+  // the file becomes its value): the closing quote is looked for in the text.
+  void CheckClosed(const YAML::Mark& mark) const {
+    if (text_ == nullptr || mark.pos < 0 || static_cast<size_t>(mark.pos) >= text_->size()) return;
+    const std::string& t = *text_;
+    const char quote = t[static_cast<size_t>(mark.pos)];
+    if (quote != '"' && quote != '\'') return;
+    for (size_t i = static_cast<size_t>(mark.pos) + 1; i < t.size(); ++i) {
+      if (quote == '"' && t[i] == '\\') {
+        ++i;
+      } else if (t[i] == quote) {
+        if (quote == '\'' && i + 1 < t.size() && t[i + 1] == '\'') {
+          ++i;  // '' inside single quotes
+          continue;
+        }
+        return;
+      }
+    }
+    throw ScenarioError(At(mark), "",
+                        std::string("YAML syntax error: a ") + (quote == '"' ? "double" : "single") +
+                            "-quoted string that is never closed (the text ends inside it: truncated?)");
   }
 
   void OnSequenceStart(const YAML::Mark& mark, const std::string& tag, YAML::anchor_t anchor,
@@ -193,6 +217,7 @@ class TreeBuilder : public YAML::EventHandler {
 
   std::string file_;
   std::string fixed_where_;
+  const std::string* text_ = nullptr;  // the parsed text (CheckClosed)
   std::vector<Frame> stack_;
   std::map<YAML::anchor_t, std::pair<YamlNode, int64_t>> anchors_;
   int64_t total_ = 0;
@@ -206,7 +231,7 @@ class TreeBuilder : public YAML::EventHandler {
 
 YamlNode ParseYaml(const std::string& text, const std::string& file, const std::string& fixed_where) {
   std::istringstream in(text);
-  TreeBuilder builder(file, fixed_where);
+  TreeBuilder builder(file, fixed_where, &text);
   try {
     YAML::Parser parser(in);
     if (!parser.HandleNextDocument(builder)) {

@@ -433,6 +433,16 @@ TEST(Scenario, TruncatedFileIsRejectedAtTheEnd) {
   EXPECT_EQ(e2->where().rfind(path2 + ":3:", 0), 0u) << e2->what();
   EXPECT_NE(std::string(e2->what()).find("YAML syntax error"), std::string::npos) << e2->what();
 
+  // Cut inside a quoted string that a newline follows: yaml-cpp takes the rest of the file for its value.
+  for (const char* quote : {"\"", "'"}) {
+    const std::string open = std::string("name: ") + quote + "blob\nepsilon: 0.5\n";
+    const std::string path3 = WriteScenario(open, "s3.yaml");
+    const auto e3 = LoadError(path3);
+    ASSERT_TRUE(e3.has_value()) << quote;
+    EXPECT_EQ(e3->where(), path3 + ":1:7") << e3->what();
+    EXPECT_NE(std::string(e3->what()).find("quoted string that is never closed"), std::string::npos) << e3->what();
+  }
+
   // Cut at a line boundary: valid YAML, so the missing keys are reported.
   ExpectError(text.substr(0, text.find("epsilon:")), ":1:1", "epsilon", "missing required key");
 }
