@@ -12,15 +12,34 @@ inline constexpr int kExitBudgetExhausted = 3;  ///< a budget ended the run (par
 inline constexpr int kExitDeviceFault = 4;      ///< the device faulted (partial outputs written)
 inline constexpr int kExitInterrupted = 130;    ///< SIGINT (Ctrl-C) during the run (partial outputs written)
 
-/// The text of `--help` that lists the codes above.
+/// `shapeprobe --help`: every code of every subcommand.
 inline constexpr const char* kExitCodesHelp =
     "Exit codes:\n"
-    "  0    converged (validate: the scenario is valid)\n"
+    "  0    done: the run converged, the scenario is valid, the images or distances are written\n"
+    "  1    internal error (a run writes partial outputs when probing had started)\n"
+    "  2    invalid input: bad scenario, bad --set, bad run directory or mesh, bad command line, or status "
+    "invalid_input\n"
+    "  3    run: budget exhausted (partial outputs written)\n"
+    "  4    run: device fault (partial outputs written)\n"
+    "  5    bench: --check failed\n"
+    "  130  run: interrupted by Ctrl-C or SIGTERM (partial outputs written)\n";
+
+/// `shapeprobe run --help`.
+inline constexpr const char* kRunExitCodesHelp =
+    "Exit codes:\n"
+    "  0    converged\n"
     "  1    internal error (partial outputs are written when probing had started)\n"
     "  2    invalid input: bad scenario, bad --set, bad command line, or status invalid_input\n"
     "  3    budget exhausted (partial outputs written)\n"
     "  4    device fault (partial outputs written)\n"
-    "  130  interrupted by Ctrl-C (partial outputs written)\n";
+    "  130  interrupted by Ctrl-C or SIGTERM (partial outputs written)\n";
+
+/// `validate`, `compare`, `view`, `render --help`.
+inline constexpr const char* kToolExitCodesHelp =
+    "Exit codes:\n"
+    "  0  done (validate: the scenario is valid)\n"
+    "  1  internal error\n"
+    "  2  invalid input: bad scenario or --set, bad run directory or mesh, no display (view), bad command line\n";
 
 inline int ExitCodeFor(RunStatus status) {
   switch (status) {

@@ -24,7 +24,7 @@ int main(int argc, char** argv) {
   std::function<int()> chosen;
   for (const Command& command : RegisteredCommands()) {
     CLI::App* sub = app.add_subcommand(command.name, command.description);
-    sub->footer(kExitCodesHelp);
+    sub->footer(command.name == "run" ? kRunExitCodesHelp : kToolExitCodesHelp);  // bench sets its own
     std::function<int()> runner = command.setup(*sub);
     sub->callback([&chosen, runner] { chosen = runner; });
   }
