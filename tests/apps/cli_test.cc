@@ -80,12 +80,22 @@ bool Contains(const std::string& text, const std::string& fragment) { return tex
 TEST(Cli, BinaryExists) { ASSERT_TRUE(fs::is_regular_file(kBinary)) << kBinary; }
 
 TEST(Cli, HelpExitsZeroAndListsExitCodes) {
-  for (const char* args : {"--help", "run --help", "validate --help"}) {
+  // Each lists its own codes: the run's budgets, faults and signals; the tools' three.
+  for (const auto& [args, code] : std::vector<std::pair<const char*, const char*>>{
+           {"--help", "3    run: budget exhausted"},
+           {"--help", "130  run: interrupted by Ctrl-C or SIGTERM"},
+           {"--help", "5    bench: --check failed"},
+           {"run --help", "3    budget exhausted"},
+           {"run --help", "130  interrupted by Ctrl-C or SIGTERM"},
+           {"validate --help", "2  invalid input"},
+           {"render --help", "2  invalid input"},
+           {"bench --help", "5  --check failed"}}) {
     const Outcome o = Shapeprobe(args);
     EXPECT_EQ(o.code, 0) << args << "\n" << o.output;
     EXPECT_TRUE(Contains(o.output, "Exit codes:")) << args << "\n" << o.output;
-    EXPECT_TRUE(Contains(o.output, "3    budget exhausted")) << o.output;
+    EXPECT_TRUE(Contains(o.output, code)) << args << "\n" << o.output;
   }
+  EXPECT_FALSE(Contains(Shapeprobe("render --help").output, "budget exhausted")) << "not render's";
   EXPECT_TRUE(Contains(Shapeprobe("--help").output, "validate")) << "validate is listed";
   EXPECT_TRUE(Contains(Shapeprobe("run --help").output, "--set")) << "run documents --set";
   EXPECT_TRUE(Contains(Shapeprobe("run --help").output, "--out")) << "run documents --out";
