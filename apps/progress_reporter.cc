@@ -6,8 +6,13 @@
 
 namespace shapeprobe::apps {
 
-ProgressReporter::ProgressReporter(std::FILE* out, bool live, double epsilon, const Budgets& budgets)
-    : out_(out), live_(live), epsilon_(epsilon), budgets_(budgets), start_(std::chrono::steady_clock::now()) {}
+ProgressReporter::ProgressReporter(std::FILE* out, bool live, double epsilon, const Budgets& budgets, bool estimate)
+    : out_(out),
+      live_(live),
+      epsilon_(epsilon),
+      budgets_(budgets),
+      estimate_(estimate),
+      start_(std::chrono::steady_clock::now()) {}
 
 // The share of the run done, estimated: N epsilon^2 / A is 0.66-0.72 at the end on every reference shape
 // (bench/README.md), so N / N_final ~ N epsilon^2 / (0.68 A), A the area of Del^v so far; and refining at a
@@ -22,13 +27,15 @@ double ProgressReporter::Fraction(const ProbeProgress& p, double elapsed) {
     fraction_ = 0.0;
   }
   double f = 0.0;
-  if (p.largest_bad_radius > 0.0) {
+  if (!estimate_) {
+    // only the budgets' shares below
+  } else if (p.largest_bad_radius > 0.0) {
     const double q = epsilon_ / std::max(p.largest_bad_radius, epsilon_);
     f = q * q;
   }
   // Once Del^v has an area A: N / N_final with N_final ~ kFinalDensity A / epsilon^2 (the orders that refine
   // locally first, line casts, keep refining a few large balls to the end: the radius alone said 20 % at 84 %).
-  if (p.area > 0.0) f = std::max(f, static_cast<double>(p.samples) * epsilon_ * epsilon_ / (kFinalDensity * p.area));
+  if (estimate_ && p.area > 0.0) f = std::max(f, static_cast<double>(p.samples) * epsilon_ * epsilon_ / (kFinalDensity * p.area));
   auto use = [&](double used, double limit) {
     if (limit > 0.0) f = std::max(f, used / limit);
   };
@@ -46,21 +53,26 @@ void ProgressReporter::Update(const ProbeProgress& p) {
   if (elapsed - last_print_ < (live_ ? kBarPeriod : kLinePeriod)) return;
   last_print_ = elapsed;
   const int percent = static_cast<int>(std::floor(100.0 * fraction));
+  const bool share = estimate_ || budgets_.max_samples > 0 || budgets_.max_probes > 0 ||
+                     budgets_.max_displacement > 0.0 || budgets_.max_wall_time_s > 0.0;
+  char head[64];
   if (live_) {
     constexpr int kWidth = 24;
     const int filled = static_cast<int>(std::round(kWidth * fraction));
     const std::string bar = std::string(filled, '#') + std::string(kWidth - filled, '.');
-    std::fprintf(out_,
-                 "\r[%s] %3d%%  run %d  samples %lld  probes %lld  bad %lld  r_max %.3g m  disp %.3g m  %.1f s\033[K",
-                 bar.c_str(), percent, p.component_run + 1, static_cast<long long>(p.samples),
-                 static_cast<long long>(p.probes), static_cast<long long>(p.bad_balls), p.largest_bad_radius,
-                 p.displacement, elapsed);
+    if (share) std::snprintf(head, sizeof head, "[%s] %3d%%  ", bar.c_str(), percent);
+    else head[0] = '\0';
+    std::fprintf(out_, "\r%srun %d  samples %lld  probes %lld  bad %lld  r_max %.3g m  disp %.3g m  %.1f s\033[K",
+                 head, p.component_run + 1, static_cast<long long>(p.samples), static_cast<long long>(p.probes),
+                 static_cast<long long>(p.bad_balls), p.largest_bad_radius, p.displacement, elapsed);
     drawn_ = true;
   } else {
+    if (share) std::snprintf(head, sizeof head, "~%3d%%  ", percent);
+    else head[0] = '\0';
     std::fprintf(out_,
-                 "shapeprobe: %6.1f s  ~%3d%%  run %d  samples %lld  probes %lld  bad balls %lld  largest %.3g m  "
+                 "shapeprobe: %6.1f s  %srun %d  samples %lld  probes %lld  bad balls %lld  largest %.3g m  "
                  "displacement %.3g m\n",
-                 elapsed, percent, p.component_run + 1, static_cast<long long>(p.samples),
+                 elapsed, head, p.component_run + 1, static_cast<long long>(p.samples),
                  static_cast<long long>(p.probes), static_cast<long long>(p.bad_balls), p.largest_bad_radius,
                  p.displacement);
   }

@@ -17,7 +17,9 @@ class ProgressReporter {
   static constexpr double kBarPeriod = 0.1;   ///< [s] between redraws of the live bar
 
   /// @param live true: redraw one line (a terminal); false: print a line now and then.
-  ProgressReporter(std::FILE* out, bool live, double epsilon, const Budgets& budgets);
+  /// @param estimate false: no share of the run is shown, unless a budget's (a strategy that sets far edges
+  ///        aside refines region after region: neither Del^v's area nor the radii refined tell how much is left).
+  ProgressReporter(std::FILE* out, bool live, double epsilon, const Budgets& budgets, bool estimate = true);
   /// Called through ProbeOptions::progress.
   void Update(const ProbeProgress& progress);
   /// Ends the live line (so that what follows starts on a fresh line).
@@ -30,6 +32,7 @@ class ProgressReporter {
   bool live_;
   double epsilon_;
   Budgets budgets_;
+  bool estimate_ = true;
   std::chrono::steady_clock::time_point start_;
   double last_print_ = -1e9;  // [s] since start_
   int run_ = -1;

@@ -225,7 +225,8 @@ int Run(const RunArgs& args) {
   }
 
   RecordingDevice recorder(*device);
-  ProgressReporter progress(stderr, isatty(STDERR_FILENO) != 0, s.probe.epsilon, s.probe.budgets);
+  ProgressReporter progress(stderr, isatty(STDERR_FILENO) != 0, s.probe.epsilon, s.probe.budgets,
+                            s.probe.defer_beyond == 0.0);
   ProbeOptions options = s.probe;
   options.progress = [&progress](const ProbeProgress& p) {
     if (g_interrupted) throw Interrupted();

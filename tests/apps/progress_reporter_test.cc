@@ -10,9 +10,9 @@ namespace shapeprobe::apps {
 namespace {
 
 // The percentage of the first plain line a fresh reporter prints for `p` (epsilon 0.1, no budgets).
-int FirstPercent(const ProbeProgress& p) {
+int FirstPercent(const ProbeProgress& p, bool estimate = true, const Budgets& budgets = {}) {
   std::FILE* f = std::tmpfile();
-  ProgressReporter reporter(f, false, 0.1, Budgets{});
+  ProgressReporter reporter(f, false, 0.1, budgets, estimate);
   reporter.Update(p);
   std::rewind(f);
   char line[512] = {0};
@@ -38,6 +38,12 @@ TEST(ProgressReporter, EstimatesTheShareOfTheSamplesAndNeverSaysDoneBeforeTheEnd
   p.area = 0.0;
   p.largest_bad_radius = 0.05;  // below epsilon: the last balls
   EXPECT_EQ(FirstPercent(p), 99);
+  // A strategy that sets far edges aside: no estimate but a budget's share.
+  p.largest_bad_radius = 0.4;
+  EXPECT_EQ(FirstPercent(p, false), -1);
+  Budgets b;
+  b.max_samples = 10000;
+  EXPECT_EQ(FirstPercent(p, false, b), 50);
 }
 
 }  // namespace
