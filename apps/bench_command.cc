@@ -2,6 +2,8 @@
 // runs a suite of scenarios (bench/suite/suite.h), writes the cost table (markdown, CSV), JSON and a plot, and
 // checks the costs against a committed baseline or rewrites it (bench/suite/baseline.h). Progress goes to
 // stderr; the table and the check's diff to stdout.
+#include <unistd.h>
+
 #include <cstdio>
 #include <exception>
 #include <filesystem>
@@ -55,6 +57,27 @@ int Bench(const BenchArgs& args) {
     std::fprintf(stderr, "shapeprobe bench: %s\n", e.what());
     return kExitInvalidInput;
   }
+  // The outputs' folders before hours of runs: a folder that cannot be made is bad input, reported now.
+  const std::string out = args.out.empty()
+                              ? (std::filesystem::path("runs") / "bench" / suite.name).string()
+                              : args.out;
+  {
+    std::error_code ec;
+    std::filesystem::create_directories(out, ec);
+    if (ec || !std::filesystem::is_directory(out, ec) || access(out.c_str(), W_OK) != 0) {
+      std::fprintf(stderr, "shapeprobe bench: --out %s: cannot create or write the output folder%s%s\n", out.c_str(),
+                   ec ? ": " : "", ec ? ec.message().c_str() : "");
+      return kExitInvalidInput;
+    }
+    if (!args.update.empty()) {
+      const std::filesystem::path parent = std::filesystem::absolute(args.update).parent_path();
+      if (!std::filesystem::is_directory(parent, ec) || access(parent.c_str(), W_OK) != 0) {
+        std::fprintf(stderr, "shapeprobe bench: --update-baseline %s: its folder %s is not a writable folder\n",
+                     args.update.c_str(), parent.c_str());
+        return kExitInvalidInput;
+      }
+    }
+  }
   bench::SuiteOptions options;
   options.overrides = args.sets;
   options.log = [](const std::string& line) {
@@ -72,9 +95,6 @@ int Bench(const BenchArgs& args) {
     return kExitInternalError;
   }
 
-  const std::string out = args.out.empty()
-                              ? (std::filesystem::path("runs") / "bench" / suite.name).string()
-                              : args.out;
   try {
     bench::WriteSuiteReports(out, result);
   } catch (const std::exception& e) {

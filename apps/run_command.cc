@@ -271,9 +271,9 @@ int Run(const RunArgs& args) {
   try {
     created_dir = sim::PrepareRunDirectory(s.output_dir);
     writer = std::make_unique<sim::TrajectoryWriter>((fs::path(s.output_dir) / sim::kTrajectoryFile).string());
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "shapeprobe: cannot write the run directory: %s\n", e.what());
-    return kExitInternalError;
+  } catch (const std::exception& e) {  // before any probing: the output folder given is unusable
+    std::fprintf(stderr, "shapeprobe: invalid input: cannot write the run directory: %s\n", e.what());
+    return kExitInvalidInput;
   }
 
   sim::RunExtras extras;

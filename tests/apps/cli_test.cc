@@ -213,6 +213,22 @@ TEST(Cli, SmallRunConvergesAndWritesTheRunDirectory) {
 
 // A run the prober rejects before any move or ray (the device's range is shorter than the standoff shell's
 // diameter) writes nothing: no run directory appears, and an earlier run's files in one stay as they were.
+// An output folder that cannot be made (a path under a regular file) is bad input, named before any work.
+TEST(Cli, AnUnusableOutputFolderIsInvalidInputBeforeAnyWork) {
+  WriteFile(TestDir() / "afile", "not a folder");
+  const Outcome run = Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.5 --out afile/x");
+  EXPECT_EQ(run.code, 2) << run.output;
+  EXPECT_TRUE(Contains(run.output, "cannot write the run directory")) << run.output;
+  const std::string suite = Quote((fs::path(SHAPEPROBE_SOURCE_DIR) / "bench" / "ci_suite.yaml").string());
+  const Outcome bench = Shapeprobe("bench " + suite + " --out afile/x");
+  EXPECT_EQ(bench.code, 2) << bench.output;
+  EXPECT_TRUE(Contains(bench.output, "--out afile/x: cannot create or write the output folder")) << bench.output;
+  EXPECT_FALSE(Contains(bench.output, "samples")) << "no entry ran: " << bench.output;
+  const Outcome update = Shapeprobe("bench " + suite + " --out out --update-baseline afile/b.json");
+  EXPECT_EQ(update.code, 2) << update.output;
+  EXPECT_TRUE(Contains(update.output, "is not a writable folder")) << update.output;
+}
+
 TEST(Cli, ARunRejectedBeforeProbingLeavesNothing) {
   const fs::path out = TestDir() / "rejected";
   const std::string rejected =
