@@ -229,6 +229,25 @@ TEST(Cli, AnUnusableOutputFolderIsInvalidInputBeforeAnyWork) {
   EXPECT_TRUE(Contains(update.output, "is not a writable folder")) << update.output;
 }
 
+// compare: a reconstruction against itself is at distance 0; a reference 100 times its size is named a likely
+// --scale mistake before the sampling; a missing mesh is invalid input.
+TEST(Cli, CompareMeasuresHausdorffAndWarnsOfAScaleMismatch) {
+  const fs::path out = TestDir() / "run";
+  ASSERT_EQ(Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.5 --out " + Quote(out.string())).code, 0);
+  const std::string mesh = Quote((out / "mesh.off").string());
+  const Outcome same = Shapeprobe("compare " + Quote(out.string()) + " --mesh " + mesh + " --spacing 0.05");
+  EXPECT_EQ(same.code, 0) << same.output;
+  const size_t at = same.output.find("two-sided ");
+  ASSERT_NE(at, std::string::npos) << same.output;
+  EXPECT_LT(std::stod(same.output.substr(at + 10)), 1e-9) << same.output;
+  EXPECT_FALSE(Contains(same.output, "warning")) << same.output;
+  const Outcome scaled = Shapeprobe("compare " + Quote(out.string()) + " --mesh " + mesh + " --scale 100 --spacing 1");
+  EXPECT_EQ(scaled.code, 0) << scaled.output;
+  EXPECT_TRUE(Contains(scaled.output, "is --scale right?")) << scaled.output;
+  const Outcome missing = Shapeprobe("compare " + Quote(out.string()) + " --mesh nowhere.obj");
+  EXPECT_EQ(missing.code, 2) << missing.output;
+}
+
 TEST(Cli, ARunRejectedBeforeProbingLeavesNothing) {
   const fs::path out = TestDir() / "rejected";
   const std::string rejected =
