@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <exception>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include "apps/command_registry.h"
@@ -27,6 +28,20 @@ int main(int argc, char** argv) {
     sub->footer(command.name == "run" ? kRunExitCodesHelp : kToolExitCodesHelp);  // bench sets its own
     std::function<int()> runner = command.setup(*sub);
     sub->callback([&chosen, runner] { chosen = runner; });
+  }
+  // A first word that is neither an option nor a subcommand: CLI11 would say only that a subcommand is required.
+  if (argc > 1 && argv[1][0] != '-') {
+    std::string names;
+    bool known = false;
+    for (const Command& command : RegisteredCommands()) {
+      known |= command.name == argv[1];
+      names += (names.empty() ? "" : ", ") + command.name;
+    }
+    if (!known) {
+      std::fprintf(stderr, "shapeprobe: unknown subcommand '%s' (allowed: %s; shapeprobe --help)\n", argv[1],
+                   names.c_str());
+      return kExitInvalidInput;
+    }
   }
   try {
     app.parse(argc, argv);

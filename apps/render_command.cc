@@ -1,6 +1,7 @@
 // `shapeprobe render RUN_DIR --out DIR [--events 0,100,last] [--size 640x480] [--sheet N]`: the replay of a run
 // directory drawn offscreen with no display (EGL surfaceless, else OSMesa): PNG stills at the chosen events,
 // a contact sheet of the run, the cost plot as SVG, and RUN_DIR/scene.xml for mujoco-simulate (issue 7).
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -113,7 +114,10 @@ int Render(const RenderArgs& args) {
     setenv("LP_NUM_THREADS", "0", 0);
     sim::OffscreenGlContext gl(w, h);
     sim::ReplayRenderer renderer(*replay);
-    if (!renderer.notes().empty()) std::fprintf(stderr, "shapeprobe render: note: %s\n", renderer.notes().c_str());
+    const auto& run_notes = replay->run().notes;  // printed above; the renderer repeats the scenario's problem
+    if (!renderer.notes().empty() &&
+        std::find(run_notes.begin(), run_notes.end(), renderer.notes()) == run_notes.end())
+      std::fprintf(stderr, "shapeprobe render: note: %s\n", renderer.notes().c_str());
     renderer.CreateGl(w, h);
     // The core's re-run first, as far as the run goes, with progress: the frames are then drawings only.
     if (sim::ReplayHistory* history = replay->history(); history != nullptr && history->available()) {

@@ -534,16 +534,24 @@ struct Prober::Impl {
   // ---------------------------------------------------------------- device access and accounting
   double Elapsed() const { return std::chrono::duration<double>(Clock::now() - start_time).count(); }
 
+  // A budget as written (17 significant digits at most, no trailing zeros: 50, not 50.000000).
+  static std::string BudgetText(double v) {
+    std::ostringstream out;
+    out.precision(17);
+    out << v;
+    return out.str();
+  }
+
   void CheckBudgets() {
     const Budgets& b = opt.budgets;
     if (b.max_probes > 0 && costs.probes >= b.max_probes)
       throw RunStopped{RunStatus::kBudgetExhausted, "probe budget of " + std::to_string(b.max_probes) + " reached"};
     if (b.max_displacement > 0 && costs.displacement_total >= b.max_displacement)
       throw RunStopped{RunStatus::kBudgetExhausted,
-                       "displacement budget of " + std::to_string(b.max_displacement) + " m reached"};
+                       "displacement budget of " + BudgetText(b.max_displacement) + " m reached (the move under way ends first)"};
     if (b.max_wall_time_s > 0 && Elapsed() >= b.max_wall_time_s)
       throw RunStopped{RunStatus::kBudgetExhausted,
-                       "wall-time budget of " + std::to_string(b.max_wall_time_s) + " s reached"};
+                       "wall-time budget of " + BudgetText(b.max_wall_time_s) + " s reached"};
   }
 
   // Moves the device along `path`. A guarded move (the first traversal of a Voronoi edge by a head) returns

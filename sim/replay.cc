@@ -95,7 +95,13 @@ Scenario LoadResolvedScenario(Json scenario, const std::string& metrics_file) {
     out << scenario.dump(2) << "\n";
     if (!out) Bad(tmp.string() + ": cannot write a temporary copy of the scenario of " + metrics_file);
   }
-  return LoadScenario(tmp.string());
+  try {
+    return LoadScenario(tmp.string());
+  } catch (const ScenarioError& e) {  // blamed on metrics.json's "scenario", not on the temporary copy
+    std::string what = e.what();
+    if (what.rfind(e.where(), 0) == 0) what = metrics_file + " \"scenario\"" + what.substr(e.where().size());
+    throw std::runtime_error(what);
+  }
 }
 
 }  // namespace

@@ -99,7 +99,11 @@ void ApplyOverride(YamlNode* root, const std::string& text) {
   const size_t eq = text.find('=');
   if (eq == std::string::npos || eq == 0)
     throw ScenarioError(where, "", "expected key.path=value", "e.g. --set epsilon=0.05 or --set omega.ball.radius=3");
-  const std::string key = text.substr(0, eq);
+  std::string key = text.substr(0, eq);
+  while (!key.empty() && (key.back() == ' ' || key.back() == '\t')) key.pop_back();  // "epsilon = 0.3"
+  while (!key.empty() && (key.front() == ' ' || key.front() == '\t')) key.erase(key.begin());
+  if (key.empty())
+    throw ScenarioError(where, "", "expected key.path=value", "e.g. --set epsilon=0.05 or --set omega.ball.radius=3");
   const std::vector<PathSegment> segments = SplitOverridePath(key, where);
   YamlNode value = internal::ParseYaml(text.substr(eq + 1), "", where);
 
@@ -543,6 +547,12 @@ void CheckObjectInOmega(const Scenario& s, const YamlNode& omega_node, const std
                        ? Vec3(omega.center + omega.radius * d)
                        : Vec3(omega.center + (omega.half_extent.array() / d.array().abs()).minCoeff() * d);
     const double f = shape->Value(q);
+    if (std::isnan(f))
+      throw ScenarioError(s.world.shape.where, "world.shape",
+                          "the formula is not a number at [" + FormatDouble(q.x()) + ", " + FormatDouble(q.y()) +
+                              ", " + FormatDouble(q.z()) +
+                              "] on omega's boundary (NaN: a square root or log of a negative value?)",
+                          "a formula defined on all of omega, f > 0 on its boundary");
     if (!(f > 0.0))
       internal::Fail(omega_node, "omega",
                      "the object (world.shape) reaches omega's boundary at [" + FormatDouble(q.x()) + ", " +
@@ -551,6 +561,11 @@ void CheckObjectInOmega(const Scenario& s, const YamlNode& omega_node, const std
   }
   for (size_t i = 0; i < s.probe.interior_points.size(); ++i) {
     const double f = shape->Value(s.probe.interior_points[i].point);
+    if (std::isnan(f))
+      throw ScenarioError(s.world.shape.where, "world.shape",
+                          "the formula is not a number at " + IndexPath("interior_points", i) +
+                              ".point (NaN: a square root or log of a negative value?)",
+                          "a formula defined on all of omega, f < 0 inside the object");
     if (!(f < 0.0))
       internal::Fail(*points[i], IndexPath("interior_points", i) + ".point",
                      "lies outside the object (world.shape: f = " + FormatDouble(f) + " >= 0)",

@@ -9,6 +9,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <sstream>
@@ -252,8 +253,10 @@ YamlNode ParseYaml(const std::string& text, const std::string& file, const std::
 }
 
 std::string ReadTextFile(const std::string& path) {
+  std::error_code dir_ec;
+  if (std::filesystem::is_directory(path, dir_ec)) throw ScenarioError(path, "", "is a folder, not a YAML file");
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw ScenarioError(path, "", "cannot open the scenario file (" + std::error_code(errno, std::generic_category()).message() + ")");
+  if (!in) throw ScenarioError(path, "", "cannot open the file (" + std::error_code(errno, std::generic_category()).message() + ")");
   std::string text;
   char buffer[1 << 16];
   while (in.read(buffer, sizeof buffer) || in.gcount() > 0) {

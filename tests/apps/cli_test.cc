@@ -103,12 +103,18 @@ TEST(Cli, HelpExitsZeroAndListsExitCodes) {
 
 TEST(Cli, BadUsageExitsTwo) {
   EXPECT_EQ(Shapeprobe("").code, 2);
+  const Outcome unknown = Shapeprobe("frobnicate");
+  EXPECT_EQ(unknown.code, 2);
+  EXPECT_TRUE(Contains(unknown.output, "unknown subcommand 'frobnicate' (allowed: run, validate")) << unknown.output;
+  const Outcome folder = Shapeprobe("validate /tmp");
+  EXPECT_EQ(folder.code, 2);
+  EXPECT_TRUE(Contains(folder.output, "/tmp: is a folder, not a YAML file")) << folder.output;
   EXPECT_EQ(Shapeprobe("frobnicate").code, 2);
   EXPECT_EQ(Shapeprobe("run").code, 2);
   EXPECT_EQ(Shapeprobe("run " + Scenario("sphere.yaml") + " --no-such-flag").code, 2);
   const Outcome missing = Shapeprobe("validate /no/such/file.yaml");
   EXPECT_EQ(missing.code, 2);
-  EXPECT_TRUE(Contains(missing.output, "/no/such/file.yaml: cannot open the scenario file")) << missing.output;
+  EXPECT_TRUE(Contains(missing.output, "/no/such/file.yaml: cannot open the file")) << missing.output;
 }
 
 TEST(Cli, ValidateAcceptsEveryShippedScenario) {

@@ -213,6 +213,15 @@ TEST(Scenario, AnObjectReachingOmegaOrAPointOutsideItIsRejected) {
     EXPECT_EQ(e.key_path(), "interior_points[0].point");
     EXPECT_NE(std::string(e.what()).find("outside the object"), std::string::npos) << e.what();
   }
+  try {  // a formula that is NaN somewhere is blamed on itself (it ended as a device fault at the first move)
+    LoadScenario(torus, {"world.shape.expr=\"sqrt(-1)\""});
+    ADD_FAILURE() << "accepted";
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(e.key_path(), "world.shape");
+    EXPECT_NE(std::string(e.what()).find("not a number"), std::string::npos) << e.what();
+  }
+  // "key = value" reads as key=value.
+  EXPECT_EQ(LoadScenario(torus, {"epsilon = 0.3"}).probe.epsilon, 0.3);
   const std::string mujoco = std::string(SHAPEPROBE_SOURCE_DIR) + "/scenarios/mujoco_torus.yaml";
   EXPECT_NO_THROW(LoadScenario(mujoco, {"omega.ball.radius=0.145"}));
   EXPECT_THROW(LoadScenario(mujoco, {"omega.ball.radius=0.12"}), ScenarioError);
@@ -488,7 +497,7 @@ TEST(Scenario, MissingFileIsReported) {
   const auto e = LoadError(path);
   ASSERT_TRUE(e.has_value());
   EXPECT_EQ(e->where(), path);
-  EXPECT_NE(std::string(e->what()).find("cannot open the scenario file"), std::string::npos) << e->what();
+  EXPECT_NE(std::string(e->what()).find("cannot open the file"), std::string::npos) << e->what();
 }
 
 TEST(Scenario, OverridesApplyBeforeValidation) {
