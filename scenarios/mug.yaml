@@ -19,8 +19,9 @@ interior_points: [{name: mug, point: [-0.0419, 0.036, 0.0]}]
 # 37.6 rays per sample with a ray certifying each hop).
 # With vertex casts (nearest + shortest, as shipped before): 4148 samples, 475 s, 1.63 mm; under a budget of
 # 600 samples 1303 m and 93 s beside 27.1 m and 13.9 s (539 of its 600 samples were inserted where the head
-# could not enter a vertex, none with line casts). 0.004 leaves two triangular holes (invalid_input); 0.01 is too
-# coarse for the 5.6 mm walls (holes and non-manifold edges).
+# could not enter a vertex, none with line casts). With vertex casts 0.004 left two triangular holes
+# (invalid_input); now it converges closed, genus 1 (2116 samples, 80 s, 2.75 mm). 0.01 is too coarse for the
+# 5.6 mm walls (holes and non-manifold edges).
 epsilon: 0.003
 epsilon_s: 0.002
 device: {head_radius: 0.001}
