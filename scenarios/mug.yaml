@@ -21,7 +21,7 @@ interior_points: [{name: mug, point: [-0.0419, 0.036, 0.0]}]
 # 600 samples 1303 m and 93 s beside 27.1 m and 13.9 s (539 of its 600 samples were inserted where the head
 # could not enter a vertex, none with line casts). With vertex casts 0.004 left two triangular holes
 # (invalid_input); now it converges closed, genus 1 (2116 samples, 80 s, 2.75 mm). 0.01 is too coarse for the
-# 5.6 mm walls (holes and non-manifold edges).
+# 5.6 mm walls: 12 manifold rounds (1099 of its 1474 samples) close the mesh, but with genus 0 (the handle lost).
 epsilon: 0.003
 epsilon_s: 0.002
 device: {head_radius: 0.001}
