@@ -1,6 +1,7 @@
 // `shapeprobe compare RUN_DIR --mesh FILE [--scale S] [--spacing M]`: how far a run's reconstruction
 // (RUN_DIR/mesh.off) is from a reference surface given as a mesh (e.g. the MuJoCo mesh object it probed), as
 // the two directed Hausdorff distances.
+#include <cmath>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
@@ -83,11 +84,23 @@ const bool kRegistered = RegisterCommand(
        auto args = std::make_shared<CompareArgs>();
        sub.add_option("RUN_DIR", args->run_dir, "Run directory (its mesh.off is compared)")->required();
        sub.add_option("--mesh", args->mesh, "Reference mesh (.obj, .stl, .off, .ply)")->required();
+       // CLI11's PositiveNumber names its range with a 300-digit upper bound.
+       const auto positive = CLI::Validator(
+           [](std::string& text) -> std::string {
+             try {
+               size_t used = 0;
+               const double v = std::stod(text, &used);
+               if (used == text.size() && v > 0.0 && std::isfinite(v)) return "";
+             } catch (const std::exception&) {
+             }
+             return text + " is not a number > 0";
+           },
+           "NUMBER > 0");
        sub.add_option("--scale", args->scale, "Factor applied to the reference's coordinates (e.g. 0.01 for cm)")
-           ->check(CLI::PositiveNumber);
+           ->check(positive);
        sub.add_option("--spacing", args->spacing,
                       "Sampling spacing on both meshes [m]; default: the reference's bounding-box diagonal / 1000")
-           ->check(CLI::PositiveNumber);
+           ->check(positive);
        return [args] { return Compare(*args); };
      }});
 
