@@ -113,6 +113,7 @@ int Render(const RenderArgs& args) {
     // this thread only kept it flat for ~20 % more time a frame. A value the caller set is kept.
     setenv("LP_NUM_THREADS", "0", 0);
     sim::OffscreenGlContext gl(w, h);
+    progress("building the scene (the object tessellated for display)");
     sim::ReplayRenderer renderer(*replay);
     const auto& run_notes = replay->run().notes;  // printed above; the renderer repeats the scenario's problem
     if (!renderer.notes().empty() &&
