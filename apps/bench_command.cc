@@ -64,16 +64,21 @@ int Bench(const BenchArgs& args) {
   {
     std::error_code ec;
     std::filesystem::create_directories(out, ec);
-    if (ec || !std::filesystem::is_directory(out, ec) || access(out.c_str(), W_OK) != 0) {
+    if (ec || !std::filesystem::is_directory(out, ec) || access(out.c_str(), W_OK | X_OK) != 0) {
       std::fprintf(stderr, "shapeprobe bench: --out %s: cannot create or write the output folder%s%s\n", out.c_str(),
                    ec ? ": " : "", ec ? ec.message().c_str() : "");
       return kExitInvalidInput;
     }
     if (!args.update.empty()) {
       const std::filesystem::path parent = std::filesystem::absolute(args.update).parent_path();
-      if (!std::filesystem::is_directory(parent, ec) || access(parent.c_str(), W_OK) != 0) {
-        std::fprintf(stderr, "shapeprobe bench: --update-baseline %s: its folder %s is not a writable folder\n",
-                     args.update.c_str(), parent.c_str());
+      std::string problem;
+      if (std::filesystem::is_directory(args.update, ec)) problem = "is a folder, not a file";
+      else if (!std::filesystem::is_directory(parent, ec) || access(parent.c_str(), W_OK | X_OK) != 0)
+        problem = "its folder " + parent.string() + " is not a writable folder";
+      else if (std::filesystem::exists(args.update, ec) && access(args.update.c_str(), W_OK) != 0)
+        problem = "the file is not writable";
+      if (!problem.empty()) {
+        std::fprintf(stderr, "shapeprobe bench: --update-baseline %s: %s\n", args.update.c_str(), problem.c_str());
         return kExitInvalidInput;
       }
     }

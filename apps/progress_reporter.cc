@@ -35,7 +35,8 @@ double ProgressReporter::Fraction(const ProbeProgress& p, double elapsed) {
   }
   // Once Del^v has an area A: N / N_final with N_final ~ kFinalDensity A / epsilon^2 (the orders that refine
   // locally first, line casts, keep refining a few large balls to the end: the radius alone said 20 % at 84 %).
-  if (estimate_ && p.area > 0.0) f = std::max(f, static_cast<double>(p.samples) * epsilon_ * epsilon_ / (kFinalDensity * p.area));
+  // The first run only: a later one's samples and area hold the earlier components' too.
+  if (estimate_ && p.area > 0.0 && p.component_run == 0) f = std::max(f, static_cast<double>(p.samples) * epsilon_ * epsilon_ / (kFinalDensity * p.area));
   auto use = [&](double used, double limit) {
     if (limit > 0.0) f = std::max(f, used / limit);
   };

@@ -15,6 +15,7 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <system_error>
 #include <utility>
 #include <vector>
 
@@ -271,9 +272,15 @@ int Run(const RunArgs& args) {
   try {
     created_dir = sim::PrepareRunDirectory(s.output_dir);
     writer = std::make_unique<sim::TrajectoryWriter>((fs::path(s.output_dir) / sim::kTrajectoryFile).string());
-  } catch (const std::exception& e) {  // before any probing: the output folder given is unusable
+  } catch (const std::system_error& e) {  // the writer's thread could not start: not the input's fault
+    std::fprintf(stderr, "shapeprobe: internal error: %s\n", e.what());
+    return kExitInternalError;
+  } catch (const std::runtime_error& e) {  // before any probing: the output folder given is unusable
     std::fprintf(stderr, "shapeprobe: invalid input: cannot write the run directory: %s\n", e.what());
     return kExitInvalidInput;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "shapeprobe: internal error: %s\n", e.what());
+    return kExitInternalError;
   }
 
   sim::RunExtras extras;

@@ -43,6 +43,12 @@ void EventLog::push_back(const TrajectoryEvent& e) {
     blocks_.emplace_back();
     blocks_.back().reserve(std::max(block_points_, n));
   }
+  // Room in every array first: a failed allocation leaves them in step (strong guarantee).
+  const size_t k = tag_.size() + 1;
+  for (auto* v : {&block_, &first_, &count_})
+    if (v->capacity() < k) v->reserve(std::max(k, 2 * v->capacity()));
+  if (value_.capacity() < k) value_.reserve(std::max(k, 2 * value_.capacity()));
+  if (tag_.capacity() < k) tag_.reserve(std::max(k, 2 * tag_.capacity()));
   std::vector<Vec3>& block = blocks_.back();
   block_.push_back(static_cast<uint32_t>(blocks_.size() - 1));
   first_.push_back(static_cast<uint32_t>(block.size()));

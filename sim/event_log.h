@@ -3,7 +3,7 @@
 // as TrajectoryEvents; here ~40 bytes an event plus 24 a point.
 //
 // Events are read through EventView, a value with the fields of TrajectoryEvent (the path as a span into the
-// log's storage, valid while the log lives and is not appended to).
+// log's storage, valid while the log lives and is not appended to, cleared or shrunk).
 #pragma once
 
 #include <cstdint>
@@ -41,7 +41,8 @@ class EventLog {
   TrajectoryEvent::Kind kind(size_t i) const { return static_cast<TrajectoryEvent::Kind>(tag_[i] & 3); }
   /// kMove: its path (empty for other kinds).
   std::span<const Vec3> path(size_t i) const;
-  /// Releases the spare capacity of the per-event arrays.
+  /// Releases the spare capacity of the per-event arrays and of the last block (which moves it: spans into it
+  /// taken before are invalid).
   void ShrinkToFit();
   /// Empties the log, keeping its first block's and arrays' storage for reuse.
   void clear();
@@ -53,11 +54,18 @@ class EventLog {
     using iterator_category = std::input_iterator_tag;
     using value_type = EventView;
     using difference_type = std::ptrdiff_t;
+    using reference = EventView;  // by value: a view built on access
+    using pointer = void;
     const_iterator(const EventLog* log, size_t i) : log_(log), i_(i) {}
     EventView operator*() const { return (*log_)[i_]; }
     const_iterator& operator++() {
       ++i_;
       return *this;
+    }
+    const_iterator operator++(int) {
+      const_iterator before = *this;
+      ++i_;
+      return before;
     }
     bool operator==(const const_iterator& o) const { return i_ == o.i_; }
     bool operator!=(const const_iterator& o) const { return i_ != o.i_; }
@@ -70,8 +78,8 @@ class EventLog {
   const_iterator end() const { return {this, size()}; }
 
  private:
-  // A point block holds whole events' points (a path never straddles two blocks, so it is one span); blocks are
-  // never reallocated once created (no copy of everything read so far as the log grows).
+  // A point block holds whole events' points (a path never straddles two blocks, so it is one span); a block is
+  // not reallocated as the log grows (no copy of everything read so far), only by ShrinkToFit.
   static constexpr size_t kBlockPoints = size_t{1} << 20;
   size_t block_points_ = kBlockPoints;
   // Per event: kind (2 bits), motion (2 bits), hit (1 bit); where its points start (block, index) and how many;

@@ -396,10 +396,15 @@ bool PrepareRunDirectory(const std::string& dir) {
   std::vector<fs::path> earlier;
   for (const char* name : {kMetricsFile, kMeshPlyFile, kMeshOffFile, kSamplesFile, kTrajectoryFile, "scene.xml"})
     earlier.push_back(fs::path(dir) / name);
-  // `render`'s scene.xml and its meshes (sim/mujoco/run_scene.h) show the run they were drawn from.
+  // `render`'s scene.xml and its meshes (sim/mujoco/run_scene.cc: scene_reconstruction.stl, scene_object<N>.stl)
+  // show the run they were drawn from; other files stay.
+  earlier.push_back(fs::path(dir) / "scene_reconstruction.stl");
   for (const auto& entry : fs::directory_iterator(dir, ec)) {
     const std::string name = entry.path().filename().string();
-    if (name.starts_with("scene_") && name.ends_with(".stl")) earlier.push_back(entry.path());
+    const std::string digits = name.size() > 16 ? name.substr(12, name.size() - 16) : "";
+    if (name.starts_with("scene_object") && name.ends_with(".stl") && !digits.empty() &&
+        digits.find_first_not_of("0123456789") == std::string::npos)
+      earlier.push_back(entry.path());
   }
   for (const fs::path& f : earlier) {
     fs::remove(f, ec);
@@ -488,13 +493,19 @@ void TrajectoryWriter::Work() {
     }
     bool failed = failed_flag_.load(std::memory_order_acquire);
     if (!failed) {
-      chunk.clear();
-      for (size_t i = 0; i < batch.size(); ++i) {
-        AppendEventJson(&chunk, batch[i]);
-        chunk += '\n';
+      std::string what;
+      try {
+        chunk.clear();
+        for (size_t i = 0; i < batch.size(); ++i) {
+          AppendEventJson(&chunk, batch[i]);
+          chunk += '\n';
+        }
+        if (std::fwrite(chunk.data(), 1, chunk.size(), f_) != chunk.size())
+          what = path_ + ": write error (" + std::strerror(errno) + ")";
+      } catch (const std::exception& e) {  // out of memory formatting: the caller's error, not std::terminate
+        what = path_ + ": cannot format the trajectory (" + e.what() + ")";
       }
-      if (std::fwrite(chunk.data(), 1, chunk.size(), f_) != chunk.size()) {
-        const std::string what = path_ + ": write error (" + std::strerror(errno) + ")";
+      if (!what.empty()) {
         std::lock_guard<std::mutex> lock(mu_);
         failed_ = what;
         failed_flag_.store(true, std::memory_order_release);

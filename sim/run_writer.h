@@ -72,7 +72,7 @@ MeshTopology WriteRunDirectory(const std::string& dir, const Scenario& scenario,
                                const RunExtras& extras = {});
 
 /// Creates `dir` (and parents) for a run and removes the five files an earlier run left there, and the
-/// scene.xml and scene_*.stl that `render` wrote from it, so that a run that dies without a word (SIGKILL)
+/// scene.xml, scene_reconstruction.stl and scene_object<N>.stl that `render` wrote from it, so that a run that dies without a word (SIGKILL)
 /// leaves no stale metrics.json beside its own trajectory, and no scene shows an earlier reconstruction.
 /// @returns whether it created `dir`. @throws std::runtime_error naming what cannot be created or removed.
 bool PrepareRunDirectory(const std::string& dir);

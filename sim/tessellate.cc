@@ -207,6 +207,11 @@ TessellateResult TessellateImplicit(const ImplicitFunction& f, const std::vector
   for (const Vec3& d : SphereDirections(kBoundaryChecks)) {
     const Vec3 q = options.bounding_center + options.bounding_radius * d;
     const double value = f(q);
+    if (std::isnan(value)) {
+      std::ostringstream out;
+      out << "TessellateImplicit: the function is not a number (NaN) at " << Str(q) << " on the bounding sphere";
+      throw std::invalid_argument(out.str());
+    }
     if (!(value > 0.0)) {
       std::ostringstream out;
       out << "TessellateImplicit: the surface reaches the bounding sphere (centre " << Str(options.bounding_center)

@@ -233,6 +233,10 @@ TEST(Cli, AnUnusableOutputFolderIsInvalidInputBeforeAnyWork) {
   const Outcome update = Shapeprobe("bench " + suite + " --out out --update-baseline afile/b.json");
   EXPECT_EQ(update.code, 2) << update.output;
   EXPECT_TRUE(Contains(update.output, "is not a writable folder")) << update.output;
+  fs::create_directories(TestDir() / "afolder");
+  const Outcome folder = Shapeprobe("bench " + suite + " --out out --update-baseline afolder");
+  EXPECT_EQ(folder.code, 2) << folder.output;
+  EXPECT_TRUE(Contains(folder.output, "afolder: is a folder, not a file")) << folder.output;
 }
 
 // compare: a reconstruction against itself is at distance 0; a reference 100 times its size is named a likely

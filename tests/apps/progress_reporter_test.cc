@@ -33,6 +33,11 @@ TEST(ProgressReporter, EstimatesTheShareOfTheSamplesAndNeverSaysDoneBeforeTheEnd
   // With the area of Del^v: N epsilon^2 / (0.68 A); the torus (A 15.8 m^2) at 0.1 ends near 1070 samples.
   p.area = 15.8;
   EXPECT_EQ(FirstPercent(p), 27);  // 300 * 0.01 / (0.68 * 15.8)
+  // A later run of the algorithm (Section 6): the samples and area hold the earlier components', so the
+  // radius alone (it read 97-99 % through the whole second run of the two spheres).
+  p.component_run = 1;
+  EXPECT_EQ(FirstPercent(p), 6);
+  p.component_run = 0;
   p.samples = 5000;
   EXPECT_EQ(FirstPercent(p), 99);  // past the estimate: 99 % until the run ends
   p.area = 0.0;

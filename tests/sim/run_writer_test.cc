@@ -199,6 +199,7 @@ TEST(RunWriter, PrepareRunDirectoryRemovesOnlyAnEarlierRunsFiles) {
   WriteRunDirectory(dir.string(), SampleScenario(), SampleResult());
   std::ofstream(dir / "notes.txt") << "mine";
   std::ofstream(dir / "scene_notes.txt") << "mine too";
+  std::ofstream(dir / "scene_table.stl") << "mine as well";
   for (const char* f : {"scene.xml", "scene_object0.stl", "scene_reconstruction.stl"})  // render's, of that run
     std::ofstream(dir / f) << "earlier";
   EXPECT_FALSE(PrepareRunDirectory(dir.string()));
@@ -207,6 +208,7 @@ TEST(RunWriter, PrepareRunDirectoryRemovesOnlyAnEarlierRunsFiles) {
     EXPECT_FALSE(fs::exists(dir / f)) << f;
   EXPECT_TRUE(fs::is_regular_file(dir / "notes.txt"));
   EXPECT_TRUE(fs::is_regular_file(dir / "scene_notes.txt"));
+  EXPECT_TRUE(fs::is_regular_file(dir / "scene_table.stl"));
 }
 
 // The written lines take a fast path (no JSON tree); it must read what the general parser reads, bit for bit,
