@@ -2891,34 +2891,11 @@ struct Prober::Impl {
     return true;
   }
 
-  // The output mesh in a canonical form: CGAL reports each facet from whichever of its two cells comes first
-  // in memory, so vertices are numbered by sample index and triangles rotated and sorted, which makes the
-  // mesh bitwise reproducible.
-  // probed (optional): each triangle's probed side (node, side), in the mesh's order.
-  // The area of Del^v_|S(E) [m^2] (ExtractMesh's facets, summed).
-  double DelVArea() const {
-    if (dt.dimension() < 3) return 0.0;
-    double area = 0.0;
-    for (auto f = dt.finite_facets_begin(); f != dt.finite_facets_end(); ++f) {
-      Dt::Facet side;
-      SideGeometry g;
-      if (!FacetInDelV(*f, &side, &g)) continue;
-      std::array<Vec3, 3> v;
-      int k = 0;
-      for (int j = 0; j < 4; ++j)
-        if (j != side.second) v[k++] = samples[side.first->vertex(j)->info().sample];
-      area += 0.5 * (v[1] - v[0]).cross(v[2] - v[0]).norm();
-    }
-    return area;
-  }
-
-  TriMesh ExtractMesh(std::vector<int>* sample_index, std::vector<std::pair<int, int>>* probed = nullptr) const {
-    TriMesh mesh;
-    sample_index->clear();
-    if (probed) probed->clear();
-    if (dt.dimension() < 3) return mesh;
-    std::vector<std::array<int, 3>> tris;  // sample indices, outward
-    std::vector<std::pair<std::array<int, 3>, std::pair<int, int>>> tagged;  // with probed only
+  // Calls visit(side, g, tri) for each facet of Del^v_|S(E): its probed side, that side's geometry and the sample
+  // indices of its three vertices (in the cell's vertex order).
+  template <typename Visit>
+  void ForEachDelVFacet(Visit visit) const {
+    if (dt.dimension() < 3) return;
     for (auto f = dt.finite_facets_begin(); f != dt.finite_facets_end(); ++f) {
       Dt::Facet side;
       SideGeometry g;
@@ -2927,6 +2904,31 @@ struct Prober::Impl {
       int k = 0;
       for (int j = 0; j < 4; ++j)
         if (j != side.second) tri[k++] = side.first->vertex(j)->info().sample;
+      visit(side, g, tri);
+    }
+  }
+
+  // The area of Del^v_|S(E) [m^2] (ExtractMesh's facets, summed).
+  double DelVArea() const {
+    double area = 0.0;
+    ForEachDelVFacet([&](const Dt::Facet&, const SideGeometry&, const std::array<int, 3>& t) {
+      area += 0.5 * (samples[t[1]] - samples[t[0]]).cross(samples[t[2]] - samples[t[0]]).norm();
+    });
+    return area;
+  }
+
+  // The output mesh in a canonical form: CGAL reports each facet from whichever of its two cells comes first
+  // in memory, so vertices are numbered by sample index and triangles rotated and sorted, which makes the
+  // mesh bitwise reproducible.
+  // probed (optional): each triangle's probed side (node, side), in the mesh's order.
+  TriMesh ExtractMesh(std::vector<int>* sample_index, std::vector<std::pair<int, int>>* probed = nullptr) const {
+    TriMesh mesh;
+    sample_index->clear();
+    if (probed) probed->clear();
+    if (dt.dimension() < 3) return mesh;
+    std::vector<std::array<int, 3>> tris;  // sample indices, outward
+    std::vector<std::pair<std::array<int, 3>, std::pair<int, int>>> tagged;  // with probed only
+    ForEachDelVFacet([&](const Dt::Facet& side, const SideGeometry& g, std::array<int, 3> tri) {
       // Going along the edge, S is entered at the ball centre (left, for a hit seen from the far end): the
       // outward normal opposes the edge's direction (follows it).
       const bool exits = Rec(side.first->info().node, side.second).exits;
@@ -2935,7 +2937,7 @@ struct Prober::Impl {
       std::rotate(tri.begin(), std::min_element(tri.begin(), tri.end()), tri.end());
       if (probed) tagged.push_back({tri, {side.first->info().node, side.second}});
       else tris.push_back(tri);
-    }
+    });
     if (probed) {
       std::sort(tagged.begin(), tagged.end());  // triangles are distinct: the order of tris alone
       for (const auto& t : tagged) tris.push_back(t.first), probed->push_back(t.second);
