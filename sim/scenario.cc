@@ -10,6 +10,7 @@
 #include <string>
 
 #include "sim/implicit_shape.h"
+#include "sim/mesh_io.h"
 #include "sim/yaml_checked.h"
 
 namespace shapeprobe::sim {
@@ -573,6 +574,44 @@ void CheckObjectInOmega(const Scenario& s, const YamlNode& omega_node, const std
   }
 }
 
+// Assumption A2 for a MuJoCo world's objects, as far as sampling tells: 4000 points of each primitive's surface
+// (axis-aligned at its pos: a sphere, an ellipsoid, a capsule along z) and every vertex of a mesh file (scaled,
+// placed) strictly inside omega. A mesh file that does not read is left to the world's construction.
+void CheckMujocoObjectsInOmega(const Scenario& s, const YamlNode& world_node) {
+  const YamlNode* mujoco = world_node.Find("mujoco");
+  const YamlNode* list = mujoco ? mujoco->Find("objects") : nullptr;
+  const auto& objects = s.world.mujoco.objects;
+  const Omega& omega = s.probe.omega;
+  for (size_t i = 0; i < objects.size(); ++i) {
+    const MujocoObjectSpec& o = objects[i];
+    std::vector<Vec3> points;
+    if (o.type == "sphere" || o.type == "ellipsoid" || o.type == "capsule") {
+      const double a = o.size.empty() ? 0.0 : o.size[0];
+      const Vec3 axes = o.type == "ellipsoid" && o.size.size() >= 3 ? Vec3(o.size[0], o.size[1], o.size[2])
+                                                                    : Vec3(a, a, a);
+      const double half = o.type == "capsule" && o.size.size() >= 2 ? o.size[1] : 0.0;
+      for (const Vec3& d : FibonacciDirections(4000))
+        points.push_back(o.pos + axes.cwiseProduct(d) + Vec3(0, 0, d.z() >= 0.0 ? half : -half));
+    } else if (o.type == "mesh") {
+      try {
+        for (const Vec3& v : ReadMesh(o.file).vertices) points.push_back(o.scale * v + o.pos);
+      } catch (const std::exception&) {
+        continue;
+      }
+    }
+    for (const Vec3& q : points) {
+      if (StrictlyInside(omega, q)) continue;
+      const std::string key = IndexPath("world.mujoco.objects", i);
+      const std::string problem = "'" + o.name + "' reaches beyond omega (" + DescribeOmega(omega) + ") at [" +
+                                  FormatDouble(q.x()) + ", " + FormatDouble(q.y()) + ", " + FormatDouble(q.z()) + "]";
+      const char* allowed = "objects strictly inside omega (assumption A2)";
+      if (list != nullptr && list->kind == YamlNode::Kind::kSequence && i < list->items.size())
+        internal::Fail(list->items[i], key, problem, allowed);
+      throw ScenarioError(s.path, key, problem, allowed);
+    }
+  }
+}
+
 Scenario Interpret(const YamlNode& root, const std::string& path) {
   const fs::path file(path);
   const fs::path folder = fs::absolute(file).parent_path();
@@ -590,7 +629,8 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
   }
   if (const YamlNode* n = top.Find("seed")) s.probe.seed = internal::ReadUint64(*n, "seed");
 
-  s.world = ReadWorld(top.Require("world", "a map with type, shape, reach, mujoco"), "world", folder);
+  const YamlNode& world_node = top.Require("world", "a map with type, shape, reach, mujoco");
+  s.world = ReadWorld(world_node, "world", folder);
   const YamlNode& omega_node = top.Require("omega", "ball: {center, radius} or box: {min, max}");
   s.probe.omega = ReadOmega(omega_node, "omega");
   const Omega& omega = s.probe.omega;
@@ -624,6 +664,7 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
     }
   }
   if (s.world.has_shape) CheckObjectInOmega(s, omega_node, point_nodes);
+  if (s.world.type == WorldSpec::Type::kMujoco) CheckMujocoObjectsInOmega(s, world_node);
 
   s.probe.epsilon = internal::ReadPositive(top.Require("epsilon", "a number > 0 [m]"), "epsilon");
   const YamlNode& eps_s = top.Require("epsilon_s", "a number > 0 [m], at most world.reach when that is given");

@@ -222,6 +222,19 @@ TEST(Scenario, AnObjectReachingOmegaOrAPointOutsideItIsRejected) {
   }
   // "key = value" reads as key=value.
   EXPECT_EQ(LoadScenario(torus, {"epsilon = 0.3"}).probe.epsilon, 0.3);
+  // A MuJoCo world's primitives and mesh files: sampled on their surfaces, every mesh vertex.
+  const std::string spheres = std::string(SHAPEPROBE_SOURCE_DIR) + "/scenarios/mujoco_two_spheres.yaml";
+  EXPECT_NO_THROW(LoadScenario(spheres));
+  try {
+    LoadScenario(spheres, {"world.mujoco.objects[0].pos=[1.5, 0, 0]"});
+    ADD_FAILURE() << "accepted";
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(e.key_path(), "world.mujoco.objects[0]");
+    EXPECT_NE(std::string(e.what()).find("reaches beyond omega"), std::string::npos) << e.what();
+  }
+  const std::string mug = std::string(SHAPEPROBE_SOURCE_DIR) + "/scenarios/mug.yaml";
+  EXPECT_NO_THROW(LoadScenario(mug));
+  EXPECT_THROW(LoadScenario(mug, {"omega.ball.radius=0.06"}), ScenarioError);
   const std::string mujoco = std::string(SHAPEPROBE_SOURCE_DIR) + "/scenarios/mujoco_torus.yaml";
   EXPECT_NO_THROW(LoadScenario(mujoco, {"omega.ball.radius=0.145"}));
   EXPECT_THROW(LoadScenario(mujoco, {"omega.ball.radius=0.12"}), ScenarioError);
@@ -245,7 +258,7 @@ TEST(Scenario, RelativePathsResolveAgainstTheScenarioFolder) {
       "  type: mujoco\n"
       "  mujoco:\n"
       "    objects:\n"
-      "      - {name: part, type: mesh, file: meshes/part.obj, scale: 2}\n"
+      "      - {name: part, type: mesh, file: meshes/part.obj, scale: 1.5}\n"
       "      - {name: ball, type: sphere, size: [0.5], pos: [1, 0, 0]}\n"
       "omega: {ball: {center: [0, 0, 0], radius: 2}}\n"
       "interior_points: [{name: ball, point: [1, 0, 0]}]\n"
@@ -256,7 +269,7 @@ TEST(Scenario, RelativePathsResolveAgainstTheScenarioFolder) {
   EXPECT_FALSE(s.world.has_shape);
   ASSERT_EQ(s.world.mujoco.objects.size(), 2u);
   EXPECT_EQ(s.world.mujoco.objects[0].file, (fs::absolute(dir) / "sub" / "meshes" / "part.obj").lexically_normal().string());
-  EXPECT_EQ(s.world.mujoco.objects[0].scale, 2.0);
+  EXPECT_EQ(s.world.mujoco.objects[0].scale, 1.5);
   EXPECT_EQ(s.world.mujoco.objects[1].size, std::vector<double>{0.5});
   EXPECT_EQ(s.world.mujoco.objects[1].pos, Vec3(1, 0, 0));
   EXPECT_EQ(s.world.mujoco.mode, "kinematic");
