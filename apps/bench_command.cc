@@ -115,7 +115,11 @@ int Bench(const BenchArgs& args) {
   int code = errors > 0 ? kExitInternalError : kExitConverged;
 
   if (baseline) {
-    const bench::CheckReport report = bench::CheckAgainstBaseline(result, *baseline, args.check);
+    bench::CheckReport report = bench::CheckAgainstBaseline(result, *baseline, args.check);
+    // The rebaseline hint for the file checked, from here (the baseline stores the command that wrote it).
+    std::string again = "shapeprobe bench " + args.suite;
+    for (const std::string& set : args.sets) again += " --set '" + set + "'";
+    report.command = again + " --update-baseline " + args.check;
     const std::string text = report.Text();
     std::printf("\n%s", text.c_str());
     std::ofstream file(std::filesystem::path(out) / bench::kCheckFile);
