@@ -199,39 +199,20 @@ TEST(Scenario, FullSchemaIsRead) {
 TEST(Scenario, AnObjectReachingOmegaOrAPointOutsideItIsRejected) {
   const std::string torus = std::string(SHAPEPROBE_SOURCE_DIR) + "/scenarios/torus.yaml";
   EXPECT_NO_THROW(LoadScenario(torus));
-  try {
-    LoadScenario(torus, {"omega.ball.radius=1.2"});
-    ADD_FAILURE() << "accepted";
-  } catch (const ScenarioError& e) {
-    EXPECT_EQ(e.key_path(), "omega");
-    EXPECT_NE(std::string(e.what()).find("reaches omega's boundary"), std::string::npos) << e.what();
-  }
-  try {
-    LoadScenario(torus, {"interior_points=[{name: hole, point: [0, 0, 0]}]"});
-    ADD_FAILURE() << "accepted";
-  } catch (const ScenarioError& e) {
-    EXPECT_EQ(e.key_path(), "interior_points[0].point");
-    EXPECT_NE(std::string(e.what()).find("outside the object"), std::string::npos) << e.what();
-  }
-  try {  // a formula that is NaN somewhere is blamed on itself (it ended as a device fault at the first move)
-    LoadScenario(torus, {"world.shape.expr=\"sqrt(-1)\""});
-    ADD_FAILURE() << "accepted";
-  } catch (const ScenarioError& e) {
-    EXPECT_EQ(e.key_path(), "world.shape");
-    EXPECT_NE(std::string(e.what()).find("not a number"), std::string::npos) << e.what();
-  }
+  ExpectError(torus, {"omega.ball.radius=1.2"}, ":9:8", "omega", "reaches omega's boundary");
+  ExpectError(torus, {"interior_points=[{name: hole, point: [0, 0, 0]}]"},
+              "--set interior_points=[{name: hole, point: [0, 0, 0]}]", "interior_points[0].point",
+              "outside the object");
+  // A formula that is NaN somewhere is blamed on itself (it ended as a device fault at the first move).
+  ExpectError(torus, {"world.shape.expr=\"sqrt(-1)\""}, "--set world.shape.expr=\"sqrt(-1)\"", "world.shape",
+              "not a number");
   // "key = value" reads as key=value.
   EXPECT_EQ(LoadScenario(torus, {"epsilon = 0.3"}).probe.epsilon, 0.3);
   // A MuJoCo world's primitives and mesh files: sampled on their surfaces, every mesh vertex.
   const std::string spheres = std::string(SHAPEPROBE_SOURCE_DIR) + "/scenarios/mujoco_two_spheres.yaml";
   EXPECT_NO_THROW(LoadScenario(spheres));
-  try {
-    LoadScenario(spheres, {"world.mujoco.objects[0].pos=[1.5, 0, 0]"});
-    ADD_FAILURE() << "accepted";
-  } catch (const ScenarioError& e) {
-    EXPECT_EQ(e.key_path(), "world.mujoco.objects[0]");
-    EXPECT_NE(std::string(e.what()).find("reaches beyond omega"), std::string::npos) << e.what();
-  }
+  ExpectError(spheres, {"world.mujoco.objects[0].pos=[1.5, 0, 0]"}, ":12:9", "world.mujoco.objects[0]",
+              "reaches beyond omega");
   const std::string mug = std::string(SHAPEPROBE_SOURCE_DIR) + "/scenarios/mug.yaml";
   EXPECT_NO_THROW(LoadScenario(mug));
   EXPECT_THROW(LoadScenario(mug, {"omega.ball.radius=0.06"}), ScenarioError);
