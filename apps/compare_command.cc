@@ -42,23 +42,21 @@ int Compare(const CompareArgs& args) {
                  reconstruction.triangles.empty() ? reconstruction_file.c_str() : args.mesh.c_str());
     return kExitInvalidInput;
   }
-  Vec3 lo = reference.vertices.front(), hi = lo;
-  for (const Vec3& v : reference.vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
-  const double spacing = args.spacing > 0.0 ? args.spacing : (hi - lo).norm() / 1000.0;
-  // Say what the sampling costs before it runs, and when the two extents disagree (a --scale forgotten made
-  // the mug's check sample a reconstruction 100 times the reference's size for hours, without a word).
-  const auto extent = [](const TriMesh& m) {
+  const auto extent = [](const TriMesh& m) {  // the bounding box's diagonal [m]
     Vec3 a = m.vertices.front(), b = a;
     for (const Vec3& v : m.vertices) a = a.cwiseMin(v), b = b.cwiseMax(v);
     return (b - a).norm();
   };
+  const double rec_extent = extent(reconstruction), ref_extent = extent(reference);
+  const double spacing = args.spacing > 0.0 ? args.spacing : ref_extent / 1000.0;
+  // Say what the sampling costs before it runs, and when the two extents disagree (a --scale forgotten made
+  // the mug's check sample a reconstruction 100 times the reference's size for hours, without a word).
   const auto area = [](const TriMesh& m) {
     double sum = 0.0;
     for (const auto& t : m.triangles)
       sum += 0.5 * (m.vertices[t[1]] - m.vertices[t[0]]).cross(m.vertices[t[2]] - m.vertices[t[0]]).norm();
     return sum;
   };
-  const double rec_extent = extent(reconstruction), ref_extent = extent(reference);
   if (rec_extent > 10.0 * ref_extent || ref_extent > 10.0 * rec_extent)
     std::fprintf(stderr,
                  "shapeprobe compare: warning: the reconstruction spans %s m, the reference %s m (scale %s): is "
