@@ -45,6 +45,17 @@ int main(int argc, char** argv) {
   }
   try {
     app.parse(argc, argv);
+  } catch (const CLI::ArgumentMismatch& e) {
+    // CLI11 says "print was given a disallowed flag override" for --print=3: name the flag as it is written.
+    const std::string what = e.what();
+    const size_t at = what.find(" was given a disallowed flag override");
+    if (at == std::string::npos) return app.exit(e) == 0 ? kExitConverged : kExitInvalidInput;
+    const std::string flag = "--" + what.substr(0, at);
+    std::string given = flag + "=...";
+    for (int i = 1; i < argc; ++i)
+      if (std::string(argv[i]).rfind(flag + "=", 0) == 0) given = argv[i];
+    std::fprintf(stderr, "shapeprobe: %s: %s is a flag and takes no value\n", given.c_str(), flag.c_str());
+    return kExitInvalidInput;
   } catch (const CLI::ParseError& e) {
     const int code = app.exit(e);
     return code == 0 ? kExitConverged : kExitInvalidInput;

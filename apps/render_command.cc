@@ -189,7 +189,8 @@ const bool kRegistered = RegisterCommand(
                       "Stills at these positions: events executed, integers in [0, N] or last (default: last)");
        sub.add_option("--size", args->size, "Still size WIDTHxHEIGHT [px] (default 640x480)");
        sub.add_option("--sheet", args->sheet, "Frames in the contact sheet (default 12)");
-       sub.add_flag("--no-scene", args->no_scene, "Do not write RUN_DIR/scene.xml");
+       sub.add_flag("--no-scene", args->no_scene, "Do not write RUN_DIR/scene.xml")
+           ->disable_flag_override();  // --print=3 is a usage error, not true
        return [args] { return Render(*args); };
      }});
 

@@ -40,7 +40,8 @@ const bool kRegistered = RegisterCommand(
     {"validate", "Check a scenario file (and its --set overrides) without probing", 20, [](CLI::App& sub) {
        auto args = std::make_shared<ValidateArgs>();
        AddScenarioOptions(sub, &args->scenario);
-       sub.add_flag("--print", args->print, "Print the resolved scenario (defaults and overrides applied) as YAML");
+       sub.add_flag("--print", args->print, "Print the resolved scenario (defaults and overrides applied) as YAML")
+           ->disable_flag_override();  // --print=3 is a usage error, not true
        return [args] { return Validate(*args); };
      }});
 

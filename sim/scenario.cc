@@ -4,6 +4,7 @@
 
 #include <cctype>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -619,12 +620,17 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
   Scenario s;
   s.path = path;
 
+  static constexpr const char* kNameChars = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-.";
+  // Without `name`: the file's stem, each character outside the name's alphabet replaced by '_' ("my torus.yaml"
+  // names runs/my_torus).
   s.name = file.stem().string();
+  for (char& c : s.name)
+    if (std::strchr(kNameChars, c) == nullptr || c == '\0') c = '_';
+  if (s.name.empty() || s.name == "." || s.name == "..") s.name = "scenario";
   if (const YamlNode* n = top.Find("name")) {
     const char* kAllowed = "letters, digits, '_', '-', '.' (it names the output folder)";
     s.name = internal::ReadString(*n, "name", kAllowed);
-    if (s.name.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-.") != std::string::npos ||
-        s.name == "." || s.name == "..")
+    if (s.name.find_first_not_of(kNameChars) != std::string::npos || s.name == "." || s.name == "..")
       internal::Fail(*n, "name", "\"" + s.name + "\" is not a usable name", kAllowed);
   }
   if (const YamlNode* n = top.Find("seed")) s.probe.seed = internal::ReadUint64(*n, "seed");

@@ -138,7 +138,10 @@ class Reader {
 
 std::string GenusText(const std::vector<int>& genus) {
   std::string out = "[";
-  for (size_t i = 0; i < genus.size(); ++i) out += (i ? "," : "") + std::to_string(genus[i]);
+  for (size_t i = 0; i < genus.size(); ++i) {
+    if (i) out += ',';
+    out += std::to_string(genus[i]);
+  }
   return out + "]";
 }
 
@@ -381,8 +384,10 @@ CheckReport CheckAgainstBaseline(const SuiteResult& result, const Baseline& base
       const double x0 = before->value, x1 = after->value;
       const double allowed = relative * std::max(std::abs(x0), std::abs(x1)) + absolute;
       if (std::abs(x1 - x0) <= allowed) continue;
-      std::string change = x0 != 0.0 ? ((x1 > x0 ? "+" : "") + G(100.0 * (x1 - x0) / std::abs(x0)) + "%")
-                                     : ((x1 > x0 ? "+" : "") + G(x1 - x0) + unit);
+      // Appended piece by piece: "+" + a temporary string draws GCC 12's -Wrestrict false positive.
+      std::string change = x1 > x0 ? "+" : "";
+      if (x0 != 0.0) change += G(100.0 * (x1 - x0) / std::abs(x0)), change += '%';
+      else change += G(x1 - x0), change += unit;
       add(x1 > x0 ? K::kRegression : K::kImprovement, e.name, spec.name, FormatValue(x0, spec.kind),
           FormatValue(x1, spec.kind), change + ", tolerance " + G(relative) + " relative" +
               (absolute > 0 ? " + " + G(absolute) + unit : ""));

@@ -115,6 +115,11 @@ TEST(Cli, BadUsageExitsTwo) {
   const Outcome missing = Shapeprobe("validate /no/such/file.yaml");
   EXPECT_EQ(missing.code, 2);
   EXPECT_TRUE(Contains(missing.output, "/no/such/file.yaml: cannot open the file")) << missing.output;
+  // A flag takes no value: --print=3 was read as true.
+  const Outcome flag = Shapeprobe("validate " + Scenario("sphere.yaml") + " --print=3");
+  EXPECT_EQ(flag.code, 2) << flag.output;
+  EXPECT_TRUE(Contains(flag.output, "--print=3: --print is a flag and takes no value")) << flag.output;
+  EXPECT_EQ(Shapeprobe("render /tmp --out /tmp --no-scene=1").code, 2);
 }
 
 TEST(Cli, ValidateAcceptsEveryShippedScenario) {

@@ -461,7 +461,9 @@ TEST(AnalyticDevice, ObjectBoundGivesSameHitsForFewerEvaluations) {
     bounded.Reset(origin);
     const RayHit a = plain.Cast(dir), b = bounded.Cast(dir);
     ASSERT_EQ(a.hit, b.hit) << "ray " << i;
-    if (a.hit) EXPECT_NEAR(a.distance, b.distance, kHitRelTolerance * a.distance) << "ray " << i;
+    if (a.hit) {
+      EXPECT_NEAR(a.distance, b.distance, kHitRelTolerance * a.distance) << "ray " << i;
+    }
   }
   EXPECT_LT(bounded.shape().evaluations(), plain.shape().evaluations() / 2);
 

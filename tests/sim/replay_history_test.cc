@@ -242,7 +242,7 @@ TEST_F(ReplayHistoryTest, ARunThatDoesNotReplayFallsBackToTheApproximationWithAN
   ASSERT_NE(scenario, std::string::npos);
   const size_t seed = metrics.find("\"seed\": ", scenario);
   ASSERT_NE(seed, std::string::npos);
-  metrics.insert(seed + 8, "7");  // "seed": 1 -> "seed": 71
+  metrics.insert(seed + 8, 1, '7');  // "seed": 1 -> "seed": 71
   std::ofstream(copy / "metrics.json") << metrics;
 
   Replay replay(LoadRunDirectory(copy.string()));

@@ -252,7 +252,7 @@ TEST(RunWriter, TrajectoryLinesReadTheSameByEitherParser) {
   std::string spaced;
   for (const TrajectoryEvent& e : events) {
     std::string line = TrajectoryEventJson(e);
-    for (size_t at = 0; (at = line.find(',', at)) != std::string::npos; at += 2) line.insert(at + 1, " ");
+    for (size_t at = 0; (at = line.find(',', at)) != std::string::npos; at += 2) line.insert(at + 1, 1, ' ');
     spaced += line + "\n";
   }
   const std::string spaced_path = (TestDir() / "spaced.jsonl").string();

@@ -336,6 +336,15 @@ TEST(Scenario, OutOfRangeValuesAreRejected) {
   ExpectError(Replace(kGood, "interior_points: [{name: ball, point: [0, 0, 0]}]", "interior_points: []"), ":5:18",
               "interior_points", "empty");
   ExpectError(WithLine7("name: a/b"), ":7:7", "name", "not a usable name");
+  ExpectError(WithLine7("name: \"\""), ":7:7", "name", "must not be empty");
+}
+
+TEST(Scenario, ANameFromTheFileStemFollowsTheNameRule) {
+  // Without `name` the stem names the run's folder: characters outside the name's alphabet become '_'.
+  EXPECT_EQ(LoadScenario(WriteScenario(kGood, "my torus (v2).yaml")).name, "my_torus__v2_");
+  EXPECT_EQ(LoadScenario(WriteScenario(kGood, "tore_ø.yaml")).name, "tore___");
+  EXPECT_EQ(LoadScenario(WriteScenario(kGood, "plain-name.v1.yaml")).name, "plain-name.v1");
+  EXPECT_EQ(LoadScenario(WriteScenario(kGood, "...yaml")).name, "scenario");  // the stem ".." names no folder
 }
 
 TEST(Scenario, ShapeNodesAreChecked) {

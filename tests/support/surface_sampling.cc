@@ -159,13 +159,6 @@ class CellGrid {
   std::vector<std::vector<int>> cells_;
 };
 
-double PointSegmentDistance(const Vec3& p, const Vec3& a, const Vec3& b) {
-  const Vec3 ab = b - a;
-  const double l2 = ab.squaredNorm();
-  const double t = l2 > 0.0 ? std::clamp((p - a).dot(ab) / l2, 0.0, 1.0) : 0.0;
-  return (p - (a + t * ab)).norm();
-}
-
 // Nearest-neighbour structure over a point set, for the sample-set distance and the gap filling.
 class PointGrid {
  public:
