@@ -577,7 +577,8 @@ void CheckObjectInOmega(const Scenario& s, const YamlNode& omega_node, const std
 
 // Assumption A2 for a MuJoCo world's objects, as far as sampling tells: 4000 points of each primitive's surface
 // (axis-aligned at its pos: a sphere, an ellipsoid, a capsule along z) and every vertex of a mesh file (scaled,
-// placed) strictly inside omega. A mesh file that does not read is left to the world's construction.
+// placed) strictly inside omega. A mesh file that does not read, or holds no triangle, is an error at its `file`
+// (MuJoCo would report it against the generated scene, the raycaster without the file's name).
 void CheckMujocoObjectsInOmega(const Scenario& s, const YamlNode& world_node) {
   const YamlNode* mujoco = world_node.Find("mujoco");
   const YamlNode* list = mujoco ? mujoco->Find("objects") : nullptr;
@@ -594,10 +595,22 @@ void CheckMujocoObjectsInOmega(const Scenario& s, const YamlNode& world_node) {
       for (const Vec3& d : FibonacciDirections(4000))
         points.push_back(o.pos + axes.cwiseProduct(d) + Vec3(0, 0, d.z() >= 0.0 ? half : -half));
     } else if (o.type == "mesh") {
+      std::string problem;
       try {
-        for (const Vec3& v : ReadMesh(o.file).vertices) points.push_back(o.scale * v + o.pos);
-      } catch (const std::exception&) {
-        continue;
+        const TriMesh mesh = ReadMesh(o.file);
+        if (mesh.triangles.empty()) problem = o.file + ": no triangles";
+        for (const Vec3& v : mesh.vertices) points.push_back(o.scale * v + o.pos);
+      } catch (const std::exception& e) {
+        problem = e.what();
+      }
+      if (!problem.empty()) {
+        const std::string key = IndexPath("world.mujoco.objects", i) + ".file";
+        const char* allowed = "a mesh file (OBJ, STL) of triangles";
+        const YamlNode* file = list != nullptr && list->kind == YamlNode::Kind::kSequence && i < list->items.size()
+                                   ? list->items[i].Find("file")
+                                   : nullptr;
+        if (file != nullptr) internal::Fail(*file, key, problem, allowed);
+        throw ScenarioError(s.path, key, problem, allowed);
       }
     }
     for (const Vec3& q : points) {
@@ -611,6 +624,34 @@ void CheckMujocoObjectsInOmega(const Scenario& s, const YamlNode& world_node) {
       throw ScenarioError(s.path, key, problem, allowed);
     }
   }
+}
+
+// A MuJoCo world's pose step, guard and clearance range against each other and the head (the device checks
+// them again, without the file's lines): the step at most half the head radius, the guard 0 or at least the
+// step, the clearance range 0 or at least the guard.
+void CheckMujocoSteps(const Scenario& s, const YamlNode& world_node) {
+  const MujocoWorldSpec& mj = s.world.mujoco;
+  const YamlNode* node = world_node.Find("mujoco");
+  const auto fail = [&](const char* key, const std::string& problem, const std::string& allowed) {
+    const std::string path = std::string("world.mujoco.") + key;
+    if (const YamlNode* n = node != nullptr ? node->Find(key) : nullptr) internal::Fail(*n, path, problem, allowed);
+    throw ScenarioError(s.path, path, problem, allowed);
+  };
+  const double half_head = 0.5 * s.device.head_radius;
+  if (mj.step > half_head)
+    fail("step", FormatDouble(mj.step) + " exceeds half the head radius (" + FormatDouble(half_head) +
+                     " m): the head could pass through a thin part between two checks",
+         "0 (half the head radius) or at most half of device.head_radius");
+  const double pose_step = mj.step > 0.0 ? mj.step : half_head;
+  const double guard = mj.guard >= 0.0 ? mj.guard : pose_step;
+  if (guard > 0.0 && guard < pose_step)
+    fail("guard", FormatDouble(guard) + " is below the pose step (" + FormatDouble(pose_step) +
+                      " m): a pose between two checks could touch",
+         "0 (no guard) or at least the pose step");
+  if (mj.clearance_range > 0.0 && !(mj.clearance_range >= guard))
+    fail("clearance_range", FormatDouble(mj.clearance_range) + " is below the guard (" + FormatDouble(guard) +
+                                " m): gaps are measured only within it",
+         "0 (sixteen head radii) or at least the guard");
 }
 
 Scenario Interpret(const YamlNode& root, const std::string& path) {
@@ -688,6 +729,7 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
     if (const YamlNode* v = m.Find("head_radius"))
       s.device.head_radius = internal::ReadNonNegative(*v, m.Child("head_radius"));
   }
+  if (s.world.type == WorldSpec::Type::kMujoco) CheckMujocoSteps(s, world_node);
   if (const YamlNode* n = top.Find("budgets")) {
     MapReader m(*n, "budgets", {"max_samples", "max_probes", "max_displacement", "max_wall_time_s"});
     Budgets& b = s.probe.budgets;

@@ -388,6 +388,27 @@ TEST(Scenario, MujocoObjectsAreChecked) {
   ExpectError(Replace(base, "  mujoco:\n    mode: dynamic\n    objects:\n      - {name: ball, type: sphere, size: [0.5]}\n",
                       ""),
               ":2:3", "world.mujoco", "missing required key");
+  // A mesh file that does not read, or holds no triangle, is blamed on its `file` (MuJoCo's own message named
+  // only the generated scene).
+  const fs::path dir = TestDir();
+  WriteFile(dir / "junk.obj", "hello\nv 1 2\n");
+  WriteFile(dir / "points.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n");
+  const std::string mesh = "{name: ball, type: mesh, file: junk.obj}";
+  ExpectError(Replace(base, "{name: ball, type: sphere, size: [0.5]}", mesh), ":6:40", "world.mujoco.objects[0].file",
+              "junk.obj:2: vertex needs 3 coordinates");
+  ExpectError(Replace(base, "{name: ball, type: sphere, size: [0.5]}", Replace(mesh, "junk", "points")), ":6:40",
+              "world.mujoco.objects[0].file", "points.obj: no triangles");
+  // The pose step, guard and clearance range against each other and the head, at their own lines (the device
+  // said it without a line).
+  const std::string head = base + "device: {head_radius: 0.01}\n";
+  EXPECT_NO_THROW(LoadScenario(WriteScenario(Replace(head, "mode: dynamic", "mode: dynamic\n    step: 0.005"))));
+  ExpectError(Replace(head, "mode: dynamic", "mode: dynamic\n    step: 0.006"), ":5:11", "world.mujoco.step",
+              "0.006 exceeds half the head radius (0.005 m)");
+  ExpectError(Replace(head, "mode: dynamic", "mode: dynamic\n    step: 0.002\n    guard: 0.001"), ":6:12",
+              "world.mujoco.guard", "0.001 is below the pose step (0.002 m)");
+  EXPECT_NO_THROW(LoadScenario(WriteScenario(Replace(head, "mode: dynamic", "mode: dynamic\n    guard: 0"))));
+  ExpectError(Replace(head, "mode: dynamic", "mode: dynamic\n    clearance_range: 0.001"), ":5:22",
+              "world.mujoco.clearance_range", "0.001 is below the guard (0.005 m)");
 }
 
 TEST(Scenario, MujocoJointLimitsAreChecked) {
