@@ -112,7 +112,13 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
   std::printf("\n== %s: %s%s ==\n", s.name.c_str(), status.c_str(), sim::IsPartialRun(r, extras) ? " (partial)" : "");
   const std::string message = extras.error.empty() ? r.message : extras.error;
   if (!message.empty()) std::printf("  message        %s\n", message.c_str());
-  if (extras.error.empty())
+  if (extras.error.empty() && r.status != RunStatus::kConverged)
+    std::printf("  certified      no (the run ended %s before the refinement finished; epsilon %s %s 0.091 epsilon_s "
+                "= %s)\n",
+                ToString(r.status), Short(s.probe.epsilon).c_str(),
+                s.probe.epsilon < kCertifiedRatio * s.probe.epsilon_s ? "<" : ">=",
+                Short(kCertifiedRatio * s.probe.epsilon_s).c_str());
+  else if (extras.error.empty())
     std::printf("  certified      %s (epsilon %s %s 0.091 epsilon_s = %s)\n", r.certified ? "yes" : "no",
                 Short(s.probe.epsilon).c_str(), s.probe.epsilon < kCertifiedRatio * s.probe.epsilon_s ? "<" : ">=",
                 Short(kCertifiedRatio * s.probe.epsilon_s).c_str());
@@ -182,9 +188,9 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
       std::printf("  mesh           NOT a closed 2-manifold: %d boundary edges, %d non-manifold edges, %d non-manifold "
                   "vertices, %d degenerate faces%s\n",
                   t.boundary_edges, t.nonmanifold_edges, t.nonmanifold_vertices, t.degenerate_faces,
-                  !extras.error.empty() ? " (the run did not finish)"
-                  : r.certified         ? ""
-                                        : " (uncertified epsilon: a smaller one may close it)");
+                  !extras.error.empty() || r.status != RunStatus::kConverged ? " (the run did not finish)"
+                  : r.certified                                              ? ""
+                                                     : " (uncertified epsilon: a smaller one may close it)");
   }
   PrintDeviceReport(extras.device_report);
   if (c.clearance_samples > 0 || c.guarded_stops > 0 || c.line_answers > 0)

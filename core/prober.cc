@@ -76,6 +76,9 @@ void ProbeOptions::Validate() const {
   if (budgets.max_samples < 0 || budgets.max_probes < 0 || budgets.max_displacement < 0 ||
       budgets.max_wall_time_s < 0)
     fail("budgets must be >= 0 (0 = unlimited)");
+  if (budgets.max_samples > 0 && budgets.max_samples < kInitialSamples)
+    fail("budgets.max_samples must be 0 (unlimited) or >= 4: the initial construction inserts 4 samples (got " +
+         std::to_string(budgets.max_samples) + ")");
   if (!(clearance >= 0.0) || !std::isfinite(clearance))
     fail("clearance must be >= 0 (got " + std::to_string(clearance) + ")");
   if (!(order_factor >= 1.0)) fail("strategy.order_factor must be >= 1 (got " + std::to_string(order_factor) + ")");
@@ -3065,7 +3068,9 @@ struct Prober::Impl {
     ProbeResult out;
     out.status = status;
     out.message = message;
-    out.certified = opt.epsilon < 0.091 * opt.epsilon_s;
+    // Section 3.2's guarantees are those of a finished refinement: a run stopped by a budget, a fault or bad
+    // input is not certified whatever its epsilon.
+    out.certified = status == RunStatus::kConverged && opt.epsilon < 0.091 * opt.epsilon_s;
     out.samples = samples;
     if (final_evaluation) {
       out.mesh = final_evaluation->mesh;
@@ -3272,6 +3277,13 @@ struct Prober::Impl {
         }
       }
       if (!built) return NextComponent();  // this one stays unmeshed; reported as such
+      // A sample budget is kept here too: the component's three samples must fit under it.
+      if (opt.budgets.max_samples > 0 &&
+          static_cast<int64_t>(samples.size() + f.size()) > opt.budgets.max_samples)
+        throw RunStopped{RunStatus::kBudgetExhausted,
+                         "sample budget of " + std::to_string(opt.budgets.max_samples) + " reached (no room for the " +
+                             std::to_string(f.size()) + " samples that start component '" +
+                             opt.interior_points[target].name + "')"};
       last_built[target] = true;
       ++component_run;
       for (const Vec3& p : f) {

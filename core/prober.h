@@ -57,9 +57,12 @@ UpdateOrder MeasuredUpdateOrder(RefineOrder order, double defer_beyond);
 inline constexpr double kMeasuredLineDeferBeyond = 0.625;  ///< [epsilon]
 inline constexpr double kMeasuredLineRayCost = 0.75;       ///< [epsilon]
 
+/// The samples of the initial construction (Section 3.2): a facet's three and the hit that makes Del 3-dimensional.
+inline constexpr int64_t kInitialSamples = 4;
+
 /// Limits of one run; 0 means unlimited.
 struct Budgets {
-  int64_t max_samples = 0;
+  int64_t max_samples = 0;  ///< 0 or >= kInitialSamples
   int64_t max_probes = 0;
   double max_displacement = 0.0;  ///< [m]
   double max_wall_time_s = 0.0;   ///< [s]
@@ -231,7 +234,7 @@ struct ComponentReport {
 struct ProbeResult {
   RunStatus status = RunStatus::kConverged;
   std::string message;       ///< why, when not converged
-  bool certified = false;    ///< epsilon < 0.091 epsilon_s (Section 3.2); otherwise no theorem applies
+  bool certified = false;    ///< converged, and epsilon < 0.091 epsilon_s (Section 3.2); otherwise no theorem applies
   std::vector<Vec3> samples; ///< E, in insertion order
   TriMesh mesh;              ///< Del^v_|S(E), outward; vertices are the referenced samples
   std::vector<int> mesh_sample_index;  ///< mesh vertex -> index in samples

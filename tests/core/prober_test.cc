@@ -761,9 +761,15 @@ TEST(Prober, EpsilonOutsideTheTheoryRunsUncertified) {
   EXPECT_EQ(r.status, RunStatus::kConverged);
   EXPECT_FALSE(r.certified);
   World v = LoadWorld("sphere", 0.08);
+  const ProbeResult done = Probe(*v.device, v.scenario.probe);
+  EXPECT_EQ(done.status, RunStatus::kConverged);
+  EXPECT_TRUE(done.certified);
+  // Stopped by a budget, a run below the bound is not certified either: the guarantees are a finished run's.
   ProbeOptions opt = v.scenario.probe;
   opt.budgets.max_samples = 10;
-  EXPECT_TRUE(Probe(*v.device, opt).certified);
+  const ProbeResult stopped = Probe(*v.device, opt);
+  EXPECT_EQ(stopped.status, RunStatus::kBudgetExhausted);
+  EXPECT_FALSE(stopped.certified);
 }
 
 TEST(Prober, BudgetsEndTheRunWithPartialOutput) {
