@@ -725,15 +725,39 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
 
   if (const YamlNode* n = top.Find("device")) {
     MapReader m(*n, "device", {"max_range", "head_radius"});
-    if (const YamlNode* v = m.Find("max_range")) s.device.max_range = internal::ReadNonNegative(*v, m.Child("max_range"));
+    if (const YamlNode* v = m.Find("max_range")) {
+      s.device.max_range = internal::ReadNonNegative(*v, m.Child("max_range"));
+      // The prober needs rays across the standoff shell (the device is built with this range).
+      const double needed = 2.0 * s.probe.omega.Inflated(s.probe.standoff).CircumRadius();
+      if (s.device.max_range > 0.0 && s.device.max_range < needed)
+        internal::Fail(*v, m.Child("max_range"),
+                       FormatDouble(s.device.max_range) + " m is shorter than the standoff shell's diameter " +
+                           FormatDouble(needed) + " m: rays across omega could not be answered",
+                       "0 (that diameter) or >= " + FormatDouble(needed));
+    }
     if (const YamlNode* v = m.Find("head_radius"))
       s.device.head_radius = internal::ReadNonNegative(*v, m.Child("head_radius"));
   }
-  if (s.world.type == WorldSpec::Type::kMujoco) CheckMujocoSteps(s, world_node);
+  if (s.world.type == WorldSpec::Type::kMujoco) {
+    const YamlNode* device = top.Find("device");
+    const YamlNode* head = device != nullptr ? device->Find("head_radius") : nullptr;
+    if (!(s.device.head_radius > 0.0)) {
+      const std::string problem = "must be > 0 [m] in a MuJoCo world (the head is a sphere that collides)";
+      const char* allowed = "a radius > 0, e.g. 0.001";
+      if (head != nullptr) internal::Fail(*head, "device.head_radius", problem, allowed);
+      throw ScenarioError(s.path, "device.head_radius", problem + " (not given)", allowed);
+    }
+    CheckMujocoSteps(s, world_node);
+  }
   if (const YamlNode* n = top.Find("budgets")) {
     MapReader m(*n, "budgets", {"max_samples", "max_probes", "max_displacement", "max_wall_time_s"});
     Budgets& b = s.probe.budgets;
-    if (const YamlNode* v = m.Find("max_samples")) b.max_samples = internal::ReadNonNegativeInt(*v, m.Child("max_samples"));
+    if (const YamlNode* v = m.Find("max_samples")) {
+      b.max_samples = internal::ReadNonNegativeInt(*v, m.Child("max_samples"));
+      if (b.max_samples > 0 && b.max_samples < kInitialSamples)
+        internal::Fail(*v, m.Child("max_samples"), std::to_string(b.max_samples) + " is below the initial construction's 4 samples",
+                       "0 (unlimited) or an integer >= 4");
+    }
     if (const YamlNode* v = m.Find("max_probes")) b.max_probes = internal::ReadNonNegativeInt(*v, m.Child("max_probes"));
     if (const YamlNode* v = m.Find("max_displacement"))
       b.max_displacement = internal::ReadNonNegative(*v, m.Child("max_displacement"));

@@ -269,7 +269,11 @@ TEST(Cli, ARunRejectedBeforeProbingLeavesNothing) {
       "run " + Scenario("sphere.yaml") + " --set device.max_range=0.5 --out " + Quote(out.string());
   const Outcome o = Shapeprobe(rejected);
   EXPECT_EQ(o.code, 2) << o.output;
-  EXPECT_TRUE(Contains(o.output, "invalid input: device max_range")) << o.output;
+  // Found when the scenario loads (it was the prober's "invalid input" after validate had passed it).
+  EXPECT_TRUE(Contains(o.output, "--set device.max_range=0.5: device.max_range: 0.5 m is shorter than the standoff "
+                                 "shell's diameter"))
+      << o.output;
+  EXPECT_EQ(Shapeprobe("validate " + Scenario("sphere.yaml") + " --set device.max_range=0.5").code, 2);
   EXPECT_FALSE(fs::exists(out)) << o.output;
 
   ASSERT_EQ(Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.5 --out " + Quote(out.string())).code, 0);

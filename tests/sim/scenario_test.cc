@@ -204,7 +204,7 @@ TEST(Scenario, AnObjectReachingOmegaOrAPointOutsideItIsRejected) {
               "--set interior_points=[{name: hole, point: [0, 0, 0]}]", "interior_points[0].point",
               "outside the object");
   // A formula that is NaN somewhere is blamed on itself (it ended as a device fault at the first move).
-  ExpectError(torus, {"world.shape.expr=\"sqrt(-1)\""}, "--set world.shape.expr=\"sqrt(-1)\"", "world.shape",
+  ExpectError(torus, {"world.shape.expr=\"sqrt(-1)+R*r\""}, "--set world.shape.expr=\"sqrt(-1)+R*r\"", "world.shape",
               "not a number");
   // "key = value" reads as key=value.
   EXPECT_EQ(LoadScenario(torus, {"epsilon = 0.3"}).probe.epsilon, 0.3);
@@ -244,7 +244,8 @@ TEST(Scenario, RelativePathsResolveAgainstTheScenarioFolder) {
       "omega: {ball: {center: [0, 0, 0], radius: 2}}\n"
       "interior_points: [{name: ball, point: [1, 0, 0]}]\n"
       "epsilon: 0.5\n"
-      "epsilon_s: 0.2\n";
+      "epsilon_s: 0.2\n"
+      "device: {head_radius: 0.01}\n";
   const Scenario s = LoadScenario(WriteFile(dir / "sub" / "mj.yaml", mj));
   EXPECT_EQ(s.world.type, WorldSpec::Type::kMujoco);
   EXPECT_FALSE(s.world.has_shape);
@@ -337,6 +338,11 @@ TEST(Scenario, OutOfRangeValuesAreRejected) {
               "interior_points", "empty");
   ExpectError(WithLine7("name: a/b"), ":7:7", "name", "not a usable name");
   ExpectError(WithLine7("name: \"\""), ":7:7", "name", "must not be empty");
+  // The initial construction inserts 4 samples: a smaller sample budget could not be kept.
+  ExpectError(WithLine7("budgets: {max_samples: 3}"), ":7:24", "budgets.max_samples", "below the initial construction's 4");
+  EXPECT_EQ(LoadScenario(WriteScenario(WithLine7("budgets: {max_samples: 4}"))).probe.budgets.max_samples, 4);
+  // Rays must cross the standoff shell (omega radius 2 grown by its 5 % standoff: 4.2 m).
+  ExpectError(WithLine7("device: {max_range: 1}"), ":7:21", "device.max_range", "shorter than the standoff shell's diameter");
 }
 
 TEST(Scenario, ANameFromTheFileStemFollowsTheNameRule) {
@@ -370,7 +376,8 @@ TEST(Scenario, MujocoObjectsAreChecked) {
       "omega: {ball: {center: [0, 0, 0], radius: 2}}\n"
       "interior_points: [{name: ball, point: [0, 0, 0]}]\n"
       "epsilon: 0.5\n"
-      "epsilon_s: 0.2\n";
+      "epsilon_s: 0.2\n"
+      "device: {head_radius: 0.01}\n";
   EXPECT_EQ(LoadScenario(WriteScenario(base)).world.mujoco.mode, "dynamic");
   EXPECT_EQ(LoadScenario(WriteScenario(base)).world.mujoco.clearance_range, 0.0);
   EXPECT_EQ(LoadScenario(WriteScenario(Replace(base, "    mode: dynamic\n", "    mode: dynamic\n    clearance_range: 0.25\n")))
@@ -400,7 +407,12 @@ TEST(Scenario, MujocoObjectsAreChecked) {
               "world.mujoco.objects[0].file", "points.obj: no triangles");
   // The pose step, guard and clearance range against each other and the head, at their own lines (the device
   // said it without a line).
-  const std::string head = base + "device: {head_radius: 0.01}\n";
+  const std::string& head = base;  // its head: 0.01
+  ExpectError(Replace(base, "device: {head_radius: 0.01}", "device: {head_radius: 0}"), ":11:23", "device.head_radius",
+              "must be > 0 [m] in a MuJoCo world");
+  const auto none = LoadError(WriteScenario(Replace(base, "device: {head_radius: 0.01}\n", "")));
+  ASSERT_TRUE(none.has_value());
+  EXPECT_EQ(none->key_path(), "device.head_radius");
   EXPECT_NO_THROW(LoadScenario(WriteScenario(Replace(head, "mode: dynamic", "mode: dynamic\n    step: 0.005"))));
   ExpectError(Replace(head, "mode: dynamic", "mode: dynamic\n    step: 0.006"), ":5:11", "world.mujoco.step",
               "0.006 exceeds half the head radius (0.005 m)");
@@ -423,7 +435,8 @@ TEST(Scenario, MujocoJointLimitsAreChecked) {
       "omega: {ball: {center: [0, 0, 0], radius: 2}}\n"
       "interior_points: [{name: ball, point: [0, 0, 0]}]\n"
       "epsilon: 0.5\n"
-      "epsilon_s: 0.2\n";
+      "epsilon_s: 0.2\n"
+      "device: {head_radius: 0.01}\n";
   const Scenario s = LoadScenario(WriteScenario(base));
   EXPECT_EQ(s.world.mujoco.velocity_limits, (std::vector<double>{0.5, 0.5, 0.4, 3, 3}));
   EXPECT_EQ(s.world.mujoco.acceleration_limits, (std::vector<double>{2, 2, 1, 10, 12}));
