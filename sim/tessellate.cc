@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <iomanip>
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
@@ -179,7 +180,37 @@ void TessellateOptions::Validate() const {
     fail("march_step_fraction", march_step_fraction, "(0, 1]");
   }
   if (cgal_initial_points < 0) fail("cgal_initial_points", cgal_initial_points, ">= 0");
+  if (max_triangles < 0) fail("max_triangles", static_cast<double>(max_triangles), ">= 0 (0: no limit)");
 }
+
+namespace {
+
+// Triangles of CGAL's surface mesh per unit area at radius bound r: 1 / (kAreaPerTriangle r^2). Measured on
+// the MuJoCo torus (R 0.1, r 0.04) at 0.02 / 0.01 / 0.005 / 0.0025: 0.739 / 0.729 / 0.719 / 0.717.
+constexpr double kAreaPerTriangle = 0.72;
+// The coarse mesh that measures the area: this many radius bounds across the bounding ball.
+constexpr double kCoarseDivisions = 20.0;
+
+double MeshArea(const TriMesh& mesh) {
+  double area = 0.0;
+  for (const auto& t : mesh.triangles)
+    area += 0.5 * (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm();
+  return area;
+}
+
+[[noreturn]] void TooFine(const TessellateOptions& o, double area, double triangles, bool estimated) {
+  // 10 % below the limit: the area per triangle varies by a few percent (the bound then fits).
+  double finest = std::sqrt(area / (kAreaPerTriangle * 0.9 * static_cast<double>(o.max_triangles)));
+  const double unit = std::pow(10.0, std::floor(std::log10(finest)) - 1.0);  // two significant digits, up
+  finest = std::ceil(finest / unit) * unit;
+  std::ostringstream out;
+  out << "radius bound " << o.radius_bound << " m gives " << (estimated ? "about " : "") << std::llround(triangles)
+      << " triangles (surface area " << std::setprecision(3) << area << " m^2), more than the " << o.max_triangles
+      << " allowed; radius bound >= " << finest << " m fits";
+  throw TessellationTooFine(out.str(), triangles, estimated, area, finest);
+}
+
+}  // namespace
 
 TessellateResult TessellateImplicit(const ImplicitFunction& f, const std::vector<Vec3>& seeds_inside_or_on,
                                     const TessellateOptions& options) {
@@ -219,6 +250,19 @@ TessellateResult TessellateImplicit(const ImplicitFunction& f, const std::vector
           << " (the object must lie strictly inside it)";
       throw std::invalid_argument(out.str());
     }
+  }
+
+  // The fine mesh's size from the area of a coarse one: a bound too fine for max_triangles is refused before
+  // the long refinement (and the memory it would take).
+  const double coarse = 2.0 * options.bounding_radius / kCoarseDivisions;
+  if (options.max_triangles > 0 && options.radius_bound < coarse) {
+    TessellateOptions o = options;
+    o.radius_bound = coarse;
+    o.distance_bound = std::max(options.distance_bound, coarse);
+    o.max_triangles = 0;
+    const double area = MeshArea(TessellateImplicit(f, seeds_inside_or_on, o).mesh);
+    const double estimate = area / (kAreaPerTriangle * options.radius_bound * options.radius_bound);
+    if (estimate > static_cast<double>(options.max_triangles)) TooFine(options, area, estimate, true);
   }
 
   Tr tr;
@@ -273,6 +317,8 @@ TessellateResult TessellateImplicit(const ImplicitFunction& f, const std::vector
     }
     result.mesh.triangles.push_back(tri);
   }
+  if (options.max_triangles > 0 && static_cast<int64_t>(result.mesh.triangles.size()) > options.max_triangles)
+    TooFine(options, MeshArea(result.mesh), static_cast<double>(result.mesh.triangles.size()), false);
   result.triangulation_vertices = static_cast<int64_t>(tr.number_of_vertices());
   result.flipped_components = OrientOutward(f, &result.mesh);
   result.components = static_cast<int>(SplitComponents(result.mesh).size());

@@ -13,12 +13,33 @@
 
 #include <cstdint>
 #include <functional>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "core/geometry.h"
 #include "core/mesh.h"
 
 namespace shapeprobe::sim {
+
+/// The mesh would hold more than TessellateOptions::max_triangles: about triangles() of them (estimated() from
+/// a coarse mesh's area, else counted) on area() m^2; finest_radius_bound() is about the finest bound within
+/// the limit (rounded up to two digits).
+class TessellationTooFine : public std::invalid_argument {
+ public:
+  TessellationTooFine(const std::string& what, double triangles, bool estimated, double area, double finest)
+      : std::invalid_argument(what), triangles_(triangles), estimated_(estimated), area_(area), finest_(finest) {}
+  double triangles() const { return triangles_; }
+  bool estimated() const { return estimated_; }
+  double area() const { return area_; }
+  double finest_radius_bound() const { return finest_; }
+
+ private:
+  double triangles_;
+  bool estimated_;
+  double area_;
+  double finest_;
+};
 
 /// f(p) < 0 inside the object, > 0 outside, = 0 on S.
 using ImplicitFunction = std::function<double(const Vec3&)>;
@@ -39,6 +60,11 @@ struct TessellateOptions {
   /// CGAL's own random initial points, added to the seeded ones; 0 (default) avoids its reliance on
   /// f(bounding_center) < 0.
   int cgal_initial_points = 0;
+  /// At most this many triangles [-], 0: no limit. A mesh that would exceed it is refused before the fine
+  /// refinement runs, from the area of a coarse one (about 0.72 radius_bound^2 per triangle), and after it
+  /// from its count (MuJoCo's STL reader takes at most 200000 faces; at radius 0.0001 on a 0.5 m sphere the
+  /// mesher ran past 17 GB).
+  int64_t max_triangles = 0;
 
   /// @throws std::invalid_argument naming the field and its allowed range.
   void Validate() const;
@@ -55,7 +81,8 @@ struct TessellateResult {
 
 /// Meshes S with CGAL::make_surface_mesh (Manifold_tag) from seeds on every component.
 /// @pre every seed has f(seed) <= 0 (inside or on S) and lies in the bounding ball.
-/// @throws std::invalid_argument on invalid options or seeds, naming the offending value.
+/// @throws std::invalid_argument on invalid options or seeds, naming the offending value;
+/// TessellationTooFine when the mesh would exceed max_triangles.
 TessellateResult TessellateImplicit(const ImplicitFunction& f, const std::vector<Vec3>& seeds_inside_or_on,
                                     const TessellateOptions& options);
 

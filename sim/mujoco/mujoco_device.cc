@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <iterator>
 #include <optional>
 #include <sstream>
@@ -19,6 +20,7 @@
 #include "sim/mesh_io.h"
 #include "sim/mujoco/mesh_raycaster.h"
 #include "sim/tessellate.h"
+#include "sim/yaml_checked.h"
 
 namespace shapeprobe::sim {
 namespace {
@@ -29,6 +31,7 @@ constexpr double kPoseTolerance = 1e-9;       // [m] laser origin vs commanded o
 constexpr double kDirectionTolerance = 1e-9;  // [-] 1 - cos(angle) between laser axis and commanded direction
 // The tessellation's bounding ball: Omega's circumscribed ball grown by this factor (S strictly inside).
 constexpr double kTessellationBallGrowth = 1.05;
+constexpr int64_t kMujocoStlMaxFaces = 200000;  // MuJoCo 2.2.2's STL reader: "between 1 and 200000" faces
 
 double SecondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
@@ -648,10 +651,20 @@ std::unique_ptr<ProbeDevice> MakeMujocoDevice(const Scenario& scenario) {
         throw std::invalid_argument(s.source + ": no interior point lies inside this object's shape (the "
                                                "tessellation needs one per component)");
       }
-      const TessellateResult mesh =
-          TessellateImplicit([&shape](const Vec3& p) { return shape->Value(p); }, seeds, t);
+      t.max_triangles = kMujocoStlMaxFaces;
+      TessellateResult mesh;
+      try {
+        mesh = TessellateImplicit([&shape](const Vec3& p) { return shape->Value(p); }, seeds, t);
+      } catch (const TessellationTooFine& e) {
+        std::ostringstream msg;
+        msg << s.source << ": resolution " << internal::FormatDouble(o.resolution) << " gives "
+            << (e.estimated() ? "about " : "") << std::llround(e.triangles()) << " triangles (surface area "
+            << std::setprecision(3) << e.area() << " m^2), more than MuJoCo reads from an STL file ("
+            << kMujocoStlMaxFaces << "): use a resolution >= " << internal::FormatDouble(e.finest_radius_bound());
+        throw std::invalid_argument(msg.str());
+      }
       s.mesh_file = "shapeprobe_object" + std::to_string(i) + ".stl";
-      s.source += " (tessellated at resolution " + std::to_string(o.resolution) + " m)";
+      s.source += " (tessellated at resolution " + internal::FormatDouble(o.resolution) + " m)";
       spec.files.push_back({s.mesh_file, StlBytes(mesh.mesh)});
       truth = MujocoDevice::ImplicitTruth(shape, o.pos);
     } else {

@@ -43,6 +43,7 @@ TriMesh TessellateShape(const ShapeSpec& shape_spec, const Vec3& offset, const S
   t.bounding_radius = kTessellationBallGrowth * probe.omega.CircumRadius();
   t.radius_bound = resolution;
   t.distance_bound = kDistanceBoundFraction * resolution;
+  t.max_triangles = 200000;  // the scene's STL files are read by MuJoCo, which takes at most 200000 faces
   std::vector<Vec3> seeds;
   for (const InteriorPoint& ip : probe.interior_points) {
     if (shape->Value(ip.point - offset) <= 0.0) seeds.push_back(ip.point - offset);

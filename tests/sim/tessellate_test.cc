@@ -181,5 +181,37 @@ TEST(TessellateImplicit, BadInputThrows) {
   }
 }
 
+// A radius bound too fine for max_triangles is refused from a coarse mesh's area before the refinement (at
+// 0.0001 on a 0.5 m sphere the mesher had passed 17 GB), or from the count after it; the bound it suggests fits.
+TEST(TessellateImplicit, AMeshBeyondMaxTrianglesIsRefusedWithTheBoundThatFits) {
+  TessellateOptions o = Options(0.0005);  // unit sphere: about 4 pi / (0.72 r^2) = 7e7 triangles
+  o.max_triangles = 2000;
+  try {
+    TessellateImplicit(Sphere, {Vec3::Zero()}, o);
+    ADD_FAILURE() << "expected TessellationTooFine";
+  } catch (const TessellationTooFine& e) {
+    EXPECT_TRUE(e.estimated());
+    EXPECT_NEAR(e.area(), 4.0 * kPi, 0.05 * 4.0 * kPi);
+    EXPECT_GT(e.triangles(), 5e7);
+    EXPECT_NE(std::string(e.what()).find("more than the 2000 allowed"), std::string::npos) << e.what();
+    o.radius_bound = o.distance_bound = e.finest_radius_bound();
+    const size_t n = TessellateImplicit(Sphere, {Vec3::Zero()}, o).mesh.triangles.size();
+    EXPECT_LE(n, 2000u);
+    EXPECT_GT(n, 1000u) << "the suggested bound is about the finest within the limit";
+  }
+  // No coarse pass at a bound as coarse as it (a tenth of the bounding ball's diameter): the count decides.
+  TessellateOptions coarse = Options(0.3);
+  coarse.max_triangles = 50;
+  try {
+    TessellateImplicit(Sphere, {Vec3::Zero()}, coarse);
+    ADD_FAILURE() << "expected TessellationTooFine";
+  } catch (const TessellationTooFine& e) {
+    EXPECT_FALSE(e.estimated());
+    EXPECT_GT(e.triangles(), 50.0);
+  }
+  coarse.max_triangles = 0;  // no limit
+  EXPECT_GT(TessellateImplicit(Sphere, {Vec3::Zero()}, coarse).mesh.triangles.size(), 50u);
+}
+
 }  // namespace
 }  // namespace shapeprobe::sim
