@@ -654,6 +654,19 @@ int ImplicitShape::Impl::Compile(const ShapeSpec& spec) {
     if (!spec.children.empty()) Fail(spec, "an expression leaf has no children (got " +
                                                std::to_string(spec.children.size()) + ")");
     if (spec.expr.find_first_not_of(" \t\r\n") == std::string::npos) Fail(spec, "empty expression");
+    // muparser reads a lone '=' as an assignment to x, y or z: "x=2" was the constant 2, "(y=0)*0+x^2+y^2+z^2-1"
+    // a cylinder. Comparisons (==, <=, >=, !=) stay.
+    for (size_t i = 0; i < spec.expr.size(); ++i) {
+      if (spec.expr[i] != '=') continue;
+      const char before = i > 0 ? spec.expr[i - 1] : ' ', after = i + 1 < spec.expr.size() ? spec.expr[i + 1] : ' ';
+      if (after == '=') {
+        ++i;
+        continue;
+      }
+      if (before == '<' || before == '>' || before == '!') continue;
+      Fail(spec, "expression \"" + spec.expr + "\": '=' at character " + std::to_string(i + 1) +
+                     " assigns to a variable (compare with ==)");
+    }
     auto parser = std::make_unique<mu::Parser>();
     std::set<std::string> seen;
     try {
@@ -674,6 +687,20 @@ int ImplicitShape::Impl::Compile(const ShapeSpec& spec) {
       }
       parser->SetExpr(spec.expr);
       parser->Eval();  // parses now, so that errors surface at compile time
+      if (!spec.params.empty()) {
+        // A parameter the expression never reads is a typo or a leftover (--set world.shape.params.R=2 on a
+        // shape without R): its names as variables, to ask which the expression uses.
+        mu::Parser uses;
+        std::vector<double> slots(spec.params.size() + 3, 0.0);
+        uses.DefineVar("x", &slots[0]);
+        uses.DefineVar("y", &slots[1]);
+        uses.DefineVar("z", &slots[2]);
+        for (size_t k = 0; k < spec.params.size(); ++k) uses.DefineVar(spec.params[k].first, &slots[k + 3]);
+        uses.SetExpr(spec.expr);
+        const mu::varmap_type used = uses.GetUsedVar();
+        for (const auto& [name, value] : spec.params)
+          if (used.count(name) == 0) Fail(spec, "parameter '" + name + "' is not used by \"" + spec.expr + "\"");
+      }
       if (parser->GetNumResults() != 1) {
         Fail(spec, "expression \"" + spec.expr + "\" yields " + std::to_string(parser->GetNumResults()) +
                        " values (one is needed; no commas)");

@@ -83,6 +83,15 @@ TEST(ImplicitShape, BadParametersAndNodesAreRejected) {
             std::string::npos);
   EXPECT_NE(CompileError(Combine(ShapeSpec::Op::kIntersection, {}, 0.1, "i.yaml:8:1")).find("i.yaml:8:1"),
             std::string::npos);
+  // A parameter the expression never reads (a typo, or --set world.shape.params.Q=2) and muparser's
+  // assignment ("x=2" was the constant 2, "(y=0)*0+x^2+y^2+z^2-1" a cylinder); comparisons stay allowed.
+  const std::string unused = CompileError(Expr("x^2+y^2+z^2-a", {{"a", 1.0}, {"b", 2.0}}, "q.yaml:3:4"));
+  EXPECT_EQ(unused.rfind("q.yaml:3:4: ", 0), 0u) << unused;
+  EXPECT_NE(unused.find("parameter 'b' is not used"), std::string::npos) << unused;
+  EXPECT_NE(CompileError(Expr("x=2")).find("'=' at character 2 assigns to a variable"), std::string::npos);
+  EXPECT_NE(CompileError(Expr("(y=0)*0+x^2+y^2+z^2-1")).find("'=' at character 3"), std::string::npos);
+  for (const char* ok : {"(x==1)*0+x^2-1", "(x<=1)*0+x^2-1", "(x>=1)*0+x^2-1", "(x!=1)*0+x^2-1"})
+    EXPECT_EQ(CompileError(Expr(ok)), "") << ok;
   ShapeSpec leaf_with_children = Expr("x", {}, "l.yaml:1:1");
   leaf_with_children.children.push_back(Expr("y"));
   EXPECT_NE(CompileError(leaf_with_children).find("l.yaml:1:1"), std::string::npos);
