@@ -626,6 +626,45 @@ void CheckMujocoObjectsInOmega(const Scenario& s, const YamlNode& world_node) {
   }
 }
 
+// Section 6 for a MuJoCo world without world.shape: each interior point inside one of its objects, where that is
+// decidable here (primitives, tessellated shapes); with a mesh file among the objects the world's construction
+// decides (its first ray from the point).
+void CheckMujocoInteriorPoints(const Scenario& s, const std::vector<const YamlNode*>& points) {
+  const auto& objects = s.world.mujoco.objects;
+  std::vector<std::shared_ptr<const ImplicitShape>> shapes(objects.size());
+  for (size_t k = 0; k < objects.size(); ++k) {
+    if (objects[k].type == "mesh") return;
+    if (objects[k].type != "tessellate") continue;
+    try {
+      shapes[k] = ImplicitShape::Compile(objects[k].shape);
+    } catch (const std::exception&) {
+      return;  // the world's construction names the formula's error
+    }
+  }
+  const auto inside = [&](size_t k, const Vec3& p) {
+    const MujocoObjectSpec& o = objects[k];
+    const Vec3 q = p - o.pos;
+    if (o.type == "tessellate") return shapes[k]->Value(q) < 0.0;
+    if (o.size.empty()) return false;
+    if (o.type == "sphere") return q.norm() < o.size[0];
+    if (o.type == "ellipsoid" && o.size.size() >= 3)
+      return q.cwiseQuotient(Vec3(o.size[0], o.size[1], o.size[2])).squaredNorm() < 1.0;
+    if (o.type == "capsule" && o.size.size() >= 2)  // along z, half-length size[1]
+      return Vec3(q.x(), q.y(), q.z() - std::clamp(q.z(), -o.size[1], o.size[1])).norm() < o.size[0];
+    return true;  // a shape this check does not know: not blamed
+  };
+  for (size_t i = 0; i < s.probe.interior_points.size() && i < points.size(); ++i) {
+    const Vec3& p = s.probe.interior_points[i].point;
+    bool found = false;
+    for (size_t k = 0; k < objects.size() && !found; ++k) found = inside(k, p);
+    if (found) continue;
+    std::string names;
+    for (const MujocoObjectSpec& o : objects) names += (names.empty() ? "" : ", ") + o.name + " (" + o.type + ")";
+    internal::Fail(*points[i], IndexPath("interior_points", i) + ".point", "lies in no object of the world: " + names,
+                   "a point inside one of world.mujoco.objects (Section 6)");
+  }
+}
+
 // A MuJoCo world's pose step, guard and clearance range against each other and the head (the device checks
 // them again, without the file's lines): the step at most half the head radius, the guard 0 or at least the
 // step, the clearance range 0 or at least the guard.
@@ -711,7 +750,10 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
     }
   }
   if (s.world.has_shape) CheckObjectInOmega(s, omega_node, point_nodes);
-  if (s.world.type == WorldSpec::Type::kMujoco) CheckMujocoObjectsInOmega(s, world_node);
+  if (s.world.type == WorldSpec::Type::kMujoco) {
+    CheckMujocoObjectsInOmega(s, world_node);
+    if (!s.world.has_shape) CheckMujocoInteriorPoints(s, point_nodes);
+  }
 
   s.probe.epsilon = internal::ReadPositive(top.Require("epsilon", "a number > 0 [m]"), "epsilon");
   const YamlNode& eps_s = top.Require("epsilon_s", "a number > 0 [m], at most world.reach when that is given");

@@ -410,6 +410,15 @@ TEST(Scenario, MujocoObjectsAreChecked) {
   const std::string& head = base;  // its head: 0.01
   ExpectError(Replace(base, "device: {head_radius: 0.01}", "device: {head_radius: 0}"), ":11:23", "device.head_radius",
               "must be > 0 [m] in a MuJoCo world");
+  // An interior point in no primitive (run ended invalid_input at its first ray); a capsule is along z.
+  ExpectError(Replace(base, "point: [0, 0, 0]", "point: [0.7, 0, 0]"), ":8:39", "interior_points[0].point",
+              "lies in no object of the world: ball (sphere)");
+  EXPECT_NO_THROW(LoadScenario(WriteScenario(
+      Replace(Replace(base, "type: sphere, size: [0.5]", "type: capsule, size: [0.2, 0.5]"), "point: [0, 0, 0]",
+              "point: [0, 0.1, 0.6]"))));
+  ExpectError(Replace(Replace(base, "type: sphere, size: [0.5]", "type: capsule, size: [0.2, 0.5]"),
+                      "point: [0, 0, 0]", "point: [0.3, 0, 0]"),
+              ":8:39", "interior_points[0].point", "ball (capsule)");
   const auto none = LoadError(WriteScenario(Replace(base, "device: {head_radius: 0.01}\n", "")));
   ASSERT_TRUE(none.has_value());
   EXPECT_EQ(none->key_path(), "device.head_radius");
