@@ -1,6 +1,8 @@
 // Exit codes of the `shapeprobe` command (README.md, `shapeprobe --help`).
 #pragma once
 
+#include <string>
+
 #include "core/prober.h"
 
 namespace shapeprobe::apps {
@@ -34,12 +36,35 @@ inline constexpr const char* kRunExitCodesHelp =
     "  4    device fault (partial outputs written)\n"
     "  130  interrupted by Ctrl-C or SIGTERM (partial outputs written)\n";
 
-/// `validate`, `compare`, `view`, `render --help`.
-inline constexpr const char* kToolExitCodesHelp =
+/// `validate --help`, `compare --help`, `view --help`, `render --help` (ToolExitCodesHelp picks one).
+inline constexpr const char* kValidateExitCodesHelp =
     "Exit codes:\n"
-    "  0  done (validate: the scenario is valid)\n"
+    "  0  the scenario is valid (its world built)\n"
     "  1  internal error\n"
-    "  2  invalid input: bad scenario or --set, bad run directory or mesh, no display (view), bad command line\n";
+    "  2  invalid input: bad scenario or --set, bad command line\n";
+inline constexpr const char* kCompareExitCodesHelp =
+    "Exit codes:\n"
+    "  0  the distances are printed\n"
+    "  1  internal error\n"
+    "  2  invalid input: not a run directory, a mesh that does not read, bad --scale or --spacing, bad command "
+    "line\n";
+inline constexpr const char* kRenderExitCodesHelp =
+    "Exit codes:\n"
+    "  0  the images are written\n"
+    "  1  internal error\n"
+    "  2  invalid input: not a run directory (or one whose scenario no longer loads), bad --events, --size or "
+    "--sheet, an output folder that cannot be made, bad command line\n";
+inline constexpr const char* kViewExitCodesHelp =
+    "Exit codes:\n"
+    "  0  the viewer was closed (or the --frames were drawn)\n"
+    "  1  internal error\n"
+    "  2  invalid input: not a run directory, no display, bad --frames or --screenshot, bad command line\n";
+inline const char* ToolExitCodesHelp(const std::string& command) {
+  return command == "compare" ? kCompareExitCodesHelp
+         : command == "render" ? kRenderExitCodesHelp
+         : command == "view"   ? kViewExitCodesHelp
+                               : kValidateExitCodesHelp;
+}
 
 inline int ExitCodeFor(RunStatus status) {
   switch (status) {

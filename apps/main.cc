@@ -10,6 +10,7 @@
 #include "apps/exit_codes.h"
 #include "shapeprobe/version.h"
 #include "sim/huge_pages.h"
+#include "sim/mujoco/mujoco_device.h"
 
 int main(int argc, char** argv) {
   shapeprobe::sim::UseHugePagesForHeap(argv);
@@ -20,12 +21,13 @@ int main(int argc, char** argv) {
                "shapeprobe"};
   app.footer(kExitCodesHelp);
   app.require_subcommand(1);
-  app.set_version_flag("--version", SHAPEPROBE_VERSION " (CGAL " SHAPEPROBE_CGAL_VERSION ")");
+  app.set_version_flag("--version", std::string(SHAPEPROBE_VERSION " (CGAL " SHAPEPROBE_CGAL_VERSION ", MuJoCo ") +
+                                        shapeprobe::sim::MujocoVersion() + ")");
 
   std::function<int()> chosen;
   for (const Command& command : RegisteredCommands()) {
     CLI::App* sub = app.add_subcommand(command.name, command.description);
-    sub->footer(command.name == "run" ? kRunExitCodesHelp : kToolExitCodesHelp);  // bench sets its own
+    sub->footer(command.name == "run" ? kRunExitCodesHelp : ToolExitCodesHelp(command.name));  // bench sets its own
     std::function<int()> runner = command.setup(*sub);
     sub->callback([&chosen, runner] { chosen = runner; });
   }

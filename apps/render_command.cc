@@ -186,7 +186,7 @@ const bool kRegistered = RegisterCommand(
        sub.add_option("run_dir", args->run_dir, "Run directory written by `shapeprobe run`")->required();
        sub.add_option("--out", args->out, "Folder for the images (created)")->required();
        sub.add_option("--events", args->events,
-                      "Stills at these positions: events executed, integers in [0, N] or last (default: last)");
+                      "Stills at these positions: events executed, integers in [0, N] or last (or end) (default: last)");
        sub.add_option("--size", args->size, "Still size WIDTHxHEIGHT [px] (default 640x480)");
        sub.add_option("--sheet", args->sheet, "Frames in the contact sheet (default 12)");
        sub.add_flag("--no-scene", args->no_scene, "Do not write RUN_DIR/scene.xml")

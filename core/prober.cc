@@ -537,12 +537,15 @@ struct Prober::Impl {
   // ---------------------------------------------------------------- device access and accounting
   double Elapsed() const { return std::chrono::duration<double>(Clock::now() - start_time).count(); }
 
-  // A budget as written (17 significant digits at most, no trailing zeros: 50, not 50.000000).
+  // A budget as written: the fewest significant digits that read back as the same number (50, not 50.000000;
+  // 0.05, not 0.050000000000000003).
   static std::string BudgetText(double v) {
-    std::ostringstream out;
-    out.precision(17);
-    out << v;
-    return out.str();
+    for (int digits = 1;; ++digits) {
+      std::ostringstream out;
+      out.precision(digits);
+      out << v;
+      if (digits >= 17 || std::strtod(out.str().c_str(), nullptr) == v) return out.str();
+    }
   }
 
   void CheckBudgets() {

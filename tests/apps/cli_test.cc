@@ -87,8 +87,11 @@ TEST(Cli, HelpExitsZeroAndListsExitCodes) {
            {"--help", "5    bench: --check failed"},
            {"run --help", "3    budget exhausted"},
            {"run --help", "130  interrupted by Ctrl-C or SIGTERM"},
-           {"validate --help", "2  invalid input"},
-           {"render --help", "2  invalid input"},
+           {"validate --help", "0  the scenario is valid"},
+           {"render --help", "0  the images are written"},
+           {"render --help", "2  invalid input: not a run directory"},
+           {"compare --help", "0  the distances are printed"},
+           {"view --help", "no display"},
            {"bench --help", "5  --check failed"}}) {
     const Outcome o = Shapeprobe(args);
     EXPECT_EQ(o.code, 0) << args << "\n" << o.output;
@@ -96,6 +99,7 @@ TEST(Cli, HelpExitsZeroAndListsExitCodes) {
     EXPECT_TRUE(Contains(o.output, code)) << args << "\n" << o.output;
   }
   EXPECT_FALSE(Contains(Shapeprobe("render --help").output, "budget exhausted")) << "not render's";
+  EXPECT_FALSE(Contains(Shapeprobe("compare --help").output, "validate")) << "each tool its own codes";
   EXPECT_TRUE(Contains(Shapeprobe("--help").output, "validate")) << "validate is listed";
   EXPECT_TRUE(Contains(Shapeprobe("run --help").output, "--set")) << "run documents --set";
   EXPECT_TRUE(Contains(Shapeprobe("run --help").output, "--out")) << "run documents --out";
