@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -16,6 +17,7 @@
 #include <stdexcept>
 #include <string>
 #include <system_error>
+#include <unordered_map>
 #include <utility>
 #include <vector>
 
@@ -105,6 +107,46 @@ void PrintDeviceReport(const std::vector<std::pair<std::string, double>>& report
   if (!line.empty()) std::printf("  device         %s\n", line.c_str());
 }
 
+// A converged run's samples are an epsilon-sample of every part of S it meshed: a ray's hit farther than
+// kStrayHitDistance epsilon from every sample lies on a part the mesh does not hold (an object without an
+// interior point: two spheres with one point, 18 hits on the other and "1/1 meshed" without a word).
+constexpr double kStrayHitDistance = 2.0;
+
+// The hits with no sample within `radius` [m] (a hash grid of cell `radius` over the samples).
+int64_t StrayHits(const std::vector<Vec3>& hits, const std::vector<Vec3>& samples, double radius) {
+  if (!(radius > 0.0) || hits.empty()) return 0;
+  const auto cell = [radius](const Vec3& p) {
+    return std::array<int64_t, 3>{static_cast<int64_t>(std::floor(p.x() / radius)),
+                                  static_cast<int64_t>(std::floor(p.y() / radius)),
+                                  static_cast<int64_t>(std::floor(p.z() / radius))};
+  };
+  struct Hash {
+    size_t operator()(const std::array<int64_t, 3>& k) const {
+      return static_cast<size_t>(k[0] * 73856093 ^ k[1] * 19349663 ^ k[2] * 83492791);
+    }
+  };
+  std::unordered_map<std::array<int64_t, 3>, std::vector<Vec3>, Hash> grid;
+  for (const Vec3& p : samples) grid[cell(p)].push_back(p);
+  int64_t stray = 0;
+  for (const Vec3& h : hits) {
+    const std::array<int64_t, 3> c = cell(h);
+    bool near = false;
+    for (int64_t dx = -1; dx <= 1 && !near; ++dx)
+      for (int64_t dy = -1; dy <= 1 && !near; ++dy)
+        for (int64_t dz = -1; dz <= 1 && !near; ++dz) {
+          const auto it = grid.find({c[0] + dx, c[1] + dy, c[2] + dz});
+          if (it == grid.end()) continue;
+          for (const Vec3& p : it->second)
+            if ((p - h).norm() <= radius) {
+              near = true;
+              break;
+            }
+        }
+    stray += !near;
+  }
+  return stray;
+}
+
 void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunExtras& extras,
                   const MeshTopology& t) {
   const Costs& c = r.costs;
@@ -177,6 +219,10 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
     }
     std::printf("  components     %d/%zu meshed (%s)\n", meshed, r.components.size(), list.c_str());
   }
+  if (extras.stray_hits > 0)
+    std::printf("  warning        %lld ray hits lie farther than %s m (2 epsilon) from every sample: on a part of S "
+                "the mesh does not hold (an object without an interior point?)\n",
+                static_cast<long long>(extras.stray_hits), Short(2.0 * s.probe.epsilon).c_str());
   if ((extras.error.empty() || extras.snapshot) && !r.mesh.triangles.empty()) {
     // The output's topology, as measured for metrics.json: a converged run beyond Section 3.2's bound may still
     // join objects at a vertex (two spheres 0.2 apart at epsilon 0.25).
@@ -246,18 +292,22 @@ int Run(const RunArgs& args) {
   // What the trajectory written so far holds (the partial outputs of an internal error, which must agree with
   // it for `view` to load them): its samples, rays and motion.
   std::vector<Vec3> logged_samples;
+  std::vector<Vec3> hits;  // every ray's hit point (StrayHits)
   Costs logged;
   // Test hook: SHAPEPROBE_FAIL_AFTER_EVENTS=N throws an internal error from inside the core at the N-th
   // trajectory event, the only way to reach the partial outputs of an internal error from outside (Cli tests).
   const char* fail_after = std::getenv("SHAPEPROBE_FAIL_AFTER_EVENTS");
   const int64_t fail_at = fail_after != nullptr ? std::atoll(fail_after) : 0;
-  options.trajectory_sink = [&writer, &logged_samples, &logged, fail_at](const TrajectoryEvent& e) {
+  options.trajectory_sink = [&writer, &logged_samples, &hits, &logged, fail_at](const TrajectoryEvent& e) {
     if (fail_at > 0 && writer->events() + 1 == fail_at)
       throw std::runtime_error("fault injected at trajectory event " + std::to_string(fail_at) +
                                " (SHAPEPROBE_FAIL_AFTER_EVENTS)");
     writer->Add(e);
     if (e.kind == TrajectoryEvent::Kind::kSample) logged_samples.push_back(e.origin);
-    if (e.kind == TrajectoryEvent::Kind::kProbe) ++logged.probes;
+    if (e.kind == TrajectoryEvent::Kind::kProbe) {
+      ++logged.probes;
+      if (e.result.hit) hits.push_back(e.result.point);
+    }
     if (e.kind != TrajectoryEvent::Kind::kMove) return;
     const double length = PathLength(e.path);
     logged.displacement_total += length;
@@ -358,6 +408,8 @@ int Run(const RunArgs& args) {
   extras.trajectory_s = writer->seconds();
   extras.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   extras.device_report = recorder.Report();
+  if (extras.error.empty() && result.status == RunStatus::kConverged)
+    extras.stray_hits = StrayHits(hits, result.samples, kStrayHitDistance * s.probe.epsilon);
 
   MeshTopology topology;
   try {

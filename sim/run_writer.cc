@@ -106,6 +106,7 @@ Json MetricsJson(const Scenario& scenario, const ProbeResult& result, const RunE
   // error).
   if (!extras.error.empty()) j["partial_outputs"] = extras.snapshot ? "prober" : "trajectory";
   j["certified"] = result.certified;
+  j["stray_hits"] = extras.stray_hits;
   j["seed"] = scenario.probe.seed;
   j["epsilon"] = scenario.probe.epsilon;
   j["epsilon_s"] = scenario.probe.epsilon_s;

@@ -56,6 +56,9 @@ struct RunExtras {
   double wall_time_s = 0.0;    ///< the whole run, setup included [s]
   /// ProbeDevice::Report() at the end of the run: metrics.json "device_report" (non-finite values as null).
   std::vector<std::pair<std::string, double>> device_report;
+  /// A converged run's ray hits farther than 2 epsilon from every sample: on a part of S the mesh does not
+  /// hold (an object without an interior point); metrics.json "stray_hits".
+  int64_t stray_hits = 0;
 };
 
 /// True when the run is partial: not converged, or interrupted (extras.error).

@@ -224,6 +224,31 @@ TEST(Cli, SmallRunConvergesAndWritesTheRunDirectory) {
   EXPECT_TRUE(Contains(trajectory, "{\"kind\":\"probe\""));
   // Written as the run went: every event, one line each.
   EXPECT_EQ(m["trajectory_events"].get<int64_t>(), std::count(trajectory.begin(), trajectory.end(), '\n'));
+  EXPECT_EQ(m["stray_hits"], 0);
+  EXPECT_FALSE(Contains(o.output, "warning")) << o.output;
+}
+
+// Two spheres and one interior point: the run meshes one and says "1/1 meshed"; the rays that hit the other are
+// far from every sample, and the summary says so (it said nothing).
+TEST(Cli, RayHitsFarFromEverySampleAreWarnedOf) {
+  const std::string path = WriteFile(TestDir() / "twoone.yaml",
+                                     "world: {shape: {expr: \"((x-0.8)^2+y^2+z^2-0.25)*((x+0.8)^2+y^2+z^2-0.25)\"}}\n"
+                                     "omega: {ball: {center: [0, 0, 0], radius: 1.5}}\n"
+                                     "interior_points: [{name: right, point: [0.8, 0, 0]}]\n"
+                                     "epsilon: 0.2\n"
+                                     "epsilon_s: 0.3\n");
+  const fs::path out = TestDir() / "twoone";
+  const Outcome o = Shapeprobe("run " + Quote(path) + " --out " + Quote(out.string()));
+  ASSERT_EQ(o.code, 0) << o.output;
+  EXPECT_TRUE(Contains(o.output, "components     1/1 meshed (right genus 0)")) << o.output;
+  EXPECT_TRUE(Contains(o.output, "ray hits lie farther than 0.4 m (2 epsilon) from every sample")) << o.output;
+  EXPECT_GT(Metrics(out)["stray_hits"].get<int>(), 0);
+  const Outcome both = Shapeprobe("run " + Quote(path) +
+                                  " --set 'interior_points=[{name: right, point: [0.8, 0, 0]}, {name: left, point: "
+                                  "[-0.8, 0, 0]}]' --out " +
+                                  Quote((TestDir() / "both").string()));
+  ASSERT_EQ(both.code, 0) << both.output;
+  EXPECT_EQ(Metrics(TestDir() / "both")["stray_hits"], 0) << both.output;
 }
 
 // A run the prober rejects before any move or ray (the device's range is shorter than the standoff shell's
