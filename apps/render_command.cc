@@ -36,8 +36,29 @@ struct RenderArgs {
   std::string events = "last";
   std::string size = "640x480";
   int sheet = 12;
+  std::string layers = "all";
   bool no_scene = false;
 };
+
+// --layers: "all" or names of sim::Layers separated by commas (the layers drawn; the others are off).
+bool ParseLayers(const std::string& text, sim::Layers* layers) {
+  if (text == "all") return true;
+  for (int i = 0; i < sim::kLayerCount; ++i) layers->Set(static_cast<sim::Layer>(i), false);
+  size_t at = 0;
+  while (at <= text.size()) {
+    const size_t comma = std::min(text.find(',', at), text.size());
+    const std::string name = text.substr(at, comma - at);
+    bool known = false;
+    for (int i = 0; i < sim::kLayerCount && !known; ++i) {
+      if (name != sim::Layers::Name(static_cast<sim::Layer>(i))) continue;
+      layers->Set(static_cast<sim::Layer>(i), true);
+      known = true;
+    }
+    if (!known) return false;
+    at = comma + 1;
+  }
+  return true;
+}
 
 bool ParseSize(const std::string& text, int* w, int* h) {
   const size_t x = text.find('x');
@@ -57,6 +78,14 @@ int Render(const RenderArgs& args) {
   if (!ParseSize(args.size, &w, &h)) {
     std::fprintf(stderr, "shapeprobe render: --size %s: expected WIDTHxHEIGHT, each in [16, %d] px\n",
                  args.size.c_str(), kMaxSide);
+    return kExitInvalidInput;
+  }
+  sim::Layers layers;
+  if (!ParseLayers(args.layers, &layers)) {
+    std::string names;
+    for (int i = 0; i < sim::kLayerCount; ++i) names += std::string(", ") + sim::Layers::Name(static_cast<sim::Layer>(i));
+    std::fprintf(stderr, "shapeprobe render: --layers %s: expected all or a comma-separated list of%s\n",
+                 args.layers.c_str(), names.substr(1).c_str());
     return kExitInvalidInput;
   }
   if (args.sheet < 1 || args.sheet > 64) {
@@ -138,7 +167,7 @@ int Render(const RenderArgs& args) {
     for (int64_t p : positions) {
       next_frame(p);
       const std::string path = (out / ("event_" + std::to_string(p) + ".png")).string();
-      sim::WritePng(renderer.RenderImage(replay->StateAt(p), replay->layers(), w, h), path);
+      sim::WritePng(renderer.RenderImage(replay->StateAt(p), layers, w, h), path);
       written.push_back(path);
     }
     // Contact sheet: frames at evenly spaced positions (the last one is the end), at half size.
@@ -151,7 +180,7 @@ int Render(const RenderArgs& args) {
       const sim::ReplayState s = replay->StateAt(p);
       const std::string caption = "event " + std::to_string(p) + "/" + std::to_string(n) + "  N=" +
                                   std::to_string(s.samples) + "  probes " + std::to_string(s.probes);
-      frames.push_back(renderer.RenderImage(s, replay->layers(), tw, th, false, caption));
+      frames.push_back(renderer.RenderImage(s, layers, tw, th, false, caption));
     }
     const std::string sheet_path = (out / "contact_sheet.png").string();
     sim::WritePng(sim::ContactSheet(frames, args.sheet >= 4 ? 4 : args.sheet), sheet_path);
@@ -189,6 +218,9 @@ const bool kRegistered = RegisterCommand(
                       "Stills at these positions: events executed, integers in [0, N] or last (or end) (default: last)");
        sub.add_option("--size", args->size, "Still size WIDTHxHEIGHT [px] (default 640x480)");
        sub.add_option("--sheet", args->sheet, "Frames in the contact sheet (default 12)");
+       sub.add_option("--layers", args->layers,
+                      "Layers drawn: all (default) or a comma-separated list of gantry, beam, samples, facets, "
+                      "paths, object, voronoi (the mesh alone: facets,samples)");
        sub.add_flag("--no-scene", args->no_scene, "Do not write RUN_DIR/scene.xml")
            ->disable_flag_override();  // --print=3 is a usage error, not true
        return [args] { return Render(*args); };

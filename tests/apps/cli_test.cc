@@ -124,6 +124,10 @@ TEST(Cli, BadUsageExitsTwo) {
   EXPECT_EQ(flag.code, 2) << flag.output;
   EXPECT_TRUE(Contains(flag.output, "--print=3: --print is a flag and takes no value")) << flag.output;
   EXPECT_EQ(Shapeprobe("render /tmp --out /tmp --no-scene=1").code, 2);
+  const Outcome layers = Shapeprobe("render /tmp --out /tmp --layers facets,mesh");
+  EXPECT_EQ(layers.code, 2);
+  EXPECT_TRUE(Contains(layers.output, "--layers facets,mesh: expected all or a comma-separated list of gantry, beam"))
+      << layers.output;
 }
 
 TEST(Cli, ValidateAcceptsEveryShippedScenario) {
