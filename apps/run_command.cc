@@ -430,7 +430,10 @@ const bool kRegistered = RegisterCommand(
        AddScenarioOptions(sub, &args->scenario);
        sub.add_option("--out", args->scenario.out,
                       "Run directory (default: output.dir of the scenario, else runs/<name> in the current folder)")
-           ->type_name("DIR");
+           ->type_name("DIR")
+           ->check([](const std::string& dir) {  // --out "" wrote to runs/<name> without a word
+             return dir.empty() ? std::string("an empty folder name (leave --out out for the default)") : std::string();
+           });
        return [args] { return Run(*args); };
      }});
 

@@ -28,9 +28,12 @@ struct ViewArgs {
 int View(const ViewArgs& args) {
   const std::string& run_dir = args.run_dir;
   if (args.frames < 0 || (!args.screenshot.empty() && args.frames == 0)) {
-    std::fprintf(stderr, "shapeprobe view: --frames %lld: %s\n", static_cast<long long>(args.frames),
-                 args.frames < 0 ? "allowed: 0 (until the window closes) or more frames"
-                                 : "--screenshot needs --frames N >= 1 (the run played over N frames, then the shot)");
+    if (args.frames < 0)
+      std::fprintf(stderr, "shapeprobe view: --frames %lld: allowed: 0 (until the window closes) or more frames\n",
+                   static_cast<long long>(args.frames));
+    else
+      std::fprintf(stderr, "shapeprobe view: --screenshot needs --frames N >= 1 (the run played over N frames, then "
+                           "the shot)\n");
     return kExitInvalidInput;
   }
   sim::RunData run;

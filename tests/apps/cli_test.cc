@@ -124,6 +124,9 @@ TEST(Cli, BadUsageExitsTwo) {
   EXPECT_EQ(flag.code, 2) << flag.output;
   EXPECT_TRUE(Contains(flag.output, "--print=3: --print is a flag and takes no value")) << flag.output;
   EXPECT_EQ(Shapeprobe("render /tmp --out /tmp --no-scene=1").code, 2);
+  const Outcome empty_out = Shapeprobe("run " + Scenario("sphere.yaml") + " --out ''");
+  EXPECT_EQ(empty_out.code, 2);
+  EXPECT_TRUE(Contains(empty_out.output, "--out: an empty folder name")) << empty_out.output;
   const Outcome layers = Shapeprobe("render /tmp --out /tmp --layers facets,mesh");
   EXPECT_EQ(layers.code, 2);
   EXPECT_TRUE(Contains(layers.output, "--layers facets,mesh: expected all or a comma-separated list of gantry, beam"))
