@@ -302,7 +302,7 @@ MujocoObjectSpec ReadMujocoObject(const YamlNode& node, const std::string& path,
     only_for("size", {0, 1, 2}, "sphere, ellipsoid, capsule");
   }
   if (t == 3) {
-    const YamlNode& f = m.Require("file", "a mesh file (OBJ, STL) relative to the scenario's folder");
+    const YamlNode& f = m.Require("file", "a mesh file (OBJ, STL, OFF, PLY) relative to the scenario's folder");
     o.file = ResolvePath(folder, internal::ReadString(f, m.Child("file"), "a mesh file path"));
     std::error_code ec;
     if (!fs::is_regular_file(o.file, ec))
@@ -605,7 +605,7 @@ void CheckMujocoObjectsInOmega(const Scenario& s, const YamlNode& world_node) {
       }
       if (!problem.empty()) {
         const std::string key = IndexPath("world.mujoco.objects", i) + ".file";
-        const char* allowed = "a mesh file (OBJ, STL) of triangles";
+        const char* allowed = "a mesh file (OBJ, STL, OFF, PLY) of triangles";
         const YamlNode* file = list != nullptr && list->kind == YamlNode::Kind::kSequence && i < list->items.size()
                                    ? list->items[i].Find("file")
                                    : nullptr;
