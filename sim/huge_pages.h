@@ -13,9 +13,9 @@ namespace shapeprobe::sim {
 /// Called first thing in main: unless the heap already uses huge pages (GLIBC_TUNABLES names
 /// glibc.malloc.hugetlb, so a re-executed process goes on here), SHAPEPROBE_HUGE_PAGES=0 asks not to, the
 /// kernel's transparent huge pages are off (`never`) or the process runs under Valgrind (which a new image
-/// would escape), re-executes this program (/proc/self/exe, same arguments and environment) with
-/// glibc.malloc.hugetlb=1 added to GLIBC_TUNABLES. Returns (and the program runs as it is) when it does not
-/// or cannot; on success it does not return.
+/// would escape), re-executes this program (its path as /proc/self/exe links it, so the process keeps its
+/// name; same arguments and environment) with glibc.malloc.hugetlb=1 added to GLIBC_TUNABLES. Returns (and the
+/// program runs as it is) when it does not or cannot; on success it does not return.
 void UseHugePagesForHeap(char** argv);
 
 /// Whether this process started with glibc.malloc.hugetlb=1 and the kernel offers transparent huge pages (the

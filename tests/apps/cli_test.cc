@@ -8,6 +8,7 @@
 #include <array>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -559,6 +560,47 @@ TEST(Cli, CtrlCWritesPartialOutputsAndExits130) {
 // timeout(1)'s way: the run died of the second signal before writing anything in about half the tries.
 TEST(Cli, AStopSignalledTwiceAtOnceStillWritesThePartialOutputs) {
   InterruptAndCheckPartialOutputs(TestDir() / "twice", {SIGTERM, SIGTERM}, "terminated (SIGTERM)");
+}
+
+// The heap-on-huge-pages re-exec (sim/huge_pages.h) keeps the process's name: it showed as `exe` in
+// `ps -eo comm`, and `pgrep shapeprobe` found nothing. argv[0] stays as given.
+TEST(Cli, TheReExecutedProcessKeepsItsNameAndArgv0) {
+  std::string thp;
+  std::getline(std::ifstream("/sys/kernel/mm/transparent_hugepage/enabled"), thp);
+  const char* wanted = std::getenv("SHAPEPROBE_HUGE_PAGES");
+  const char* tunables = std::getenv("GLIBC_TUNABLES");
+  if (thp.empty() || Contains(thp, "[never]") || (wanted != nullptr && std::string(wanted) == "0") ||
+      (tunables != nullptr && Contains(tunables, "glibc.malloc.hugetlb")))
+    GTEST_SKIP() << "no re-exec here (transparent huge pages: " << thp << ")";
+  const std::string scenario = (kScenarios / "torus.yaml").string();
+  const std::string out = (TestDir() / "named").string();
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const int null = open("/dev/null", O_WRONLY);
+    dup2(null, STDOUT_FILENO);
+    dup2(null, STDERR_FILENO);
+    // epsilon 0.02 takes minutes: the process is alive while it is looked at.
+    execl(kBinary.c_str(), kBinary.c_str(), "run", scenario.c_str(), "--set", "epsilon=0.02", "--out", out.c_str(),
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  // The re-executed image's environment holds the tunable (setenv before the exec does not show in
+  // /proc/PID/environ): only then is the name the re-exec's.
+  const fs::path proc = fs::path("/proc") / std::to_string(pid);
+  bool reexecuted = false;
+  for (int i = 0; i < 500 && !reexecuted; ++i) {
+    reexecuted = Contains(ReadAll(proc / "environ"), "glibc.malloc.hugetlb=1");
+    if (!reexecuted) usleep(10000);
+  }
+  std::string comm = ReadAll(proc / "comm");
+  const std::string cmdline = ReadAll(proc / "cmdline");
+  kill(pid, SIGKILL);
+  int status = 0;
+  EXPECT_EQ(waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(reexecuted) << "no re-exec within 5 s";
+  EXPECT_EQ(comm, "shapeprobe\n");
+  EXPECT_EQ(cmdline.substr(0, cmdline.find('\0')), kBinary);
 }
 
 }  // namespace
