@@ -17,6 +17,11 @@
 namespace shapeprobe::apps {
 namespace {
 
+/// The most points compare samples on the two meshes (the estimate: the two areas / spacing^2) [-]. Each point
+/// is a query of an AABB tree: 1.9e7 took 18 s against a 66-triangle mesh, 64 s against the mug's 24544
+/// (mug.obj); a --spacing of 1e-9 m asked for 3e19 points (forever), a forgotten --scale for 5.6e8 (hours).
+constexpr double kMaxSamplePoints = 2e7;
+
 struct CompareArgs {
   std::string run_dir;
   std::string mesh;
@@ -25,11 +30,24 @@ struct CompareArgs {
 };
 
 int Compare(const CompareArgs& args) {
-  const std::string reconstruction_file = (std::filesystem::path(args.run_dir) / "mesh.off").string();
+  namespace fs = std::filesystem;
+  const std::string reconstruction_file = (fs::path(args.run_dir) / "mesh.off").string();
   TriMesh reconstruction, reference;
   try {
-    if (!std::filesystem::is_directory(args.run_dir))
-      throw std::runtime_error(args.run_dir + ": not a run directory (missing)");
+    // Worded as render's (sim::LoadRunDirectory): a folder without mesh.off is not a run directory, not a
+    // file that cannot be opened.
+    std::error_code ec;
+    if (!fs::exists(args.run_dir, ec)) throw std::runtime_error(args.run_dir + ": no such run directory");
+    if (!fs::is_directory(args.run_dir, ec))
+      throw std::runtime_error(args.run_dir + ": not a directory (expected a run directory from `shapeprobe run`)");
+    if (!fs::exists(reconstruction_file, ec)) {
+      const bool some = fs::exists(fs::path(args.run_dir) / "trajectory.jsonl", ec) ||
+                        fs::exists(fs::path(args.run_dir) / "samples.xyz", ec);
+      throw std::runtime_error(
+          reconstruction_file + ": missing; " +
+          (some ? "the run directory is incomplete (the run stopped before writing it)"
+                : "this is not a run directory (expected mesh.off, samples.xyz, trajectory.jsonl, metrics.json)"));
+    }
     reconstruction = sim::ReadMesh(reconstruction_file);
     reference = sim::ReadMesh(args.mesh);
   } catch (const std::exception& e) {
@@ -57,14 +75,29 @@ int Compare(const CompareArgs& args) {
       sum += 0.5 * (m.vertices[t[1]] - m.vertices[t[0]]).cross(m.vertices[t[2]] - m.vertices[t[0]]).norm();
     return sum;
   };
-  if (rec_extent > 10.0 * ref_extent || ref_extent > 10.0 * rec_extent)
+  const bool mismatch = rec_extent > 10.0 * ref_extent || ref_extent > 10.0 * rec_extent;
+  const std::string extents = "the reconstruction spans " + Short(rec_extent) + " m, the reference " +
+                              Short(ref_extent) + " m (scale " + Short(args.scale) + ")";
+  const double total_area = area(reconstruction) + area(reference);
+  const double points = total_area / (spacing * spacing);
+  if (!(points <= kMaxSamplePoints)) {
+    // The spacing at which the estimate meets the cap, rounded up to two significant digits.
+    const double fit = std::sqrt(total_area / kMaxSamplePoints);
+    const double unit = std::pow(10.0, std::floor(std::log10(fit)) - 1.0);
+    const std::string given = args.spacing > 0.0 ? "--spacing " + Short(args.spacing)
+                                                 : "--spacing (default: the reference's diagonal / 1000 = " +
+                                                       Short(spacing) + " m)";
+    const std::string scale = mismatch ? ", or check --scale: " + extents : "";
     std::fprintf(stderr,
-                 "shapeprobe compare: warning: the reconstruction spans %s m, the reference %s m (scale %s): is "
-                 "--scale right?\n",
-                 Short(rec_extent).c_str(), Short(ref_extent).c_str(), Short(args.scale).c_str());
-  const double points = (area(reconstruction) + area(reference)) / (spacing * spacing);
-  std::fprintf(stderr, "shapeprobe compare: sampling about %s points %s m apart%s\n", Short(points).c_str(),
-               Short(spacing).c_str(), points > 2e7 ? " (a while: --spacing coarsens)" : "");
+                 "shapeprobe compare: %s: about %s points to sample, more than the %s allowed: give --spacing %s "
+                 "or more%s\n",
+                 given.c_str(), Short(points).c_str(), Short(kMaxSamplePoints).c_str(),
+                 Short(std::ceil(fit / unit) * unit).c_str(), scale.c_str());
+    return kExitInvalidInput;
+  }
+  if (mismatch) std::fprintf(stderr, "shapeprobe compare: warning: %s: is --scale right?\n", extents.c_str());
+  std::fprintf(stderr, "shapeprobe compare: sampling about %s points %s m apart\n", Short(points).c_str(),
+               Short(spacing).c_str());
   const HausdorffReport h = Hausdorff(reconstruction, reference, spacing);
   std::printf("reconstruction %s: %zu vertices, %zu triangles\n", reconstruction_file.c_str(),
               reconstruction.vertices.size(), reconstruction.triangles.size());
@@ -97,7 +130,9 @@ const bool kRegistered = RegisterCommand(
        sub.add_option("--scale", args->scale, "Factor applied to the reference's coordinates (e.g. 0.01 for cm)")
            ->check(positive);
        sub.add_option("--spacing", args->spacing,
-                      "Sampling spacing on both meshes [m]; default: the reference's bounding-box diagonal / 1000")
+                      "Sampling spacing on both meshes [m]; default: the reference's bounding-box diagonal / 1000. "
+                      "At most " + Short(kMaxSamplePoints) + " points (the two areas / spacing^2): a finer one is "
+                      "refused")
            ->check(positive);
        return [args] { return Compare(*args); };
      }});

@@ -300,6 +300,56 @@ TEST(Cli, CompareMeasuresHausdorffAndWarnsOfAScaleMismatch) {
   EXPECT_EQ(missing.code, 2) << missing.output;
 }
 
+// A spacing far too fine, given or the default of a reference scaled wrongly, is refused before any sampling
+// (1e-9 m asked for 3e19 points and never ended), naming --spacing, the spacing that fits and, when the two
+// extents differ tenfold, --scale.
+TEST(Cli, CompareRefusesASamplingBeyondItsCapAndNamesTheSpacingThatFits) {
+  const fs::path out = TestDir() / "run";
+  ASSERT_EQ(Shapeprobe("run " + Scenario("sphere.yaml") + " --set epsilon=0.5 --out " + Quote(out.string())).code, 0);
+  const std::string mesh = Quote((out / "mesh.off").string());
+  const Outcome fine = Shapeprobe("compare " + Quote(out.string()) + " --mesh " + mesh + " --spacing 1e-9");
+  EXPECT_EQ(fine.code, 2) << fine.output;
+  EXPECT_TRUE(Contains(fine.output, "--spacing 1e-09: about ")) << fine.output;
+  EXPECT_TRUE(Contains(fine.output, "more than the 2e+07 allowed: give --spacing ")) << fine.output;
+  EXPECT_FALSE(Contains(fine.output, "--scale")) << "the extents agree: " << fine.output;
+  EXPECT_FALSE(Contains(fine.output, "sampling about")) << fine.output;
+  // The spacing named fits: the two areas / spacing^2 within the cap, and not much coarser than needed.
+  const size_t at = fine.output.find("give --spacing ");
+  ASSERT_NE(at, std::string::npos);
+  const double fit = std::stod(fine.output.substr(at + 15));
+  // At four times that spacing (a sixteenth of the points, seconds): 2e7 / 16 at most, and the spacing named is
+  // rounded up by less than 10 %, so at least 2e7 / 16 / 1.1^2.
+  std::ostringstream coarser;
+  coarser.precision(17);
+  coarser << 4.0 * fit;
+  const Outcome same = Shapeprobe("compare " + Quote(out.string()) + " --mesh " + mesh + " --spacing " + coarser.str());
+  EXPECT_EQ(same.code, 0) << same.output;
+  const size_t sampling = same.output.find("sampling about ");
+  ASSERT_NE(sampling, std::string::npos) << same.output;
+  const double points = std::stod(same.output.substr(sampling + 15));
+  EXPECT_LE(points, 2e7 / 16 * 1.01) << same.output;  // 1.01: the printed estimate's 3 digits
+  EXPECT_GE(points, 2e7 / 16 / 1.21) << same.output;
+
+  const Outcome scaled = Shapeprobe("compare " + Quote(out.string()) + " --mesh " + mesh + " --scale 0.001");
+  EXPECT_EQ(scaled.code, 2) << scaled.output;
+  EXPECT_TRUE(Contains(scaled.output, "--spacing (default: the reference's diagonal / 1000 = ")) << scaled.output;
+  EXPECT_TRUE(Contains(scaled.output, "or check --scale: the reconstruction spans")) << scaled.output;
+  EXPECT_TRUE(Contains(Shapeprobe("compare --help").output, "At most 2e+07 points"));
+}
+
+// A folder without mesh.off is not a run directory (as render says), not a file that cannot be opened.
+TEST(Cli, CompareNamesAFolderThatIsNotARunDirectory) {
+  fs::create_directories(TestDir() / "photos");
+  WriteFile(TestDir() / "reference.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  const Outcome o = Shapeprobe("compare photos --mesh reference.off");
+  EXPECT_EQ(o.code, 2) << o.output;
+  EXPECT_TRUE(Contains(o.output, "photos/mesh.off: missing; this is not a run directory (expected mesh.off")) << o.output;
+  EXPECT_FALSE(Contains(o.output, "cannot open")) << o.output;
+  const Outcome none = Shapeprobe("compare nowhere --mesh reference.off");
+  EXPECT_EQ(none.code, 2) << none.output;
+  EXPECT_TRUE(Contains(none.output, "nowhere: no such run directory")) << none.output;
+}
+
 TEST(Cli, ARunRejectedBeforeProbingLeavesNothing) {
   const fs::path out = TestDir() / "rejected";
   const std::string rejected =
