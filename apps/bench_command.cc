@@ -48,11 +48,21 @@ std::string RegenerateCommand(const BenchArgs& args, const std::string& baseline
 }
 
 int Bench(const BenchArgs& args) {
+  bench::SuiteOptions options;
+  options.overrides = args.sets;
+  options.log = [](const std::string& line) {
+    std::fprintf(stderr, "%s\n", line.c_str());
+    std::fflush(stderr);
+  };
+  // Every input before hours of runs, and before the output folder is made: the suite, its scenarios with the
+  // overrides, and the baseline.
   bench::Suite suite;
+  std::vector<sim::Scenario> scenarios;
   std::optional<bench::Baseline> baseline;
   try {
     suite = bench::LoadSuite(args.suite);
-    if (!args.check.empty()) baseline = bench::ReadBaseline(args.check);  // before hours of runs
+    if (!args.check.empty()) baseline = bench::ReadBaseline(args.check);
+    scenarios = bench::LoadSuiteScenarios(suite, options);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "shapeprobe bench: %s\n", e.what());
     return kExitInvalidInput;
@@ -83,18 +93,9 @@ int Bench(const BenchArgs& args) {
       }
     }
   }
-  bench::SuiteOptions options;
-  options.overrides = args.sets;
-  options.log = [](const std::string& line) {
-    std::fprintf(stderr, "%s\n", line.c_str());
-    std::fflush(stderr);
-  };
   bench::SuiteResult result;
   try {
-    result = bench::RunSuite(suite, options);
-  } catch (const bench::SuiteError& e) {
-    std::fprintf(stderr, "shapeprobe bench: %s\n", e.what());
-    return kExitInvalidInput;
+    result = bench::RunSuite(suite, scenarios, options);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "shapeprobe bench: internal error: %s\n", e.what());
     return kExitInternalError;

@@ -174,13 +174,11 @@ std::string StrategyName(RefineOrder order, Planner planner, CastFrom cast_from,
   return "paper" + reuse;
 }
 
-SuiteResult RunSuite(const Suite& suite, const SuiteOptions& options) {
-  if (!options.make_device) throw std::invalid_argument("SuiteOptions::make_device: empty (allowed: a factory)");
+std::vector<sim::Scenario> LoadSuiteScenarios(const Suite& suite, const SuiteOptions& options) {
   auto label = [&suite](size_t i) {
     const SuiteEntry& e = suite.entries[i];
     return e.where + ": " + sim::internal::IndexPath("entries", i) + " (" + e.name + ")";
   };
-  // Load (and validate) everything before the first run.
   std::vector<sim::Scenario> scenarios;
   for (size_t i = 0; i < suite.entries.size(); ++i) {
     const SuiteEntry& e = suite.entries[i];
@@ -203,7 +201,19 @@ SuiteResult RunSuite(const Suite& suite, const SuiteOptions& options) {
       throw SuiteError(label(i) + ": " + err.what());
     }
   }
+  return scenarios;
+}
 
+SuiteResult RunSuite(const Suite& suite, const SuiteOptions& options) {
+  return RunSuite(suite, LoadSuiteScenarios(suite, options), options);
+}
+
+SuiteResult RunSuite(const Suite& suite, const std::vector<sim::Scenario>& scenarios, const SuiteOptions& options) {
+  if (!options.make_device) throw std::invalid_argument("SuiteOptions::make_device: empty (allowed: a factory)");
+  if (scenarios.size() != suite.entries.size()) {
+    throw std::invalid_argument("RunSuite: " + std::to_string(scenarios.size()) + " scenarios for " +
+                                std::to_string(suite.entries.size()) + " entries (allowed: LoadSuiteScenarios')");
+  }
   SuiteResult result;
   result.suite_path = suite.path;
   result.suite_name = suite.name;

@@ -111,11 +111,19 @@ struct SuiteResult {
 std::string StrategyName(RefineOrder order, Planner planner, CastFrom cast_from, bool reuse_lines = false,
                          bool defer = false, bool nearest_visits = false);
 
-/// Loads every entry's scenario first (so a bad one fails before any run), then runs them in order.
-/// A run that throws becomes an entry with status "error"; it does not stop the suite.
+/// Every entry's scenario with the entry's overrides and then options.overrides, its options validated (and
+/// options.test_worsen applied): all of a suite's input checked before any run. scenarios[i] is entry i's.
 /// @throws SuiteError naming the entry and then the scenario's own error ("ci.yaml:5:5: entries[1]
 ///         (torus_0.2): ../scenarios/torus.yaml:14:10: epsilon: ...") when a scenario, an override or its
 ///         options are invalid.
+std::vector<sim::Scenario> LoadSuiteScenarios(const Suite& suite, const SuiteOptions& options = {});
+
+/// Runs the entries in order, `scenarios` from LoadSuiteScenarios(suite, options). A run that throws becomes
+/// an entry with status "error"; it does not stop the suite.
+/// @throws std::invalid_argument when `scenarios` does not have one scenario per entry.
+SuiteResult RunSuite(const Suite& suite, const std::vector<sim::Scenario>& scenarios, const SuiteOptions& options = {});
+
+/// LoadSuiteScenarios, then RunSuite: a bad scenario fails before any run (the same SuiteError).
 SuiteResult RunSuite(const Suite& suite, const SuiteOptions& options = {});
 
 }  // namespace shapeprobe::bench

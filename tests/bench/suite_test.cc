@@ -459,6 +459,10 @@ TEST(BenchCommand, InvalidInputsExitTwo) {
   o = Shapeprobe("bench " + suite + " --set epsilon=abc --out " + (dir / "x").string());
   EXPECT_EQ(o.code, 2) << o.output;
   EXPECT_TRUE(Contains(o.output, "--set epsilon=abc")) << o.output;
+  EXPECT_FALSE(fs::exists(dir / "x")) << "the output folder is made only for valid inputs";
+  o = Shapeprobe("bench " + suite + " --check " + (dir / "absent.json").string() + " --out " + (dir / "y").string());
+  EXPECT_EQ(o.code, 2) << o.output;
+  EXPECT_FALSE(fs::exists(dir / "y"));
   o = Shapeprobe("bench " + suite + " --check a.json --update-baseline b.json");
   EXPECT_EQ(o.code, 2) << o.output;  // CLI11: mutually exclusive options
 }
