@@ -30,7 +30,8 @@ constexpr const char* kBenchExitCodesHelp =
     "Exit codes:\n"
     "  0  every entry ran (and --check passed; improvements are reported, not failures)\n"
     "  1  internal error, or an entry's run threw (its row says status error)\n"
-    "  2  invalid input: bad suite file, scenario, --set, baseline file, or command line\n"
+    "  2  invalid input: bad suite file, scenario, --set, baseline file (or one for another suite), or command "
+    "line\n"
     "  5  --check failed: a cost grew beyond its tolerance, or a topology, status or entry changed\n";
 
 struct BenchArgs {
@@ -55,13 +56,17 @@ int Bench(const BenchArgs& args) {
     std::fflush(stderr);
   };
   // Every input before hours of runs, and before the output folder is made: the suite, its scenarios with the
-  // overrides, and the baseline.
+  // overrides, and the baseline, which must be the suite's own (another suite's listed every entry as a
+  // regression and then suggested overwriting it).
   bench::Suite suite;
   std::vector<sim::Scenario> scenarios;
   std::optional<bench::Baseline> baseline;
   try {
     suite = bench::LoadSuite(args.suite);
-    if (!args.check.empty()) baseline = bench::ReadBaseline(args.check);
+    if (!args.check.empty()) {
+      baseline = bench::ReadBaseline(args.check);
+      bench::CheckBaselineSuite(*baseline, args.check, args.suite);
+    }
     scenarios = bench::LoadSuiteScenarios(suite, options);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "shapeprobe bench: %s\n", e.what());

@@ -161,6 +161,16 @@ std::vector<BaselineCost> CheckedCosts(const EntryResult& e) {
   return out;
 }
 
+void CheckBaselineSuite(const Baseline& baseline, const std::string& baseline_path, const std::string& suite_path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::equivalent(baseline.suite, suite_path, ec)) return;
+  if (fs::path(baseline.suite).filename() == fs::path(suite_path).filename()) return;
+  throw BaselineError(baseline_path + ": suite: the baseline is for suite " + baseline.suite + ", not " + suite_path +
+                      " (allowed: the suite it was written for; write one for " + suite_path +
+                      " with --update-baseline FILE)");
+}
+
 Baseline MakeBaseline(const SuiteResult& result, const std::string& command, const Tolerance& tolerance) {
   Baseline b;
   b.command = command;

@@ -83,6 +83,13 @@ class BaselineError : public std::runtime_error {
 /// The checked costs of one entry, in the baseline's order; robot_time_s only when the entry has one.
 std::vector<BaselineCost> CheckedCosts(const EntryResult& entry);
 
+/// Checks that `baseline` was written for the suite file `suite_path` (as given here): the file its `suite`
+/// names from the current folder, or, when that is not the same file (the path is the one given where the
+/// baseline was written: "bench/ci_suite.yaml" from the repository root), one of the same file name.
+/// @throws BaselineError "BASELINE: suite: the baseline is for suite X, not Y (...)" when it was not: every
+///         entry would differ, and rebaselining would overwrite another suite's baseline.
+void CheckBaselineSuite(const Baseline& baseline, const std::string& baseline_path, const std::string& suite_path);
+
 /// The baseline of `result`, with `command` (how to regenerate it) in its header.
 Baseline MakeBaseline(const SuiteResult& result, const std::string& command, const Tolerance& tolerance = {});
 

@@ -256,6 +256,30 @@ TEST(Check, StatusChangeFails) {
   ASSERT_NE(Find(report, "sphere_0.3", "status"), nullptr) << report.Text();
 }
 
+// A baseline written for another suite: every entry would differ; it is named as such instead.
+TEST(Check, ABaselineOfAnotherSuiteIsRefusedNamingBothSuites) {
+  const fs::path dir = TestDir();
+  const std::string tiny = WriteFile(dir / "tiny.yaml", TinySuiteYaml());
+  Baseline b = TinyRun().baseline;
+  b.suite = "bench/ci_suite.yaml";
+  const std::string error = ErrorOf([&] { CheckBaselineSuite(b, "bench/baseline.json", tiny); });
+  EXPECT_TRUE(Contains(error, "bench/baseline.json: suite: the baseline is for suite bench/ci_suite.yaml, not " + tiny))
+      << error;
+  // The suite it was written for, given by another path: the same file, or one of the same name (the path is
+  // as it was given where the baseline was written).
+  b.suite = tiny;
+  EXPECT_NO_THROW(CheckBaselineSuite(b, "b.json", (dir / "." / "tiny.yaml").string()));
+  b.suite = "elsewhere/tiny.yaml";
+  EXPECT_NO_THROW(CheckBaselineSuite(b, "b.json", tiny));
+  fs::create_symlink(tiny, dir / "alias.yaml");
+  b.suite = tiny;
+  EXPECT_NO_THROW(CheckBaselineSuite(b, "b.json", (dir / "alias.yaml").string()));
+  // The committed baseline is the CI suite's.
+  const fs::path root = SHAPEPROBE_SOURCE_DIR;
+  const Baseline ci = ReadBaseline((root / "bench" / "baseline.json").string());
+  EXPECT_NO_THROW(CheckBaselineSuite(ci, "bench/baseline.json", (root / "bench" / "ci_suite.yaml").string()));
+}
+
 // ---------------------------------------------------------------------------------------------------------
 // Malformed files: the error names the file and the key.
 
@@ -463,6 +487,17 @@ TEST(BenchCommand, InvalidInputsExitTwo) {
   o = Shapeprobe("bench " + suite + " --check " + (dir / "absent.json").string() + " --out " + (dir / "y").string());
   EXPECT_EQ(o.code, 2) << o.output;
   EXPECT_FALSE(fs::exists(dir / "y"));
+  // Another suite's baseline (the committed one is the CI suite's): named as such before any entry runs, with
+  // no regressions listed and no hint to overwrite it.
+  const std::string ci = (fs::path(SHAPEPROBE_SOURCE_DIR) / "bench" / "baseline.json").string();
+  o = Shapeprobe("bench " + suite + " --check " + ci + " --out " + (dir / "z").string());
+  EXPECT_EQ(o.code, 2) << o.output;
+  EXPECT_TRUE(Contains(o.output, ci + ": suite: the baseline is for suite bench/ci_suite.yaml, not " + suite))
+      << o.output;
+  EXPECT_FALSE(Contains(o.output, "REGRESSED")) << o.output;
+  EXPECT_FALSE(Contains(o.output, "rebaseline")) << o.output;
+  EXPECT_FALSE(Contains(o.output, "[1/3]")) << o.output;
+  EXPECT_FALSE(fs::exists(dir / "z"));
   o = Shapeprobe("bench " + suite + " --check a.json --update-baseline b.json");
   EXPECT_EQ(o.code, 2) << o.output;  // CLI11: mutually exclusive options
 }
