@@ -42,10 +42,13 @@ struct BenchArgs {
   std::vector<std::string> sets;
 };
 
-std::string RegenerateCommand(const BenchArgs& args, const std::string& baseline) {
-  std::string command = "from the repository root: build/apps/shapeprobe bench " + args.suite;
-  for (const std::string& s : args.sets) command += " --set '" + s + "'";
-  return command + " --update-baseline " + baseline;
+/// argv[0] as this process was started (the huge-pages re-exec keeps it), for the baseline's command; plain
+/// "shapeprobe" when it cannot be read.
+std::string ProgramAsInvoked() {
+  std::ifstream cmdline("/proc/self/cmdline", std::ios::binary);
+  std::string argv0;
+  if (!std::getline(cmdline, argv0, '\0') || argv0.empty()) return "shapeprobe";
+  return argv0;
 }
 
 int Bench(const BenchArgs& args) {
@@ -139,7 +142,8 @@ int Bench(const BenchArgs& args) {
       return kExitInternalError;
     }
     try {
-      bench::WriteBaseline(args.update, bench::MakeBaseline(result, RegenerateCommand(args, args.update)));
+      bench::WriteBaseline(args.update, bench::MakeBaseline(result, bench::BaselineCommand(ProgramAsInvoked(), args.suite,
+                                                                                        args.sets, args.update)));
     } catch (const std::exception& e) {
       std::fprintf(stderr, "shapeprobe bench: %s\n", e.what());
       return kExitInternalError;

@@ -161,6 +161,17 @@ std::vector<BaselineCost> CheckedCosts(const EntryResult& e) {
   return out;
 }
 
+std::string BaselineCommand(const std::string& program, const std::string& suite, const std::vector<std::string>& sets,
+                            const std::string& baseline_path) {
+  std::error_code ec;
+  const std::filesystem::path here = std::filesystem::current_path(ec);
+  const bool root = !ec && std::filesystem::equivalent(here, SHAPEPROBE_SOURCE_DIR, ec);
+  std::string command = "from " + (root ? std::string("the repository root") : here.string()) + ": " + program +
+                        " bench " + suite;
+  for (const std::string& s : sets) command += " --set '" + s + "'";
+  return command + " --update-baseline " + baseline_path;
+}
+
 void CheckBaselineSuite(const Baseline& baseline, const std::string& baseline_path, const std::string& suite_path) {
   namespace fs = std::filesystem;
   std::error_code ec;

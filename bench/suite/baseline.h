@@ -83,6 +83,12 @@ class BaselineError : public std::runtime_error {
 /// The checked costs of one entry, in the baseline's order; robot_time_s only when the entry has one.
 std::vector<BaselineCost> CheckedCosts(const EntryResult& entry);
 
+/// The `command` of a baseline written now: "from FOLDER: PROGRAM bench SUITE [--set 'KEY=VALUE']...
+/// --update-baseline FILE", the program and paths as given, so true from FOLDER, the current one: "the
+/// repository root" when it is this source tree's (bench/baseline.json's header), else its absolute path.
+std::string BaselineCommand(const std::string& program, const std::string& suite, const std::vector<std::string>& sets,
+                            const std::string& baseline_path);
+
 /// Checks that `baseline` was written for the suite file `suite_path` (as given here): the file its `suite`
 /// names from the current folder, or, when that is not the same file (the path is the one given where the
 /// baseline was written: "bench/ci_suite.yaml" from the repository root), one of the same file name.

@@ -280,6 +280,22 @@ TEST(Check, ABaselineOfAnotherSuiteIsRefusedNamingBothSuites) {
   EXPECT_NO_THROW(CheckBaselineSuite(ci, "bench/baseline.json", (root / "bench" / "ci_suite.yaml").string()));
 }
 
+// The baseline's command is true from where it was written: "the repository root" there (the committed
+// baseline's header reads as it would be written), the folder's path elsewhere.
+TEST(Check, TheBaselineCommandNamesTheFolderItIsTrueFrom) {
+  const fs::path before = fs::current_path();
+  const fs::path root = SHAPEPROBE_SOURCE_DIR;
+  fs::current_path(root);
+  const std::string at_root =
+      BaselineCommand("build/apps/shapeprobe", "bench/ci_suite.yaml", {}, "bench/baseline.json");
+  fs::current_path(TestDir());
+  const std::string elsewhere = BaselineCommand("../shapeprobe", "tiny.yaml", {"epsilon=0.3"}, "b.json");
+  fs::current_path(before);
+  EXPECT_EQ(at_root, ReadBaseline((root / "bench" / "baseline.json").string()).command);
+  EXPECT_EQ(elsewhere, "from " + fs::canonical(TestDir()).string() +
+                           ": ../shapeprobe bench tiny.yaml --set 'epsilon=0.3' --update-baseline b.json");
+}
+
 // ---------------------------------------------------------------------------------------------------------
 // Malformed files: the error names the file and the key.
 
@@ -436,9 +452,11 @@ struct Outcome {
   std::string output;
 };
 
-Outcome Shapeprobe(const std::string& args) {
+// Runs `shapeprobe ARGS`, in `folder` when one is given.
+Outcome Shapeprobe(const std::string& args, const fs::path& folder = {}) {
   Outcome o;
-  FILE* pipe = popen(("'" + kBinary + "' " + args + " 2>&1").c_str(), "r");
+  const std::string cd = folder.empty() ? "" : "cd '" + folder.string() + "' && ";
+  FILE* pipe = popen((cd + "'" + kBinary + "' " + args + " 2>&1").c_str(), "r");
   if (pipe == nullptr) return o;
   std::array<char, 4096> buffer;
   size_t n;
@@ -457,6 +475,11 @@ TEST(BenchCommand, UpdateThenCheckPassesAndATamperedBaselineExitsFive) {
   EXPECT_TRUE(Contains(o.output, "baseline written")) << o.output;
   EXPECT_TRUE(fs::is_regular_file(dir / "a" / kCostsSvgFile));
   EXPECT_TRUE(Contains(ReadAll(baseline), "--update-baseline " + baseline));
+  // Written from another folder than the repository root, the command says which, with the program as given.
+  o = Shapeprobe("bench tiny.yaml --out a2 --update-baseline b2.json", dir);
+  ASSERT_EQ(o.code, 0) << o.output;
+  EXPECT_EQ(ReadBaseline((dir / "b2.json").string()).command,
+            "from " + fs::canonical(dir).string() + ": " + kBinary + " bench tiny.yaml --update-baseline b2.json");
 
   o = Shapeprobe("bench " + suite + " --out " + (dir / "b").string() + " --check " + baseline);
   EXPECT_EQ(o.code, 0) << o.output;
