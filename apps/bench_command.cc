@@ -4,7 +4,11 @@
 // stderr; the table and the check's diff to stdout.
 #include <unistd.h>
 
+#include <atomic>
+#include <csignal>
+#include <cstdint>
 #include <cstdio>
+#include <ctime>
 #include <exception>
 #include <filesystem>
 #include <fstream>
@@ -28,11 +32,13 @@ constexpr int kExitCheckFailed = 5;
 
 constexpr const char* kBenchExitCodesHelp =
     "Exit codes:\n"
-    "  0  every entry ran (and --check passed; improvements are reported, not failures)\n"
-    "  1  internal error, or an entry's run threw (its row says status error)\n"
-    "  2  invalid input: bad suite file, scenario, --set, baseline file (or one for another suite), or command "
+    "  0    every entry ran (and --check passed; improvements are reported, not failures)\n"
+    "  1    internal error, or an entry's run threw (its row says status error)\n"
+    "  2    invalid input: bad suite file, scenario, --set, baseline file (or one for another suite), or command "
     "line\n"
-    "  5  --check failed: a cost grew beyond its tolerance, or a topology, status or entry changed\n";
+    "  5    --check failed: a cost grew beyond its tolerance, or a topology, status or entry changed\n"
+    "  130  interrupted by Ctrl-C or SIGTERM: the finished entries' table and JSON written, marked partial; no "
+    "check, no baseline\n";
 
 struct BenchArgs {
   std::string suite;
@@ -41,6 +47,39 @@ struct BenchArgs {
   std::string update;
   std::vector<std::string> sets;
 };
+
+// Ctrl-C (or SIGTERM) stops the suite: the entry running is abandoned at the core's next progress report (the
+// torus at 0.02: 22-26 ms from the signal to the exit), and the entries that finished are written, marked
+// partial (they were lost: the default action ended the process without a word). As in `run` (run_command.cc): a second
+// signal ends the process at once, but not the same signal again within 500 ms (timeout(1) signals its command
+// and then the command's process group, twice within microseconds).
+volatile std::sig_atomic_t g_stop_signal = 0;
+std::atomic<int64_t> g_first_stop_ms{0};  // lock-free: safe in a handler
+static_assert(std::atomic<int64_t>::is_always_lock_free);
+
+extern "C" void OnStopSignal(int sig) {
+  timespec now{};
+  clock_gettime(CLOCK_MONOTONIC, &now);  // async-signal-safe
+  const int64_t ms = static_cast<int64_t>(now.tv_sec) * 1000 + now.tv_nsec / 1000000;
+  if (g_stop_signal == 0) {
+    g_first_stop_ms = ms;
+    g_stop_signal = sig;
+    return;
+  }
+  if (sig == g_stop_signal && ms - g_first_stop_ms < 500) return;
+  std::signal(sig, SIG_DFL);
+  std::raise(sig);
+}
+
+void InstallStopHandlers() {
+  struct sigaction action {};
+  action.sa_handler = OnStopSignal;
+  sigemptyset(&action.sa_mask);
+  sigaddset(&action.sa_mask, SIGINT);
+  sigaddset(&action.sa_mask, SIGTERM);
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+}
 
 /// argv[0] as this process was started (the huge-pages re-exec keeps it), for the baseline's command; plain
 /// "shapeprobe" when it cannot be read.
@@ -101,12 +140,21 @@ int Bench(const BenchArgs& args) {
       }
     }
   }
+  g_stop_signal = 0;
+  InstallStopHandlers();  // they stay while the outputs are written (see OnStopSignal)
+  options.stop = [] { return g_stop_signal != 0; };
   bench::SuiteResult result;
   try {
     result = bench::RunSuite(suite, scenarios, options);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "shapeprobe bench: internal error: %s\n", e.what());
     return kExitInternalError;
+  }
+  if (result.partial) {
+    std::fprintf(stderr,
+                 "shapeprobe bench: stopped: %s after %zu of %zu entries; writing the finished ones (partial)\n",
+                 g_stop_signal == SIGTERM ? "terminated (SIGTERM)" : "interrupted by Ctrl-C (SIGINT)",
+                 result.entries.size(), result.suite_entries);
   }
 
   try {
@@ -118,6 +166,12 @@ int Bench(const BenchArgs& args) {
   std::fputs(bench::SuiteMarkdown(result).c_str(), stdout);
   std::printf("\noutputs: %s/{%s,%s,%s,%s}\n", out.c_str(), bench::kTableMarkdownFile, bench::kTableCsvFile,
               bench::kResultsJsonFile, bench::kCostsSvgFile);
+  if (result.partial) {
+    // A check of some entries would report the others missing, and a baseline of some would drop the others.
+    if (baseline) std::printf("not checked against %s: the suite did not finish\n", args.check.c_str());
+    if (!args.update.empty()) std::printf("%s is not rewritten: the suite did not finish\n", args.update.c_str());
+    return kExitInterrupted;
+  }
 
   int errors = 0;
   for (const bench::EntryResult& e : result.entries) errors += e.status == "error";

@@ -24,7 +24,7 @@ inline constexpr const char* kExitCodesHelp =
     "  3    run: budget exhausted (partial outputs written)\n"
     "  4    run: device fault (partial outputs written)\n"
     "  5    bench: --check failed\n"
-    "  130  run: interrupted by Ctrl-C or SIGTERM (partial outputs written)\n";
+    "  130  run, bench: interrupted by Ctrl-C or SIGTERM (partial outputs written)\n";
 
 /// `shapeprobe run --help`.
 inline constexpr const char* kRunExitCodesHelp =

@@ -119,9 +119,15 @@ struct LogAxis {
 
 }  // namespace
 
+std::string PartialNote(const SuiteResult& result) {
+  return "Partial: stopped after " + std::to_string(result.entries.size()) + " of " +
+         std::to_string(result.suite_entries) + " entries; only the finished ones are here.";
+}
+
 std::string SuiteMarkdown(const SuiteResult& result) {
   const std::vector<Column> cols = Columns();
   std::ostringstream out;
+  if (result.partial) out << PartialNote(result) << "\n\n";
   out << "|";
   for (const Column& c : cols) out << " " << c.header << " |";
   out << "\n|";
@@ -189,7 +195,14 @@ std::string SuiteJson(const SuiteResult& result) {
                            {"wall_s", e.wall_s},
                            {"device", device}});
   }
-  return Json{{"suite", result.suite_path}, {"name", result.suite_name}, {"entries", entries}}.dump(2) + "\n";
+  // "partial" as in a run's metrics.json: the suite stopped (Ctrl-C) before its last entry finished.
+  return Json{{"suite", result.suite_path},
+              {"name", result.suite_name},
+              {"partial", result.partial},
+              {"suite_entries", result.suite_entries},
+              {"entries", entries}}
+             .dump(2) +
+         "\n";
 }
 
 std::string SuiteSvg(const SuiteResult& result) {
@@ -219,7 +232,8 @@ std::string SuiteSvg(const SuiteResult& result) {
       << "\" viewBox=\"0 0 " << width << " " << height << "\" font-family=\"sans-serif\" font-size=\"11\">\n";
   out << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
   out << "<text x=\"" << kLeft << "\" y=\"20\" font-size=\"14\">" << XmlEscape(result.suite_name)
-      << ": costs against samples N (log-log)</text>\n";
+      << ": costs against samples N (log-log)" << (result.partial ? " -- " + XmlEscape(PartialNote(result)) : "")
+      << "</text>\n";
   if (order.empty()) {
     out << "<text x=\"" << kLeft << "\" y=\"" << kTop + 20 << "\">no entry produced samples</text>\n</svg>\n";
     return out.str();

@@ -16,13 +16,18 @@ inline constexpr const char* kResultsJsonFile = "results.json";
 inline constexpr const char* kCostsSvgFile = "costs.svg";
 inline constexpr const char* kCheckFile = "check.txt";
 
+/// "Partial: stopped after 2 of 40 entries; ...": what the reports of a suite stopped early (SuiteResult::partial)
+/// say first.
+std::string PartialNote(const SuiteResult& result);
+
 /// One row per entry: name, scenario, world, epsilon, strategy, status, N, facets, probes, probe_requests,
 /// probes/N, LB/N (final_edges/N, a lower bound on probes/N), displacement total / detection / positioning
 /// [m], displacement/(N eps), robot time [s], genus, closed, core and wall time [s].
 std::string SuiteMarkdown(const SuiteResult& result);
 /// The same columns; numbers with 17 significant digits.
 std::string SuiteCsv(const SuiteResult& result);
-/// {"suite", "name", "entries": [{name, scenario, ..., "costs": {DESIGN.md names}, "topology", "device"}]}.
+/// {"suite", "name", "partial", "suite_entries", "entries": [{name, scenario, ..., "costs": {DESIGN.md names},
+/// "topology", "device"}]}.
 std::string SuiteJson(const SuiteResult& result);
 /// Two log-log panels, probes vs N and displacement.total vs N; a polyline per (scenario, strategy) through
 /// its entries sorted by N, a point per entry. Entries without samples are left out.

@@ -90,6 +90,9 @@ SuiteEntry ReadEntry(const YamlNode& node, const std::string& path, const fs::pa
   return entry;
 }
 
+/// Thrown from the core's progress report when SuiteOptions::stop asks to stop: unwinds the entry running.
+struct Stopped {};
+
 std::string StatusOf(const ProbeResult& result) { return ToString(result.status); }
 
 std::string Short(double value) {
@@ -217,7 +220,12 @@ SuiteResult RunSuite(const Suite& suite, const std::vector<sim::Scenario>& scena
   SuiteResult result;
   result.suite_path = suite.path;
   result.suite_name = suite.name;
+  result.suite_entries = suite.entries.size();
   for (size_t i = 0; i < suite.entries.size(); ++i) {
+    if (options.stop && options.stop()) {
+      result.partial = true;
+      break;
+    }
     const SuiteEntry& e = suite.entries[i];
     const sim::Scenario& s = scenarios[i];
     EntryResult r;
@@ -237,6 +245,11 @@ SuiteResult RunSuite(const Suite& suite, const std::vector<sim::Scenario>& scena
       SuiteDevice device = options.make_device(s);
       ProbeOptions probe = s.probe;
       probe.record_trajectory = false;
+      if (options.stop) {
+        probe.progress = [&options](const ProbeProgress&) {
+          if (options.stop()) throw Stopped();
+        };
+      }
       const ProbeResult run = Probe(*device.device, probe);
       r.status = StatusOf(run);
       r.message = run.message;
@@ -249,6 +262,10 @@ SuiteResult RunSuite(const Suite& suite, const std::vector<sim::Scenario>& scena
       if (auto it = r.device_metrics.find(kRobotTimeMetric); it != r.device_metrics.end()) {
         r.robot_time_s = it->second;
       }
+    } catch (const Stopped&) {
+      result.partial = true;
+      if (options.log) options.log("      " + e.name + ": stopped, left out");
+      break;
     } catch (const std::exception& err) {
       r.status = "error";
       r.message = err.what();

@@ -81,6 +81,10 @@ struct SuiteOptions {
   DeviceFactory make_device = MakeSuiteDevice;
   /// Called with one line of progress per entry (before and after); may be empty.
   std::function<void(const std::string&)> log;
+  /// Asked before each entry and, during one, from the core's progress reports (at most every 0.2 s, between
+  /// two steps); may be empty. Once it returns true the entry running is abandoned, the rest are not run and
+  /// RunSuite returns the finished entries, marked partial (`shapeprobe bench` after Ctrl-C).
+  std::function<bool()> stop;
 };
 
 /// Costs of one entry under the metric names of shared/DESIGN.md, plus what the check compares.
@@ -103,7 +107,9 @@ struct EntryResult {
 struct SuiteResult {
   std::string suite_path;
   std::string suite_name;
-  std::vector<EntryResult> entries;  ///< suite order
+  std::vector<EntryResult> entries;  ///< suite order; when partial, the entries that finished
+  size_t suite_entries = 0;          ///< entries in the suite (more than entries.size() when partial)
+  bool partial = false;              ///< SuiteOptions::stop ended the suite before its last entry finished
 };
 
 /// "paper", "nearest", "shortest", "nearest_shortest", "shortest_line", "nearest_shortest_line": the name of
@@ -119,7 +125,7 @@ std::string StrategyName(RefineOrder order, Planner planner, CastFrom cast_from,
 std::vector<sim::Scenario> LoadSuiteScenarios(const Suite& suite, const SuiteOptions& options = {});
 
 /// Runs the entries in order, `scenarios` from LoadSuiteScenarios(suite, options). A run that throws becomes
-/// an entry with status "error"; it does not stop the suite.
+/// an entry with status "error"; it does not stop the suite (SuiteOptions::stop does).
 /// @throws std::invalid_argument when `scenarios` does not have one scenario per entry.
 SuiteResult RunSuite(const Suite& suite, const std::vector<sim::Scenario>& scenarios, const SuiteOptions& options = {});
 

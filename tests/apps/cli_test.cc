@@ -84,7 +84,7 @@ TEST(Cli, HelpExitsZeroAndListsExitCodes) {
   // Each lists its own codes: the run's budgets, faults and signals; the tools' three.
   for (const auto& [args, code] : std::vector<std::pair<const char*, const char*>>{
            {"--help", "3    run: budget exhausted"},
-           {"--help", "130  run: interrupted by Ctrl-C or SIGTERM"},
+           {"--help", "130  run, bench: interrupted by Ctrl-C or SIGTERM"},
            {"--help", "5    bench: --check failed"},
            {"run --help", "3    budget exhausted"},
            {"run --help", "130  interrupted by Ctrl-C or SIGTERM"},
@@ -93,7 +93,8 @@ TEST(Cli, HelpExitsZeroAndListsExitCodes) {
            {"render --help", "2  invalid input: not a run directory"},
            {"compare --help", "0  the distances are printed"},
            {"view --help", "no display"},
-           {"bench --help", "5  --check failed"}}) {
+           {"bench --help", "5    --check failed"},
+           {"bench --help", "130  interrupted by Ctrl-C or SIGTERM"}}) {
     const Outcome o = Shapeprobe(args);
     EXPECT_EQ(o.code, 0) << args << "\n" << o.output;
     EXPECT_TRUE(Contains(o.output, "Exit codes:")) << args << "\n" << o.output;

@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -12,6 +14,7 @@
 #include <regex>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "bench/suite/baseline.h"
 #include "bench/suite/report.h"
@@ -296,6 +299,46 @@ TEST(Check, TheBaselineCommandNamesTheFolderItIsTrueFrom) {
                            ": ../shapeprobe bench tiny.yaml --set 'epsilon=0.3' --update-baseline b.json");
 }
 
+// SuiteOptions::stop between two entries ends the suite there; during one it abandons the entry at the core's
+// next progress report. The finished entries come back marked partial, and the reports say so.
+TEST(Suite, StopEndsTheSuiteAndKeepsTheFinishedEntriesMarkedPartial) {
+  const Tiny& tiny = TinyRun();
+  std::vector<sim::Scenario> scenarios = LoadSuiteScenarios(tiny.suite);
+  int finished = 0;
+  SuiteOptions options;
+  options.log = [&finished](const std::string& line) { finished += Contains(line, ": converged"); };
+  options.stop = [&finished] { return finished >= 1; };
+  SuiteResult r = RunSuite(tiny.suite, scenarios, options);
+  EXPECT_TRUE(r.partial);
+  EXPECT_EQ(r.suite_entries, 3u);
+  ASSERT_EQ(r.entries.size(), 1u);
+  EXPECT_EQ(r.entries[0].costs.samples, tiny.result.entries[0].costs.samples);
+
+  // The torus at 0.02 takes ~7 s: stopped as soon as it starts, it is left out within a progress period.
+  const std::string s = kScenarios.string();
+  const Suite slow = LoadSuite(WriteFile(TestDir() / "slow.yaml",
+                                         "entries:\n"
+                                         "  - {name: sphere_0.3, scenario: " + s + "/sphere.yaml, overrides: [epsilon=0.3]}\n"
+                                         "  - {name: torus_0.02, scenario: " + s + "/torus.yaml, overrides: [epsilon=0.02]}\n"
+                                         "  - {name: sphere_0.25, scenario: " + s + "/sphere.yaml, overrides: [epsilon=0.25]}\n"));
+  bool started = false;
+  options.log = [&started](const std::string& line) { started |= Contains(line, "[2/3] torus_0.02"); };
+  options.stop = [&started] { return started; };
+  const auto start = std::chrono::steady_clock::now();
+  r = RunSuite(slow, options);
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 20.0);
+  EXPECT_TRUE(r.partial);
+  ASSERT_EQ(r.entries.size(), 1u);
+  EXPECT_EQ(r.entries[0].name, "sphere_0.3");
+  EXPECT_TRUE(SuiteMarkdown(r).starts_with("Partial: stopped after 1 of 3 entries")) << SuiteMarkdown(r);
+  const nlohmann::json json = nlohmann::json::parse(SuiteJson(r));
+  EXPECT_EQ(json["partial"], true);
+  EXPECT_EQ(json["suite_entries"], 3);
+  EXPECT_EQ(json["entries"].size(), 1u);
+  EXPECT_TRUE(Contains(SuiteSvg(r), "Partial: stopped after 1 of 3 entries"));
+  EXPECT_EQ(nlohmann::json::parse(SuiteJson(tiny.result))["partial"], false);
+}
+
 // ---------------------------------------------------------------------------------------------------------
 // Malformed files: the error names the file and the key.
 
@@ -523,6 +566,64 @@ TEST(BenchCommand, InvalidInputsExitTwo) {
   EXPECT_FALSE(fs::exists(dir / "z"));
   o = Shapeprobe("bench " + suite + " --check a.json --update-baseline b.json");
   EXPECT_EQ(o.code, 2) << o.output;  // CLI11: mutually exclusive options
+}
+
+// Ctrl-C during the second entry: a line saying so, the first entry's table and JSON marked partial, no check
+// and no baseline, exit 130 (it exited 130 without a word or a table).
+TEST(BenchCommand, CtrlCWritesTheFinishedEntriesMarkedPartialAndExits130) {
+  const fs::path dir = TestDir();
+  const std::string s = kScenarios.string();
+  const std::string suite = WriteFile(dir / "slow.yaml",
+                                      "entries:\n"
+                                      "  - {name: sphere_0.3, scenario: " + s + "/sphere.yaml, overrides: [epsilon=0.3]}\n"
+                                      "  - {name: torus_0.02, scenario: " + s + "/torus.yaml, overrides: [epsilon=0.02]}\n");
+  const std::string out = (dir / "out").string(), baseline = (dir / "b.json").string();
+  int fds[2];
+  ASSERT_EQ(pipe(fds), 0);
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    dup2(fds[1], STDOUT_FILENO);
+    dup2(fds[1], STDERR_FILENO);
+    close(fds[0]);
+    close(fds[1]);
+    // The torus at 0.02 takes ~7 s: it is certainly running when the signal arrives (0.3 s in).
+    execl(kBinary.c_str(), kBinary.c_str(), "bench", suite.c_str(), "--out", out.c_str(), "--update-baseline",
+          baseline.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  close(fds[1]);
+  FILE* child = fdopen(fds[0], "r");
+  ASSERT_NE(child, nullptr);
+  std::string output;
+  char line[4096];
+  bool signalled = false;
+  while (std::fgets(line, sizeof line, child) != nullptr) {
+    output += line;
+    if (!signalled && Contains(line, "[2/2] torus_0.02")) {
+      usleep(300000);  // into the core, past its first progress report
+      kill(pid, SIGINT);
+      signalled = true;
+    }
+  }
+  std::fclose(child);
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(signalled) << output;
+  ASSERT_TRUE(WIFEXITED(status)) << output;
+  EXPECT_EQ(WEXITSTATUS(status), 130) << output;
+  EXPECT_TRUE(Contains(output, "shapeprobe bench: stopped: interrupted by Ctrl-C (SIGINT) after 1 of 2 entries"))
+      << output;
+  EXPECT_TRUE(Contains(output, baseline + " is not rewritten: the suite did not finish")) << output;
+  const std::string md = ReadAll(fs::path(out) / kTableMarkdownFile);
+  EXPECT_TRUE(md.starts_with("Partial: stopped after 1 of 2 entries")) << md;
+  EXPECT_TRUE(Contains(md, "| sphere_0.3 |")) << md;
+  EXPECT_FALSE(Contains(md, "| torus_0.02 |")) << md;
+  const nlohmann::json json = nlohmann::json::parse(ReadAll(fs::path(out) / kResultsJsonFile));
+  EXPECT_EQ(json["partial"], true);
+  ASSERT_EQ(json["entries"].size(), 1u);
+  EXPECT_EQ(json["entries"][0]["status"], "converged");
+  EXPECT_FALSE(fs::exists(baseline));
 }
 
 }  // namespace
