@@ -14,6 +14,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string_view>
+#include <unordered_map>
 
 namespace shapeprobe::sim {
 namespace {
@@ -31,6 +32,14 @@ constexpr double kReachTolerance = 1e-12;         // [m] slack on joint ranges (
 constexpr double kSensorAgreement = 1e-12;        // [m] rangefinder vs object ray on the same target
 constexpr int kBaseContactCapacity = 1000;        // nconmax beyond the collision pieces
 constexpr int kSensorCheckPeriod = 32;            // every this many reads, the rangefinder itself is read
+constexpr int kSlotMinPieces = 2 * 1024;          // fewer pieces: Collide() collides the scene itself
+// Collide()'s slot model (mujoco_world.h): kSlots piece geoms, used from 2 kSlots pieces on (below, the slot
+// model's own per-geom work would eat the gain). Measured on the mug at 0.006 (3910 pieces, 161 926 poses):
+// 512 slots overflowed (more pieces in reach, the scene collided) on a quarter of the fills, 1024 never; 1024 slots
+// filled again when the head moved a quarter of the clearance range took the moves from 68.5 to 32.2 s (180
+// us a pose, against 423), a tenth of it 181 us, half of it with 2048 slots 216 us.
+constexpr int kSlots = 1024;
+constexpr int kSlotCheckPeriod = 1024;            // every this many slot collisions, the scene's is compared
 
 enum Joint { kX = 0, kY, kZ, kPan, kTilt };
 constexpr const char* kJointNames[5] = {"x", "y", "z", "pan", "tilt"};
@@ -115,10 +124,14 @@ std::string HeadInertial(double r) {
   return x.str();
 }
 
-// The scene's MJCF. `pieces[i]` are the collision pieces of object i (empty for primitives / pass 1).
-std::string SceneMjcf(const SceneSpec& spec, const GantryLayout& g, const std::vector<Decomposition>& pieces) {
+// The scene's MJCF. `pieces[i]` are the collision pieces of object i (empty for primitives / pass 1). With
+// `slots` > 0, MujocoWorld::Collide()'s slot model: no mesh object's visual mesh nor its pieces' geoms, but the
+// pieces' meshes and `slots` world geoms slot0.. (class collision_piece) that Collide() points at pieces.
+std::string SceneMjcf(const SceneSpec& spec, const GantryLayout& g, const std::vector<Decomposition>& pieces,
+                      int slots = 0) {
   int piece_count = 0;
   for (const Decomposition& d : pieces) piece_count += static_cast<int>(d.pieces.size());
+  if (slots > 0) piece_count = slots;
   const Vec3& c = g.center;
   const Vec3& lo = g.workspace_lo;
   const Vec3& hi = g.workspace_hi;
@@ -151,8 +164,9 @@ std::string SceneMjcf(const SceneSpec& spec, const GantryLayout& g, const std::v
     const SceneObject& o = spec.objects[i];
     if (o.kind != SceneObject::Kind::kMesh) continue;
     const std::string tag = ObjectTag(static_cast<int>(i), o.name);
-    x << "    <mesh name=\"" << tag << "\" file=\"" << XmlEscape(o.mesh_file) << "\" scale=\"" << o.scale << ' '
-      << o.scale << ' ' << o.scale << "\"/>\n";
+    if (slots == 0)
+      x << "    <mesh name=\"" << tag << "\" file=\"" << XmlEscape(o.mesh_file) << "\" scale=\"" << o.scale << ' '
+        << o.scale << ' ' << o.scale << "\"/>\n";
     if (i < pieces.size()) {
       for (size_t k = 0; k < pieces[i].pieces.size(); ++k) {
         x << "    <mesh name=\"" << tag << "_piece" << k << "\" vertex=\"";
@@ -189,6 +203,7 @@ std::string SceneMjcf(const SceneSpec& spec, const GantryLayout& g, const std::v
         break;
       }
       case SceneObject::Kind::kMesh:
+        if (slots > 0) break;
         x << "    <geom name=\"" << tag << "\" class=\"object_visual\" mesh=\"" << tag << "\" pos=\"" << V(o.pos)
           << "\"/>\n";
         if (i < pieces.size()) {
@@ -202,6 +217,14 @@ std::string SceneMjcf(const SceneSpec& spec, const GantryLayout& g, const std::v
         }
         break;
     }
+  }
+  if (slots > 0) {
+    std::string first_piece;
+    for (size_t i = 0; i < spec.objects.size() && first_piece.empty(); ++i)
+      if (i < pieces.size() && !pieces[i].pieces.empty())
+        first_piece = ObjectTag(static_cast<int>(i), spec.objects[i].name) + "_piece0";
+    for (int k = 0; k < slots; ++k)
+      x << "    <geom name=\"slot" << k << "\" class=\"collision_piece\" mesh=\"" << first_piece << "\"/>\n";
   }
 
   // Every moving body's frame sits at the laser origin at zero joint values: x, y, z = origin - center.
@@ -424,6 +447,7 @@ MujocoWorld::MujocoWorld(const SceneSpec& spec) : layout_(MakeGantryLayout(spec.
   if (head_geom_ < 0 || clearance_geom_ < 0 || head_body_ < 0 || laser_site_ < 0 || sensor < 0) Fail("gantry head elements missing");
   range_sensor_adr_ = m->sensor_adr[sensor];
   mj_kinematics(m, model_.data());
+  if (collision_pieces_ >= kSlotMinPieces && !std::getenv("SHAPEPROBE_NO_SLOTS")) BuildSlots(spec);
 }
 
 std::string MujocoWorld::Unreachable(const Vec3& origin) const {
@@ -493,34 +517,151 @@ double MujocoWorld::SurfaceDistance(int geom, const Vec3& p) const {
   return best;
 }
 
-ContactSummary MujocoWorld::Collide() {
+// ---- Collide() and its slot model ----------------------------------------------------------------------
+
+struct MujocoWorld::Slots {
+  MujocoModel model;
+  int first = -1;                  // slot0's geom id in the slot model (the slots are consecutive)
+  int head = -1, clearance = -1;   // the head's geoms in the slot model
+  int laser = -1;                  // the laser site in the slot model
+  std::array<int, 5> qpos_adr{};   // the gantry's joints in the slot model
+  std::vector<int> full_of;        // (slot model ngeom) the scene's geom it stands for, -1: none
+  // Every collision piece of the scene: geom id, bounding-sphere centre, reach (its bounding radius plus the
+  // head's and clearance sphere's with their margins: no contact beyond it), mesh id in the slot model.
+  std::vector<int> piece_geom;
+  std::vector<Vec3> centre;
+  std::vector<double> reach;
+  std::vector<int> mesh;
+  double max_reach = 0.0;
+  double cell = 1.0;                                      // grid of the pieces' centres
+  std::unordered_map<int64_t, std::vector<int>> grid;    // cell -> indices into piece_geom
+  double slack = 0.0;  // the slots hold every piece in reach of any head centre within `slack` of `at`
+  Vec3 at = Vec3::Zero();
+  bool filled = false;
+  int64_t calls = 0, fills = 0, overflows = 0, checks = 0;
+
+  int64_t Key(int64_t x, int64_t y, int64_t z) const {
+    constexpr int64_t off = int64_t{1} << 20, mask = (int64_t{1} << 21) - 1;
+    return (((x + off) & mask) << 42) | (((y + off) & mask) << 21) | ((z + off) & mask);
+  }
+  int64_t Cell(double v) const { return static_cast<int64_t>(std::floor(v / cell)); }
+};
+
+namespace {
+
+// Slot geom `slot` of `small` becomes geom `g` of `full`, field by field (its mesh: `mesh` of `small`, the same
+// vertices compiled the same way), so MuJoCo collides it as it would g.
+void CopyGeom(const mjModel* full, int g, mjModel* small, int slot, int mesh) {
+  small->geom_type[slot] = full->geom_type[g];
+  small->geom_contype[slot] = full->geom_contype[g];
+  small->geom_conaffinity[slot] = full->geom_conaffinity[g];
+  small->geom_condim[slot] = full->geom_condim[g];
+  small->geom_bodyid[slot] = full->geom_bodyid[g];
+  small->geom_dataid[slot] = mesh;
+  small->geom_matid[slot] = full->geom_matid[g];
+  small->geom_group[slot] = full->geom_group[g];
+  small->geom_priority[slot] = full->geom_priority[g];
+  small->geom_sameframe[slot] = full->geom_sameframe[g];
+  small->geom_solmix[slot] = full->geom_solmix[g];
+  std::copy_n(full->geom_solref + mjNREF * g, mjNREF, small->geom_solref + mjNREF * slot);
+  std::copy_n(full->geom_solimp + mjNIMP * g, mjNIMP, small->geom_solimp + mjNIMP * slot);
+  std::copy_n(full->geom_size + 3 * g, 3, small->geom_size + 3 * slot);
+  small->geom_rbound[slot] = full->geom_rbound[g];
+  std::copy_n(full->geom_pos + 3 * g, 3, small->geom_pos + 3 * slot);
+  std::copy_n(full->geom_quat + 4 * g, 4, small->geom_quat + 4 * slot);
+  std::copy_n(full->geom_friction + 3 * g, 3, small->geom_friction + 3 * slot);
+  small->geom_margin[slot] = full->geom_margin[g];
+  small->geom_gap[slot] = full->geom_gap[g];
+  std::copy_n(full->geom_fluid + mjNFLUID * g, mjNFLUID, small->geom_fluid + mjNFLUID * slot);
+  std::copy_n(full->geom_rgba + 4 * g, 4, small->geom_rgba + 4 * slot);
+}
+
+}  // namespace
+
+void MujocoWorld::BuildSlots(const SceneSpec& spec) {
   mjModel* m = model_.model();
   mjData* d = model_.data();
-  mj_collision(m, d);
+  auto s = std::make_unique<Slots>();
+  s->model = LoadScene(SceneMjcf(spec, layout_, pieces_, kSlots), spec, " (collision slots)");
+  mjModel* sm = s->model.model();
+  if (m->nuser_geom != sm->nuser_geom) Fail("the collision slot model's geom user data differs from the scene's");
+  s->first = mj_name2id(sm, mjOBJ_GEOM, "slot0");
+  s->head = mj_name2id(sm, mjOBJ_GEOM, "head");
+  s->clearance = mj_name2id(sm, mjOBJ_GEOM, "head_clearance");
+  s->laser = mj_name2id(sm, mjOBJ_SITE, "laser");
+  if (s->first < 0 || s->head < 0 || s->clearance < 0 || s->laser < 0) Fail("collision slot model: geoms missing");
+  for (int k = 0; k < kSlots; ++k)
+    if (mj_name2id(sm, mjOBJ_GEOM, ("slot" + std::to_string(k)).c_str()) != s->first + k)
+      Fail("collision slot model: the slots are not consecutive geoms");
+  for (int j = 0; j < 5; ++j) s->qpos_adr[j] = sm->jnt_qposadr[mj_name2id(sm, mjOBJ_JOINT, kJointNames[j])];
+  // Every other geom of the slot model is the scene's geom of the same name (the gantry, the primitives).
+  s->full_of.assign(sm->ngeom, -1);
+  for (int g = 0; g < sm->ngeom; ++g) {
+    if (g >= s->first && g < s->first + kSlots) continue;
+    const char* name = sm->names + sm->name_geomadr[g];
+    if (name[0] != '\0') s->full_of[g] = mj_name2id(m, mjOBJ_GEOM, name);
+  }
+  const double head_reach =
+      std::max(m->geom_rbound[head_geom_] + m->geom_margin[head_geom_],
+               m->geom_rbound[clearance_geom_] + m->geom_margin[clearance_geom_]);
+  mj_kinematics(m, d);
+  for (int g = 0; g < m->ngeom; ++g) {
+    if (geom_role_[g] != GeomRole::kCollisionPiece) continue;
+    const char* mesh_name = m->names + m->name_meshadr[m->geom_dataid[g]];
+    const int mesh = mj_name2id(sm, mjOBJ_MESH, mesh_name);
+    if (mesh < 0) Fail(std::string("collision slot model: mesh ") + mesh_name + " missing");
+    s->piece_geom.push_back(g);
+    s->centre.emplace_back(d->geom_xpos[3 * g], d->geom_xpos[3 * g + 1], d->geom_xpos[3 * g + 2]);
+    // Rounding of the distances below is far under this 1e-9 relative slack.
+    s->reach.push_back((m->geom_rbound[g] + head_reach + m->geom_margin[g]) * (1.0 + 1e-9) + 1e-12);
+    s->mesh.push_back(mesh);
+    s->max_reach = std::max(s->max_reach, s->reach.back());
+  }
+  // The slots are filled for a head centre and hold for any centre within `slack` of it: a quarter of the
+  // clearance range (a kinematic pose advances by at most the measured gap less the guard).
+  s->slack = 0.25 * layout_.clearance_range;
+  s->cell = std::max(s->max_reach + s->slack, 1e-6);
+  for (size_t i = 0; i < s->centre.size(); ++i) {
+    const Vec3& c = s->centre[i];
+    s->grid[s->Key(s->Cell(c.x()), s->Cell(c.y()), s->Cell(c.z()))].push_back(static_cast<int>(i));
+  }
+  slots_ = std::move(s);
+}
+
+int MujocoWorld::collision_slots() const { return slots_ ? kSlots : 0; }
+int64_t MujocoWorld::slot_fills() const { return slots_ ? slots_->fills : 0; }
+int64_t MujocoWorld::slot_overflows() const { return slots_ ? slots_->overflows : 0; }
+int64_t MujocoWorld::slot_checks() const { return slots_ ? slots_->checks : 0; }
+
+template <typename ToFull>
+ContactSummary MujocoWorld::Summarize(const mjData* d, int head, int clearance, const Vec3& centre,
+                                      ToFull to_full) const {
   ContactSummary out;
-  const Vec3 centre = LaserOrigin();
   for (int i = 0; i < d->ncon; ++i) {
     const mjContact& c = d->contact[i];
-    const bool head = c.geom1 == head_geom_ || c.geom2 == head_geom_;
-    const bool clearance = c.geom1 == clearance_geom_ || c.geom2 == clearance_geom_;
-    if (!head && !clearance) continue;
-    const int other = (c.geom1 == head_geom_ || c.geom1 == clearance_geom_) ? c.geom2 : c.geom1;
-    if (geom_object_[other] < 0) {
+    const bool is_head = c.geom1 == head || c.geom2 == head;
+    const bool is_clearance = c.geom1 == clearance || c.geom2 == clearance;
+    if (!is_head && !is_clearance) continue;
+    const int other = to_full((c.geom1 == head || c.geom1 == clearance) ? c.geom2 : c.geom1);
+    if (other < 0 || geom_object_[other] < 0) {
       Fail("the head collided with geom " + std::to_string(other) + ", which is not an object (filters broken)");
     }
-    if (head) {
+    if (is_head) {
       ++out.mujoco_contacts;
       continue;
     }
     ++out.near;
     const double gap = SurfaceDistance(other, centre) - layout_.head_radius;
+    const int object = geom_object_[other];
+    // Whatever the order of MuJoCo's contacts (the slot model lists them in its own): the smallest object
+    // index among the contacts, and among the smallest gaps.
     if (gap <= 0.0) {
       ++out.contacts;
-      if (out.contact_object < 0) out.contact_object = geom_object_[other];
+      if (out.contact_object < 0 || object < out.contact_object) out.contact_object = object;
     }
-    if (gap < out.min_distance) {
+    if (gap < out.min_distance || (gap == out.min_distance && object < out.object)) {
       out.min_distance = gap;
-      out.object = geom_object_[other];
+      out.object = object;
     }
   }
   // MuJoCo's verdict on the enclosing pieces must include every exact contact (the pieces cover the surface).
@@ -529,6 +670,78 @@ ContactSummary MujocoWorld::Collide() {
     msg << "exact contact (gap " << out.min_distance << " m) at (" << centre.transpose()
         << ") that MuJoCo's collision pieces missed";
     Fail(msg.str());
+  }
+  return out;
+}
+
+ContactSummary MujocoWorld::CollideWithEveryPiece() {
+  mjModel* m = model_.model();
+  mjData* d = model_.data();
+  mj_collision(m, d);
+  return Summarize(d, head_geom_, clearance_geom_, LaserOrigin(), [](int g) { return g; });
+}
+
+ContactSummary MujocoWorld::Collide() {
+  if (!slots_) return CollideWithEveryPiece();
+  Slots& s = *slots_;
+  mjModel* sm = s.model.model();
+  mjData* sd = s.model.data();
+  const mjData* d = model_.data();
+  for (int j = 0; j < 5; ++j) sd->qpos[s.qpos_adr[j]] = d->qpos[qpos_adr_[j]];
+  mj_kinematics(sm, sd);
+  const Vec3 centre(sd->site_xpos[3 * s.laser], sd->site_xpos[3 * s.laser + 1], sd->site_xpos[3 * s.laser + 2]);
+  const Vec3 head(sd->geom_xpos[3 * s.head], sd->geom_xpos[3 * s.head + 1], sd->geom_xpos[3 * s.head + 2]);
+  if (!s.filled || (head - s.at).norm() > s.slack) {
+    // Every piece in reach of a head centre within `slack` of this one, in the scene's geom order.
+    std::vector<int> in_reach;
+    const int64_t cx = s.Cell(head.x()), cy = s.Cell(head.y()), cz = s.Cell(head.z());
+    for (int64_t x = cx - 1; x <= cx + 1; ++x)
+      for (int64_t y = cy - 1; y <= cy + 1; ++y)
+        for (int64_t z = cz - 1; z <= cz + 1; ++z) {
+          const auto it = s.grid.find(s.Key(x, y, z));
+          if (it == s.grid.end()) continue;
+          for (int i : it->second)
+            if ((s.centre[i] - head).norm() <= s.reach[i] + s.slack) in_reach.push_back(i);
+        }
+    std::sort(in_reach.begin(), in_reach.end());
+    if (static_cast<int>(in_reach.size()) > kSlots) {
+      ++s.overflows;
+      s.filled = false;
+      return CollideWithEveryPiece();
+    }
+    const mjModel* m = model_.model();
+    for (int k = 0; k < kSlots; ++k) {
+      const int slot = s.first + k;
+      if (k < static_cast<int>(in_reach.size())) {
+        const int i = in_reach[static_cast<size_t>(k)];
+        CopyGeom(m, s.piece_geom[i], sm, slot, s.mesh[i]);
+        s.full_of[slot] = s.piece_geom[i];
+      } else {
+        sm->geom_contype[slot] = 0;
+        sm->geom_conaffinity[slot] = 0;
+        s.full_of[slot] = -1;
+      }
+    }
+    mj_kinematics(sm, sd);  // the slots' frames
+    s.at = head;
+    s.filled = true;
+    ++s.fills;
+  }
+  mj_collision(sm, sd);
+  const ContactSummary out =
+      Summarize(sd, s.head, s.clearance, centre, [&s](int g) { return s.full_of[static_cast<size_t>(g)]; });
+  if (++s.calls % kSlotCheckPeriod == 0) {
+    ++s.checks;
+    const ContactSummary every = CollideWithEveryPiece();
+    if (every.contacts != out.contacts || every.contact_object != out.contact_object ||
+        every.mujoco_contacts != out.mujoco_contacts || every.near != out.near ||
+        !(every.min_distance == out.min_distance) || every.object != out.object) {
+      std::ostringstream msg;
+      msg << "the collision slots' contacts at (" << centre.transpose() << ") differ from the scene's: near "
+          << out.near << " / " << every.near << ", MuJoCo contacts " << out.mujoco_contacts << " / "
+          << every.mujoco_contacts << ", smallest gap " << out.min_distance << " / " << every.min_distance;
+      Fail(msg.str());
+    }
   }
   return out;
 }

@@ -13,6 +13,7 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -133,8 +134,23 @@ class MujocoWorld {
   /// Laser origin and direction after UpdateKinematics() [m].
   Vec3 LaserOrigin() const;
   Vec3 LaserDirection() const;
-  /// Contacts of the head with objects at the current kinematics (mj_collision).
+  /// Contacts of the head with objects at the current kinematics (mj_collision). With many collision pieces
+  /// (kSlotMinPieces) MuJoCo collides a second model instead: the same gantry and primitives, and mesh geom
+  /// slots that take, copied field by field from this model, the pieces whose bounding spheres come within
+  /// reach of the head (MuJoCo 2.2.2 works on every geom of a model on every call: 268 us a pose over the
+  /// mug's 3910 pieces). Pieces left out cannot touch the head or its clearance sphere (their bounding
+  /// spheres are farther than both radii and margins), so the contacts are the same; every
+  /// kSlotCheckPeriod-th call is checked against this model (a difference aborts: an internal error).
+  /// @pre UpdateKinematics() (or mj_step) since the joints last changed.
   ContactSummary Collide();
+  /// Collide() on this model's every piece (what the slots are checked against).
+  ContactSummary CollideWithEveryPiece();
+  /// Slot model: its slots (0: none, every call collides this model), how often the slots were filled
+  /// again, how often more pieces were in reach than slots (this model collided), and checks made.
+  int collision_slots() const;
+  int64_t slot_fills() const;
+  int64_t slot_overflows() const;
+  int64_t slot_checks() const;
   /// Casts the object-only ray and the ray at everything else (robot) at the current kinematics; their
   /// nearest hit is what the rangefinder reads, which is checked against the rangefinder itself every
   /// 32nd read (always-on).
@@ -158,6 +174,12 @@ class MujocoWorld {
   std::vector<GeomRole> geom_role_;   // (ngeom)
   std::vector<int> geom_object_;      // (ngeom) object index, -1: none
   std::vector<int> geom_piece_;       // (ngeom) collision piece index within its object, -1: none
+  struct Slots;                       // Collide()'s slot model (mujoco_world.cc); null below kSlotMinPieces
+  std::unique_ptr<Slots> slots_;
+  void BuildSlots(const SceneSpec& spec);
+  // The contacts in d->contact as this model's geoms (to_full: a geom of d's model -> this model's, -1: none).
+  template <typename ToFull>
+  ContactSummary Summarize(const mjData_* d, int head, int clearance, const Vec3& centre, ToFull to_full) const;
   std::array<int, 5> qpos_adr_{};     // x, y, z, pan, tilt
   int head_geom_ = -1;       // the head sphere, margin 0: contact
   int clearance_geom_ = -1;  // the same sphere with the clearance margin: candidates for the gap

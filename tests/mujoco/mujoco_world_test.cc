@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <random>
 
 #include "sim/mesh_io.h"
 #include "sim/mujoco/mujoco_model.h"
@@ -357,6 +358,59 @@ TEST_F(MujocoTest, MugLoadsAsAMeshObject) {
   EXPECT_EQ(r.object, 0);
   EXPECT_GT(r.object_distance, 0.0);
   EXPECT_LT(r.object_distance, 0.13);
+}
+
+// With a 1 mm head the mug has thousands of collision pieces: Collide() collides the slot model, whose slots
+// hold the pieces in reach of the head. Its contacts, gaps and objects equal the scene's at every pose: poses
+// all over the mug's box (each fills the slots again) and small steps (which keep them).
+TEST_F(MujocoTest, CollisionSlotsGiveTheSceneContactsAtEveryPose) {
+  SceneSpec spec;
+  spec.name = "mug_slots";
+  spec.gantry = BallGantry(0.1, 0.005, 0.001, Vec3(0.0, 0.0, 0.04));
+  SceneObject o;
+  o.name = "mug";
+  o.kind = SceneObject::Kind::kMesh;
+  o.mesh_file = kMugObj;
+  o.scale = 0.01;
+  spec.objects.push_back(o);
+  MujocoWorld world(spec);
+  ASSERT_GE(world.collision_pieces(), 2048);
+  ASSERT_EQ(world.collision_slots(), 1024);
+  Vec3 lo = world.object_mesh(0).vertices[0], hi = lo;
+  for (const Vec3& v : world.object_mesh(0).vertices) {
+    lo = lo.cwiseMin(v);
+    hi = hi.cwiseMax(v);
+  }
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const Vec3 margin = Vec3::Constant(0.02);
+  int near = 0, touching = 0;
+  const auto same = [&](const Vec3& p) {
+    world.SetOrigin(p);
+    world.UpdateKinematics();
+    const ContactSummary a = world.Collide();
+    const ContactSummary b = world.CollideWithEveryPiece();
+    EXPECT_EQ(a.contacts, b.contacts) << p.transpose();
+    EXPECT_EQ(a.contact_object, b.contact_object) << p.transpose();
+    EXPECT_EQ(a.mujoco_contacts, b.mujoco_contacts) << p.transpose();
+    EXPECT_EQ(a.near, b.near) << p.transpose();
+    EXPECT_TRUE(a.min_distance == b.min_distance) << p.transpose() << ": " << a.min_distance << " vs " << b.min_distance;
+    EXPECT_EQ(a.object, b.object) << p.transpose();
+    near += a.near > 0;
+    touching += a.mujoco_contacts > 0;
+  };
+  for (int i = 0; i < 1500; ++i) {
+    const Vec3 p = (lo - margin) + Vec3(u(rng), u(rng), u(rng)).cwiseProduct(hi - lo + 2.0 * margin);
+    if (!world.Unreachable(p).empty()) continue;
+    same(p);
+    if (i % 10 == 0)  // a few steps of a tenth of the slack: the same slots
+      for (int k = 1; k <= 5; ++k) same(p + Vec3(0.0004 * k, 0.0, 0.0));
+  }
+  EXPECT_GT(near, 300) << "poses near the mug";
+  EXPECT_GT(touching, 20) << "poses in contact";
+  EXPECT_GT(world.slot_fills(), 1000);
+  EXPECT_LT(world.slot_fills(), 2250) << "small steps keep the slots";
+  EXPECT_EQ(world.slot_overflows(), 0);
 }
 
 }  // namespace
