@@ -620,9 +620,11 @@ TEST(Cli, TheReExecutedProcessKeepsItsNameAndArgv0) {
   std::getline(std::ifstream("/sys/kernel/mm/transparent_hugepage/enabled"), thp);
   const char* wanted = std::getenv("SHAPEPROBE_HUGE_PAGES");
   const char* tunables = std::getenv("GLIBC_TUNABLES");
-  if (thp.empty() || Contains(thp, "[never]") || (wanted != nullptr && std::string(wanted) == "0") ||
-      (tunables != nullptr && Contains(tunables, "glibc.malloc.hugetlb")))
-    GTEST_SKIP() << "no re-exec here (transparent huge pages: " << thp << ")";
+  // Without transparent huge pages (or with the opt-out, or the tunable already set) there is no re-exec: the
+  // name is checked all the same, without waiting for the tunable.
+  const bool expect_reexec = !thp.empty() && !Contains(thp, "[never]") &&
+                             !(wanted != nullptr && std::string(wanted) == "0") &&
+                             !(tunables != nullptr && Contains(tunables, "glibc.malloc.hugetlb"));
   const std::string scenario = (kScenarios / "torus.yaml").string();
   const std::string out = (TestDir() / "named").string();
   const pid_t pid = fork();
@@ -640,7 +642,8 @@ TEST(Cli, TheReExecutedProcessKeepsItsNameAndArgv0) {
   // /proc/PID/environ): only then is the name the re-exec's.
   const fs::path proc = fs::path("/proc") / std::to_string(pid);
   bool reexecuted = false;
-  for (int i = 0; i < 500 && !reexecuted; ++i) {
+  if (!expect_reexec) usleep(200000);  // the process has started
+  for (int i = 0; i < 500 && expect_reexec && !reexecuted; ++i) {
     reexecuted = Contains(ReadAll(proc / "environ"), "glibc.malloc.hugetlb=1");
     if (!reexecuted) usleep(10000);
   }
@@ -649,7 +652,7 @@ TEST(Cli, TheReExecutedProcessKeepsItsNameAndArgv0) {
   kill(pid, SIGKILL);
   int status = 0;
   EXPECT_EQ(waitpid(pid, &status, 0), pid);
-  ASSERT_TRUE(reexecuted) << "no re-exec within 5 s";
+  if (expect_reexec) ASSERT_TRUE(reexecuted) << "no re-exec within 5 s";
   EXPECT_EQ(comm, "shapeprobe\n");
   EXPECT_EQ(cmdline.substr(0, cmdline.find('\0')), kBinary);
 }
