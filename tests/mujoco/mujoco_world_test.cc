@@ -330,17 +330,22 @@ TEST_F(MujocoTest, TorusHoleIsFreeAndTorusSurfaceIsContact) {
   EXPECT_NEAR(near.min_distance, gap, 1e-7);
 }
 
-TEST_F(MujocoTest, MugLoadsAsAMeshObject) {
+// The mug of libmujoco-samples (scale 0.01) in a gantry of Omega `gantry`.
+SceneSpec MugScene(const std::string& name, const GantrySpec& gantry) {
   SceneSpec spec;
-  spec.name = "mug_scene";
-  spec.gantry = BallGantry(0.12, 0.03, 0.004);
+  spec.name = name;
+  spec.gantry = gantry;
   SceneObject o;
   o.name = "mug";
   o.kind = SceneObject::Kind::kMesh;
   o.mesh_file = kMugObj;
   o.scale = 0.01;
   spec.objects.push_back(o);
-  MujocoWorld world(spec);
+  return spec;
+}
+
+TEST_F(MujocoTest, MugLoadsAsAMeshObject) {
+  MujocoWorld world(MugScene("mug_scene", BallGantry(0.12, 0.03, 0.004)));
   EXPECT_GT(world.object_mesh(0).triangles.size(), 20000u);
   EXPECT_GT(world.collision_pieces(), 10);
   // A ray from the side towards the mug's vertical axis hits it.
@@ -364,16 +369,7 @@ TEST_F(MujocoTest, MugLoadsAsAMeshObject) {
 // hold the pieces in reach of the head. Its contacts, gaps and objects equal the scene's at every pose: poses
 // all over the mug's box (each fills the slots again) and small steps (which keep them).
 TEST_F(MujocoTest, CollisionSlotsGiveTheSceneContactsAtEveryPose) {
-  SceneSpec spec;
-  spec.name = "mug_slots";
-  spec.gantry = BallGantry(0.1, 0.005, 0.001, Vec3(0.0, 0.0, 0.04));
-  SceneObject o;
-  o.name = "mug";
-  o.kind = SceneObject::Kind::kMesh;
-  o.mesh_file = kMugObj;
-  o.scale = 0.01;
-  spec.objects.push_back(o);
-  MujocoWorld world(spec);
+  MujocoWorld world(MugScene("mug_slots", BallGantry(0.1, 0.005, 0.001, Vec3(0.0, 0.0, 0.04))));
   ASSERT_GE(world.collision_pieces(), 2048);
   ASSERT_EQ(world.collision_slots(), 1024);
   Vec3 lo = world.object_mesh(0).vertices[0], hi = lo;
