@@ -155,8 +155,7 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
   const std::string message = extras.error.empty() ? r.message : extras.error;
   if (!message.empty()) std::printf("  message        %s\n", message.c_str());
   if (extras.error.empty() && r.status != RunStatus::kConverged)
-    std::printf("  certified      no (the run ended %s before the refinement finished; epsilon %s %s 0.091 epsilon_s "
-                "= %s)\n",
+    std::printf("  certified      no (the run ended %s; epsilon %s %s 0.091 epsilon_s = %s)\n",
                 ToString(r.status), Short(s.probe.epsilon).c_str(),
                 s.probe.epsilon < kCertifiedRatio * s.probe.epsilon_s ? "<" : ">=",
                 Short(kCertifiedRatio * s.probe.epsilon_s).c_str());
@@ -221,8 +220,9 @@ void PrintSummary(const sim::Scenario& s, const ProbeResult& r, const sim::RunEx
   }
   if (extras.stray_hits > 0)
     std::printf("  warning        %lld ray hits lie farther than %s m (2 epsilon) from every sample: on a part of S "
-                "the mesh does not hold (an object without an interior point?)\n",
-                static_cast<long long>(extras.stray_hits), Short(2.0 * s.probe.epsilon).c_str());
+                "the mesh does not hold (an object without an interior point?%s)\n",
+                static_cast<long long>(extras.stray_hits), Short(2.0 * s.probe.epsilon).c_str(),
+                r.certified ? "" : " or, at an uncertified epsilon, samples sparser than that");
   if ((extras.error.empty() || extras.snapshot) && !r.mesh.triangles.empty()) {
     // The output's topology, as measured for metrics.json: a converged run beyond Section 3.2's bound may still
     // join objects at a vertex (two spheres 0.2 apart at epsilon 0.25).

@@ -3314,6 +3314,7 @@ struct Prober::Impl {
       status = RunStatus::kConverged;
     }
     ProbeResult result = Snapshot();
+    const bool below_bound = opt.epsilon < 0.091 * opt.epsilon_s;
     // Two interior points in one region bounded by Del^v: one object holds both (A1 asks for one point per
     // component), or an object is nested in another (outside the paper's assumptions, Section 6).
     std::string shared;
@@ -3334,13 +3335,14 @@ struct Prober::Impl {
       message = result.message = "interior point '" + c.name + "' lies in no object that the probe could reach";
       // Beyond Section 3.2's bound a reached object's mesh may enclose no interior point, sought again or not:
       // the point may be right and epsilon too coarse.
-      if (!result.certified) {
+      if (!below_bound) {
         std::ostringstream hint;
         hint << " and mesh at epsilon " << opt.epsilon << " (uncertified: not below 0.091 epsilon_s = "
              << 0.091 * opt.epsilon_s << "); a smaller epsilon may mesh it, else the point is outside every object";
         message = result.message += hint.str();
       }
     }
+    result.certified = result.status == RunStatus::kConverged && below_bound;  // not after invalid_input above
     return result;
   }
 };

@@ -602,6 +602,10 @@ void CheckMujocoObjectsInOmega(const Scenario& s, const YamlNode& world_node) {
         for (const Vec3& v : mesh.vertices) points.push_back(o.scale * v + o.pos);
       } catch (const std::exception& e) {
         problem = e.what();
+        // With world.shape as the truth an OBJ or STL goes to MuJoCo's own reader: its verdict, not ours.
+        std::string ext = fs::path(o.file).extension().string();
+        for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+        if (s.world.has_shape && (ext == ".obj" || ext == ".stl")) continue;
       }
       if (!problem.empty()) {
         const std::string key = IndexPath("world.mujoco.objects", i) + ".file";
@@ -644,7 +648,7 @@ void CheckMujocoInteriorPoints(const Scenario& s, const std::vector<const YamlNo
   const auto inside = [&](size_t k, const Vec3& p) {
     const MujocoObjectSpec& o = objects[k];
     const Vec3 q = p - o.pos;
-    if (o.type == "tessellate") return shapes[k]->Value(q) < 0.0;
+    if (o.type == "tessellate") return shapes[k]->Value(q) <= 0.0;  // as the tessellation's seeds
     if (o.size.empty()) return false;
     if (o.type == "sphere") return q.norm() < o.size[0];
     if (o.type == "ellipsoid" && o.size.size() >= 3)
@@ -691,6 +695,15 @@ void CheckMujocoSteps(const Scenario& s, const YamlNode& world_node) {
     fail("clearance_range", FormatDouble(mj.clearance_range) + " is below the guard (" + FormatDouble(guard) +
                                 " m): gaps are measured only within it",
          "0 (sixteen head radii) or at least the guard");
+  if (mj.clearance_range == 0.0 && guard > 16.0 * s.device.head_radius)  // the device's default range
+    fail("guard", FormatDouble(guard) + " exceeds the clearance range, sixteen head radii (" +
+                      FormatDouble(16.0 * s.device.head_radius) + " m), where gaps are measured",
+         "at most the clearance range (world.mujoco.clearance_range)");
+  // Dynamic mode: the executed motion strays up to the tracking tolerance (a quarter head radius) from the plan.
+  if (mj.mode == "dynamic" && guard > 0.0 && !(guard > 0.25 * s.device.head_radius))
+    fail("guard", FormatDouble(guard) + " does not exceed the dynamic tracking tolerance (" +
+                      FormatDouble(0.25 * s.device.head_radius) + " m, a quarter of the head radius)",
+         "0 (no guard) or more than a quarter of device.head_radius");
 }
 
 Scenario Interpret(const YamlNode& root, const std::string& path) {

@@ -190,6 +190,7 @@ namespace {
 constexpr double kAreaPerTriangle = 0.72;
 // The coarse mesh that measures the area: this many radius bounds across the bounding ball.
 constexpr double kCoarseDivisions = 20.0;
+constexpr int64_t kCoarseLeast = 200;  // triangles the coarse mesh has at least (unless as fine as the bound)
 
 double MeshArea(const TriMesh& mesh) {
   double area = 0.0;
@@ -254,13 +255,21 @@ TessellateResult TessellateImplicit(const ImplicitFunction& f, const std::vector
 
   // The fine mesh's size from the area of a coarse one: a bound too fine for max_triangles is refused before
   // the long refinement (and the memory it would take).
-  const double coarse = 2.0 * options.bounding_radius / kCoarseDivisions;
+  // The coarse mesh is refined (its bound halved) until it has kCoarseLeast triangles: an object small in its
+  // bounding ball had a few, and an area too small to refuse anything.
+  double coarse = 2.0 * options.bounding_radius / kCoarseDivisions;
   if (options.max_triangles > 0 && options.radius_bound < coarse) {
     TessellateOptions o = options;
-    o.radius_bound = coarse;
-    o.distance_bound = std::max(options.distance_bound, coarse);
     o.max_triangles = 0;
-    const double area = MeshArea(TessellateImplicit(f, seeds_inside_or_on, o).mesh);
+    double area = 0.0;
+    for (;;) {
+      o.radius_bound = coarse;
+      o.distance_bound = std::max(options.distance_bound, coarse);
+      const TriMesh mesh = TessellateImplicit(f, seeds_inside_or_on, o).mesh;
+      area = MeshArea(mesh);
+      if (static_cast<int64_t>(mesh.triangles.size()) >= kCoarseLeast || 0.5 * coarse <= options.radius_bound) break;
+      coarse *= 0.5;
+    }
     const double estimate = area / (kAreaPerTriangle * options.radius_bound * options.radius_bound);
     if (estimate > static_cast<double>(options.max_triangles)) TooFine(options, area, estimate, true);
   }

@@ -36,8 +36,8 @@ constexpr int kSlotMinPieces = 2 * 1024;          // fewer pieces: Collide() col
 // Collide()'s slot model (mujoco_world.h): kSlots piece geoms, used from 2 kSlots pieces on (below, the slot
 // model's own per-geom work would eat the gain). Measured on the mug at 0.006 (3910 pieces, 161 926 poses):
 // 512 slots overflowed (more pieces in reach, the scene collided) on a quarter of the fills, 1024 never; 1024 slots
-// filled again when the head moved a quarter of the clearance range took the moves from 68.5 to 32.2 s (180
-// us a pose, against 423), a tenth of it 181 us, half of it with 2048 slots 216 us.
+// filled again when the head moved a quarter of the clearance range took the moves from 68.5 to 32.2 s (199
+// us a pose, against 423; first 20 s of the run: 190 us), a tenth of it 181 us, half of it with 2048 slots 216 us.
 constexpr int kSlots = 1024;
 constexpr int kSlotCheckPeriod = 1024;            // every this many slot collisions, the scene's is compared
 
@@ -131,7 +131,7 @@ std::string SceneMjcf(const SceneSpec& spec, const GantryLayout& g, const std::v
                       int slots = 0) {
   int piece_count = 0;
   for (const Decomposition& d : pieces) piece_count += static_cast<int>(d.pieces.size());
-  if (slots > 0) piece_count = slots;
+  if (slots > 0) piece_count = 2 * slots;  // a piece may touch the head and its clearance sphere
   const Vec3& c = g.center;
   const Vec3& lo = g.workspace_lo;
   const Vec3& hi = g.workspace_hi;
@@ -339,9 +339,6 @@ GantryLayout MakeGantryLayout(const GantrySpec& spec) {
 
 std::string GantryMjcf(const SceneSpec& spec) { return SceneMjcf(spec, MakeGantryLayout(spec.gantry), {}); }
 
-MujocoWorld::MujocoWorld(MujocoWorld&&) noexcept = default;
-MujocoWorld& MujocoWorld::operator=(MujocoWorld&&) noexcept = default;
-MujocoWorld::~MujocoWorld() = default;
 
 MujocoWorld::MujocoWorld(const SceneSpec& spec) : layout_(MakeGantryLayout(spec.gantry)), objects_(spec.objects) {
   InstallMujocoHandlers();
@@ -447,7 +444,8 @@ MujocoWorld::MujocoWorld(const SceneSpec& spec) : layout_(MakeGantryLayout(spec.
   if (head_geom_ < 0 || clearance_geom_ < 0 || head_body_ < 0 || laser_site_ < 0 || sensor < 0) Fail("gantry head elements missing");
   range_sensor_adr_ = m->sensor_adr[sensor];
   mj_kinematics(m, model_.data());
-  if (collision_pieces_ >= kSlotMinPieces && !std::getenv("SHAPEPROBE_NO_SLOTS")) BuildSlots(spec);
+  const char* no_slots = std::getenv("SHAPEPROBE_NO_SLOTS");  // =1: off (measurements)
+  if (collision_pieces_ >= kSlotMinPieces && !(no_slots != nullptr && std::string(no_slots) == "1")) BuildSlots(spec);
 }
 
 std::string MujocoWorld::Unreachable(const Vec3& origin) const {
@@ -584,6 +582,7 @@ void MujocoWorld::BuildSlots(const SceneSpec& spec) {
   auto s = std::make_unique<Slots>();
   s->model = LoadScene(SceneMjcf(spec, layout_, pieces_, kSlots), spec, " (collision slots)");
   mjModel* sm = s->model.model();
+  sm->opt.disableflags |= mjDSBL_SENSOR | mjDSBL_FILTERPARENT;  // as the scene's (its parent filter is moot)
   if (m->nuser_geom != sm->nuser_geom) Fail("the collision slot model's geom user data differs from the scene's");
   s->first = mj_name2id(sm, mjOBJ_GEOM, "slot0");
   s->head = mj_name2id(sm, mjOBJ_GEOM, "head");
@@ -593,7 +592,11 @@ void MujocoWorld::BuildSlots(const SceneSpec& spec) {
   for (int k = 0; k < kSlots; ++k)
     if (mj_name2id(sm, mjOBJ_GEOM, ("slot" + std::to_string(k)).c_str()) != s->first + k)
       Fail("collision slot model: the slots are not consecutive geoms");
-  for (int j = 0; j < 5; ++j) s->qpos_adr[j] = sm->jnt_qposadr[mj_name2id(sm, mjOBJ_JOINT, kJointNames[j])];
+  for (int j = 0; j < 5; ++j) {
+    const int joint = mj_name2id(sm, mjOBJ_JOINT, kJointNames[j]);
+    if (joint < 0) Fail(std::string("collision slot model: joint ") + kJointNames[j] + " missing");
+    s->qpos_adr[j] = sm->jnt_qposadr[joint];
+  }
   // Every other geom of the slot model is the scene's geom of the same name (the gantry, the primitives).
   s->full_of.assign(sm->ngeom, -1);
   for (int g = 0; g < sm->ngeom; ++g) {
@@ -627,6 +630,11 @@ void MujocoWorld::BuildSlots(const SceneSpec& spec) {
   }
   slots_ = std::move(s);
 }
+
+// Here, where Slots is complete (unique_ptr's deleter needs it).
+MujocoWorld::MujocoWorld(MujocoWorld&&) noexcept = default;
+MujocoWorld& MujocoWorld::operator=(MujocoWorld&&) noexcept = default;
+MujocoWorld::~MujocoWorld() = default;
 
 int MujocoWorld::collision_slots() const { return slots_ ? kSlots : 0; }
 int64_t MujocoWorld::slot_fills() const { return slots_ ? slots_->fills : 0; }

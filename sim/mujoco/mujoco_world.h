@@ -141,7 +141,7 @@ class MujocoWorld {
   /// mug's 3910 pieces). Pieces left out cannot touch the head or its clearance sphere (their bounding
   /// spheres are farther than both radii and margins), so the contacts are the same; every
   /// kSlotCheckPeriod-th call is checked against this model (a difference aborts: an internal error).
-  /// @pre UpdateKinematics() (or mj_step) since the joints last changed.
+  /// @pre UpdateKinematics() (or mj_step1) since the joints last changed: the scene's frames are those of qpos.
   ContactSummary Collide();
   /// Collide() on this model's every piece (what the slots are checked against).
   ContactSummary CollideWithEveryPiece();

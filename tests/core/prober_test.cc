@@ -770,6 +770,12 @@ TEST(Prober, EpsilonOutsideTheTheoryRunsUncertified) {
   const ProbeResult stopped = Probe(*v.device, opt);
   EXPECT_EQ(stopped.status, RunStatus::kBudgetExhausted);
   EXPECT_FALSE(stopped.certified);
+  // Refined to the end, then found invalid (two interior points in the one object): not certified either.
+  opt = v.scenario.probe;
+  opt.interior_points.push_back({"second", Vec3(0.5, 0.0, 0.0)});
+  const ProbeResult shared = Probe(*v.device, opt);
+  EXPECT_EQ(shared.status, RunStatus::kInvalidInput) << shared.message;
+  EXPECT_FALSE(shared.certified);
 }
 
 TEST(Prober, BudgetsEndTheRunWithPartialOutput) {

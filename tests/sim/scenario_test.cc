@@ -430,6 +430,11 @@ TEST(Scenario, MujocoObjectsAreChecked) {
   EXPECT_NO_THROW(LoadScenario(WriteScenario(Replace(head, "mode: dynamic", "mode: dynamic\n    guard: 0"))));
   ExpectError(Replace(head, "mode: dynamic", "mode: dynamic\n    clearance_range: 0.001"), ":5:22",
               "world.mujoco.clearance_range", "0.001 is below the guard (0.005 m)");
+  ExpectError(Replace(head, "mode: dynamic", "mode: dynamic\n    guard: 0.2"), ":5:12", "world.mujoco.guard",
+              "0.2 exceeds the clearance range, sixteen head radii (0.16 m)");
+  ExpectError(Replace(head, "mode: dynamic", "mode: dynamic\n    step: 0.002\n    guard: 0.002"), ":6:12",
+              "world.mujoco.guard", "does not exceed the dynamic tracking tolerance (0.0025 m");
+  EXPECT_NO_THROW(LoadScenario(WriteScenario(Replace(head, "mode: dynamic", "mode: kinematic\n    step: 0.002\n    guard: 0.002"))));
 }
 
 TEST(Scenario, MujocoJointLimitsAreChecked) {
