@@ -665,7 +665,9 @@ TEST(ProberBadInput, AnUnmeshedObjectOfAnUncertifiedRunNamesEpsilon) {
   opt = v.scenario.probe;
   opt.interior_points[0].point = Vec3(0, 0, 1.3);
   const ProbeResult s = Probe(*v.device, opt);
-  ASSERT_TRUE(s.certified);
+  // Below Section 3.2's bound (invalid input, so not certified either): the point is wrong, epsilon is not.
+  ASSERT_LT(opt.epsilon, 0.091 * opt.epsilon_s);
+  EXPECT_FALSE(s.certified);
   EXPECT_EQ(s.status, RunStatus::kInvalidInput) << s.message;
   EXPECT_EQ(s.message.find("smaller epsilon"), std::string::npos) << s.message;
 }
