@@ -249,12 +249,11 @@ std::vector<std::pair<std::string, double>> MujocoDevice::Metrics() const {
 
 ContactSummary MujocoDevice::PoseAndCollide(const Vec3& p) {
   world_.SetOrigin(p);
-  world_.UpdateKinematics();
-  const Vec3 actual = world_.LaserOrigin();
+  Vec3 actual;
+  const ContactSummary contact = world_.PoseCollide(&actual);  // the scene's kinematics only where it collides
   if ((actual - p).norm() > kPoseTolerance * (1.0 + p.norm())) {
     Fail("laser origin " + Format(actual) + " differs from the commanded " + Format(p));
   }
-  const ContactSummary contact = world_.Collide();
   ++stats_.poses;
   if (contact.contacts == 0 && contact.mujoco_contacts > 0) ++stats_.piece_only_contacts;
   if (contact.near > 0) stats_.min_clearance = std::min(stats_.min_clearance, contact.min_distance);

@@ -689,8 +689,18 @@ ContactSummary MujocoWorld::CollideWithEveryPiece() {
   return Summarize(d, head_geom_, clearance_geom_, LaserOrigin(), [](int g) { return g; });
 }
 
-ContactSummary MujocoWorld::Collide() {
-  if (!slots_) return CollideWithEveryPiece();
+ContactSummary MujocoWorld::Collide() { return CollideAt(true, nullptr); }
+
+ContactSummary MujocoWorld::PoseCollide(Vec3* laser_origin) { return CollideAt(false, laser_origin); }
+
+ContactSummary MujocoWorld::CollideAt(bool scene_current, Vec3* laser_origin) {
+  const auto every_piece = [&]() {
+    if (!scene_current) UpdateKinematics();
+    scene_current = true;
+    if (laser_origin != nullptr) *laser_origin = LaserOrigin();
+    return CollideWithEveryPiece();
+  };
+  if (!slots_) return every_piece();
   Slots& s = *slots_;
   mjModel* sm = s.model.model();
   mjData* sd = s.model.data();
@@ -699,6 +709,7 @@ ContactSummary MujocoWorld::Collide() {
   mj_kinematics(sm, sd);
   const Vec3 centre(sd->site_xpos[3 * s.laser], sd->site_xpos[3 * s.laser + 1], sd->site_xpos[3 * s.laser + 2]);
   const Vec3 head(sd->geom_xpos[3 * s.head], sd->geom_xpos[3 * s.head + 1], sd->geom_xpos[3 * s.head + 2]);
+  if (laser_origin != nullptr) *laser_origin = centre;  // the scene's at these joints (the same gantry)
   if (!s.filled || (head - s.at).norm() > s.slack) {
     // Every piece in reach of a head centre within `slack` of this one, in the scene's geom order.
     std::vector<int> in_reach;
@@ -715,7 +726,7 @@ ContactSummary MujocoWorld::Collide() {
     if (static_cast<int>(in_reach.size()) > kSlots) {
       ++s.overflows;
       s.filled = false;
-      return CollideWithEveryPiece();
+      return every_piece();
     }
     const mjModel* m = model_.model();
     for (int k = 0; k < kSlots; ++k) {
@@ -740,7 +751,9 @@ ContactSummary MujocoWorld::Collide() {
       Summarize(sd, s.head, s.clearance, centre, [&s](int g) { return s.full_of[static_cast<size_t>(g)]; });
   if (++s.calls % kSlotCheckPeriod == 0) {
     ++s.checks;
-    const ContactSummary every = CollideWithEveryPiece();
+    const Vec3 slot_origin = centre;
+    const ContactSummary every = every_piece();
+    if (!(LaserOrigin() == slot_origin)) Fail("the collision slot model's laser origin differs from the scene's");
     if (every.contacts != out.contacts || every.contact_object != out.contact_object ||
         every.mujoco_contacts != out.mujoco_contacts || every.near != out.near ||
         !(every.min_distance == out.min_distance) || every.object != out.object) {

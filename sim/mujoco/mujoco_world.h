@@ -143,6 +143,11 @@ class MujocoWorld {
   /// kSlotCheckPeriod-th call is checked against this model (a difference aborts: an internal error).
   /// @pre UpdateKinematics() (or mj_step1) since the joints last changed: the scene's frames are those of qpos.
   ContactSummary Collide();
+  /// Collide() at the current joint values without UpdateKinematics() first: the kinematics it needs are computed
+  /// (with slots the slot model's; the scene's only when it collides the scene), the laser origin there is
+  /// written to *laser_origin. The scene's frames may be left stale: UpdateKinematics() before reading them
+  /// (LaserOrigin, Read). The scene's mj_kinematics was 44 us of a mug pose's ~200.
+  ContactSummary PoseCollide(Vec3* laser_origin);
   /// Collide() on this model's every piece (what the slots are checked against).
   ContactSummary CollideWithEveryPiece();
   /// Slot model: its slots (0: none, every call collides this model), how often the slots were filled
@@ -177,6 +182,7 @@ class MujocoWorld {
   struct Slots;                       // Collide()'s slot model (mujoco_world.cc); null below kSlotMinPieces
   std::unique_ptr<Slots> slots_;
   void BuildSlots(const SceneSpec& spec);
+  ContactSummary CollideAt(bool scene_current, Vec3* laser_origin);
   // The contacts in d->contact as this model's geoms (to_full: a geom of d's model -> this model's, -1: none).
   template <typename ToFull>
   ContactSummary Summarize(const mjData_* d, int head, int clearance, const Vec3& centre, ToFull to_full) const;
