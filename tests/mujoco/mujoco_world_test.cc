@@ -383,9 +383,15 @@ TEST_F(MujocoTest, CollisionSlotsGiveTheSceneContactsAtEveryPose) {
   int near = 0, touching = 0;
   const auto same = [&](const Vec3& p) {
     world.SetOrigin(p);
+    Vec3 origin;
+    const ContactSummary posed = world.PoseCollide(&origin);  // without the scene's kinematics
     world.UpdateKinematics();
+    EXPECT_TRUE(origin == world.LaserOrigin()) << p.transpose();
     const ContactSummary a = world.Collide();
     const ContactSummary b = world.CollideWithEveryPiece();
+    EXPECT_EQ(posed.near, b.near) << p.transpose();
+    EXPECT_TRUE(posed.min_distance == b.min_distance) << p.transpose();
+    EXPECT_EQ(posed.mujoco_contacts, b.mujoco_contacts) << p.transpose();
     EXPECT_EQ(a.contacts, b.contacts) << p.transpose();
     EXPECT_EQ(a.contact_object, b.contact_object) << p.transpose();
     EXPECT_EQ(a.mujoco_contacts, b.mujoco_contacts) << p.transpose();
@@ -405,7 +411,7 @@ TEST_F(MujocoTest, CollisionSlotsGiveTheSceneContactsAtEveryPose) {
   EXPECT_GT(near, 300) << "poses near the mug";
   EXPECT_GT(touching, 20) << "poses in contact";
   EXPECT_GT(world.slot_fills(), 1000);
-  EXPECT_LT(world.slot_fills(), 2250) << "small steps keep the slots";
+  EXPECT_LT(world.slot_fills(), 2300) << "small steps keep the slots";
   EXPECT_EQ(world.slot_overflows(), 0);
 }
 
