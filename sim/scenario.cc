@@ -4,8 +4,10 @@
 
 #include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -579,7 +581,15 @@ void CheckObjectInOmega(const Scenario& s, const YamlNode& omega_node, const std
 // (axis-aligned at its pos: a sphere, an ellipsoid, a capsule along z) and every vertex of a mesh file (scaled,
 // placed) strictly inside omega. A mesh file that does not read, or holds no triangle, is an error at its `file`
 // (MuJoCo would report it against the generated scene, the raycaster without the file's name).
-void CheckMujocoObjectsInOmega(const Scenario& s, const YamlNode& world_node) {
+// How far p lies inside omega (its distance to omega's boundary; negative outside).
+double DepthInOmega(const Omega& omega, const Vec3& p) {
+  if (omega.kind == Omega::Kind::kBall) return omega.radius - (p - omega.center).norm();
+  return (omega.half_extent - (p - omega.center).cwiseAbs()).minCoeff();
+}
+
+// Returns, per object, the least depth in omega of the points checked (infinity when none were).
+std::vector<double> CheckMujocoObjectsInOmega(const Scenario& s, const YamlNode& world_node) {
+  std::vector<double> depth(s.world.mujoco.objects.size(), std::numeric_limits<double>::infinity());
   const YamlNode* mujoco = world_node.Find("mujoco");
   const YamlNode* list = mujoco ? mujoco->Find("objects") : nullptr;
   const auto& objects = s.world.mujoco.objects;
@@ -618,6 +628,7 @@ void CheckMujocoObjectsInOmega(const Scenario& s, const YamlNode& world_node) {
       }
     }
     for (const Vec3& q : points) {
+      depth[i] = std::min(depth[i], DepthInOmega(omega, q));
       if (StrictlyInside(omega, q)) continue;
       const std::string key = IndexPath("world.mujoco.objects", i);
       const std::string problem = "'" + o.name + "' reaches beyond omega (" + DescribeOmega(omega) + ") at [" +
@@ -628,6 +639,7 @@ void CheckMujocoObjectsInOmega(const Scenario& s, const YamlNode& world_node) {
       throw ScenarioError(s.path, key, problem, allowed);
     }
   }
+  return depth;
 }
 
 // Section 6 for a MuJoCo world without world.shape: each interior point inside one of its objects, where that is
@@ -763,8 +775,9 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
     }
   }
   if (s.world.has_shape) CheckObjectInOmega(s, omega_node, point_nodes);
+  std::vector<double> object_depth;  // MuJoCo objects' least depth in omega (the head's check below)
   if (s.world.type == WorldSpec::Type::kMujoco) {
-    CheckMujocoObjectsInOmega(s, world_node);
+    object_depth = CheckMujocoObjectsInOmega(s, world_node);
     if (!s.world.has_shape) CheckMujocoInteriorPoints(s, point_nodes);
   }
 
@@ -801,6 +814,20 @@ Scenario Interpret(const YamlNode& root, const std::string& path) {
       const char* allowed = "a radius > 0, e.g. 0.001";
       if (head != nullptr) internal::Fail(*head, "device.head_radius", problem, allowed);
       throw ScenarioError(s.path, "device.head_radius", problem + " (not given)", allowed);
+    }
+    // The head starts and travels on the standoff shell: an object nearer to omega's boundary than the head
+    // radius less the standoff touches it there (a device fault at the run's first pose).
+    for (size_t i = 0; i < object_depth.size(); ++i) {
+      if (!(object_depth[i] + s.probe.standoff <= s.device.head_radius)) continue;
+      char within[32];
+      std::snprintf(within, sizeof within, "%.3g", std::max(0.0, object_depth[i]));
+      const std::string problem =
+          FormatDouble(s.device.head_radius) + " m reaches object '" + s.world.mujoco.objects[i].name +
+          "' from the standoff shell: it comes within " + within + " m of omega's boundary and the standoff is " +
+          FormatDouble(s.probe.standoff) + " m";
+      const std::string allowed = "a radius below the standoff plus each object's distance to omega's boundary";
+      if (head != nullptr) internal::Fail(*head, "device.head_radius", problem, allowed);
+      throw ScenarioError(s.path, "device.head_radius", problem, allowed);
     }
     CheckMujocoSteps(s, world_node);
   }

@@ -419,6 +419,11 @@ TEST(Scenario, MujocoObjectsAreChecked) {
   ExpectError(Replace(Replace(base, "type: sphere, size: [0.5]", "type: capsule, size: [0.2, 0.5]"),
                       "point: [0, 0, 0]", "point: [0.3, 0, 0]"),
               ":8:39", "interior_points[0].point", "ball (capsule)");
+  // A head that touches an object from the standoff shell (a device fault at the run's first pose): the ball
+  // is 1.5 m inside omega, the standoff 0.1 m.
+  ExpectError(Replace(base, "device: {head_radius: 0.01}", "device: {head_radius: 1.7}"), ":11:23", "device.head_radius",
+              "1.7 m reaches object 'ball' from the standoff shell: it comes within 1.5 m of omega's boundary");
+  EXPECT_NO_THROW(LoadScenario(WriteScenario(Replace(base, "device: {head_radius: 0.01}", "device: {head_radius: 1.5}"))));
   const auto none = LoadError(WriteScenario(Replace(base, "device: {head_radius: 0.01}\n", "")));
   ASSERT_TRUE(none.has_value());
   EXPECT_EQ(none->key_path(), "device.head_radius");
