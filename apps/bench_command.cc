@@ -4,8 +4,6 @@
 // stderr; the table and the check's diff to stdout.
 #include <unistd.h>
 
-#include <atomic>
-#include <csignal>
 #include <cstdint>
 #include <cstdio>
 #include <ctime>
@@ -17,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/cli_common.h"
 #include "apps/command_registry.h"
 #include "apps/exit_codes.h"
 #include "bench/suite/baseline.h"
@@ -48,38 +47,9 @@ struct BenchArgs {
   std::vector<std::string> sets;
 };
 
-// Ctrl-C (or SIGTERM) stops the suite: the entry running is abandoned at the core's next progress report (the
-// torus at 0.02: 22-26 ms from the signal to the exit), and the entries that finished are written, marked
-// partial (they were lost: the default action ended the process without a word). As in `run` (run_command.cc): a second
-// signal ends the process at once, but not the same signal again within 500 ms (timeout(1) signals its command
-// and then the command's process group, twice within microseconds).
-volatile std::sig_atomic_t g_stop_signal = 0;
-std::atomic<int64_t> g_first_stop_ms{0};  // lock-free: safe in a handler
-static_assert(std::atomic<int64_t>::is_always_lock_free);
-
-extern "C" void OnStopSignal(int sig) {
-  timespec now{};
-  clock_gettime(CLOCK_MONOTONIC, &now);  // async-signal-safe
-  const int64_t ms = static_cast<int64_t>(now.tv_sec) * 1000 + now.tv_nsec / 1000000;
-  if (g_stop_signal == 0) {
-    g_first_stop_ms = ms;
-    g_stop_signal = sig;
-    return;
-  }
-  if (sig == g_stop_signal && ms - g_first_stop_ms < 500) return;
-  std::signal(sig, SIG_DFL);
-  std::raise(sig);
-}
-
-void InstallStopHandlers() {
-  struct sigaction action {};
-  action.sa_handler = OnStopSignal;
-  sigemptyset(&action.sa_mask);
-  sigaddset(&action.sa_mask, SIGINT);
-  sigaddset(&action.sa_mask, SIGTERM);
-  sigaction(SIGINT, &action, nullptr);
-  sigaction(SIGTERM, &action, nullptr);
-}
+// Ctrl-C (or SIGTERM) stops the suite (InstallStopHandlers, cli_common.h): the entry running is abandoned at the
+// core's next progress report (the torus at 0.02: 22-26 ms from the signal to the exit), and the entries that
+// finished are written, marked partial (they were lost: the default action ended the process without a word).
 
 /// argv[0] as this process was started (the huge-pages re-exec keeps it), for the baseline's command; plain
 /// "shapeprobe" when it cannot be read.
@@ -140,9 +110,8 @@ int Bench(const BenchArgs& args) {
       }
     }
   }
-  g_stop_signal = 0;
-  InstallStopHandlers();  // they stay while the outputs are written (see OnStopSignal)
-  options.stop = [] { return g_stop_signal != 0; };
+  InstallStopHandlers();  // they stay while the outputs are written (cli_common.h)
+  options.stop = [] { return StopSignal() != 0; };
   bench::SuiteResult result;
   try {
     result = bench::RunSuite(suite, scenarios, options);
@@ -153,7 +122,7 @@ int Bench(const BenchArgs& args) {
   if (result.partial) {
     std::fprintf(stderr,
                  "shapeprobe bench: stopped: %s after %zu of %zu entries; writing the finished ones (partial)\n",
-                 g_stop_signal == SIGTERM ? "terminated (SIGTERM)" : "interrupted by Ctrl-C (SIGINT)",
+                 StopSignalText(),
                  result.entries.size(), result.suite_entries);
   }
 

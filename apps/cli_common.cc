@@ -1,5 +1,10 @@
 #include "apps/cli_common.h"
 
+#include <time.h>
+
+#include <atomic>
+#include <csignal>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 
@@ -37,6 +42,43 @@ std::string Short(double value) {
   char buffer[32];
   std::snprintf(buffer, sizeof buffer, "%.3g", value);
   return buffer;
+}
+
+namespace {
+volatile std::sig_atomic_t g_stop_signal = 0;
+std::atomic<int64_t> g_first_stop_ms{0};  // lock-free: safe in a handler
+static_assert(std::atomic<int64_t>::is_always_lock_free);
+
+extern "C" void OnStopSignal(int sig) {
+  timespec now{};
+  clock_gettime(CLOCK_MONOTONIC, &now);  // async-signal-safe
+  const int64_t ms = static_cast<int64_t>(now.tv_sec) * 1000 + now.tv_nsec / 1000000;
+  if (g_stop_signal == 0) {
+    g_first_stop_ms = ms;
+    g_stop_signal = sig;
+    return;
+  }
+  if (sig == g_stop_signal && ms - g_first_stop_ms < 500) return;
+  std::signal(sig, SIG_DFL);
+  std::raise(sig);
+}
+}  // namespace
+
+void InstallStopHandlers() {
+  g_stop_signal = 0;
+  struct sigaction action {};
+  action.sa_handler = OnStopSignal;
+  sigemptyset(&action.sa_mask);
+  sigaddset(&action.sa_mask, SIGINT);
+  sigaddset(&action.sa_mask, SIGTERM);
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+}
+
+int StopSignal() { return g_stop_signal; }
+
+const char* StopSignalText() {
+  return g_stop_signal == SIGTERM ? "terminated (SIGTERM)" : "interrupted by Ctrl-C (SIGINT)";
 }
 
 }  // namespace shapeprobe::apps

@@ -1,14 +1,11 @@
 // `shapeprobe run SCENARIO [--out DIR] [--set key.path=value]...`: probes the scenario's world, writes the run
 // directory (sim/run_writer.h) and prints a summary. Progress goes to stderr, the rest to stdout.
-#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <chrono>
 #include <cmath>
-#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
@@ -41,42 +38,10 @@ namespace fs = std::filesystem;
 /// Certification threshold of Section 3.2: the theorems need epsilon < kCertifiedRatio * epsilon_s.
 constexpr double kCertifiedRatio = 0.091;
 
-volatile std::sig_atomic_t g_interrupted = 0;
-std::atomic<int64_t> g_first_signal_ms{0};  // lock-free: safe in a handler
-static_assert(std::atomic<int64_t>::is_always_lock_free);
-
-// A second Ctrl-C (or SIGTERM) ends the process at once, but not the same signal again within 500 ms: timeout(1)
-// signals its command and then the command's process group, so the run got it twice within microseconds and,
-// half the time, died of the second before writing anything (`timeout -s INT 2 shapeprobe run ...`).
-// Installed by InstallStopHandlers with both signals masked while it runs, so the two never interleave.
-extern "C" void OnSigint(int sig) {
-  timespec now{};
-  clock_gettime(CLOCK_MONOTONIC, &now);  // async-signal-safe
-  const int64_t ms = static_cast<int64_t>(now.tv_sec) * 1000 + now.tv_nsec / 1000000;
-  if (g_interrupted == 0) {
-    g_first_signal_ms = ms;
-    g_interrupted = sig;
-    return;
-  }
-  if (sig == g_interrupted && ms - g_first_signal_ms < 500) return;
-  std::signal(sig, SIG_DFL);
-  std::raise(sig);
-}
-
-void InstallStopHandlers() {
-  struct sigaction action {};
-  action.sa_handler = OnSigint;
-  sigemptyset(&action.sa_mask);
-  sigaddset(&action.sa_mask, SIGINT);
-  sigaddset(&action.sa_mask, SIGTERM);
-  sigaction(SIGINT, &action, nullptr);
-  sigaction(SIGTERM, &action, nullptr);
-}
-
 /// Thrown from the progress callback to unwind the core after Ctrl-C.
 struct Interrupted : std::runtime_error {
   Interrupted()
-      : std::runtime_error(g_interrupted == SIGTERM ? "terminated (SIGTERM)" : "interrupted by Ctrl-C (SIGINT)") {}
+      : std::runtime_error(StopSignalText()) {}
 };
 
 struct RunArgs {
@@ -282,7 +247,7 @@ int Run(const RunArgs& args) {
                             s.probe.defer_beyond == 0.0);
   ProbeOptions options = s.probe;
   options.progress = [&progress](const ProbeProgress& p) {
-    if (g_interrupted) throw Interrupted();
+    if (StopSignal() != 0) throw Interrupted();
     progress.Update(p);
   };
   options.progress_area_period_s = 2.0;  // the estimate of the samples to come (ProgressReporter)
@@ -342,7 +307,6 @@ int Run(const RunArgs& args) {
   sim::RunExtras extras;
   extras.mujoco_version = MujocoVersionFor(s);
   ProbeResult result;
-  g_interrupted = 0;
   InstallStopHandlers();  // SIGTERM too (e.g. `timeout`): the partial outputs are written as for Ctrl-C
   // The prober outlives an interruption: its state between two steps (where the progress callback throws) is
   // whole, so the partial outputs hold the samples and Del^v so far, not only the trajectory.
